@@ -1,0 +1,308 @@
+"""The fast engine: SPEC §4's action semantics computed analytically and compiled.
+
+One call of :func:`step` executes one discrete action from a continuous pose and
+returns the new pose, the reward and the robot time it took:
+
+- TURN_CW / TURN_CCW rotate in place by exactly one heading bin (22.5°), so the
+  heading always sits at a bin centre and is carried as the bin k.
+- FORWARD drives along the heading until the centre leaves its cell, or until a
+  trigger sonar would read under its threshold (or the body would touch), where
+  it stops.
+- The passive back-off follows any action that ends with a trigger reading (or a
+  forward that stopped): the robot drives backwards until its cell has changed
+  and no trigger reading remains, at most 0.5 m, stopping short of anything
+  behind it.
+- Reward −1, or −50 for an action that ended in a back-off, or +1000 when the
+  final cell lies in the goal (terminal).
+
+All functions take the world as a :data:`FastWorld` of arrays, built by
+:class:`hfdlab.sim.lab.Lab`, and are plain Python under ``@njit``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import namedtuple
+
+import numpy as np
+from numba import njit
+
+from . import robot
+from .geometry import INF, disk_contact, segment_hits_rect, sweep_interval
+from .rng import below
+from .robot import Action
+
+FastWorld = namedtuple(
+    "FastWorld",
+    [
+        "rects",  # (n, 4) float64: x0, x1, y0, y1 of walls and obstacles
+        "near_start",  # (cells + 1,) int64: CSR offsets into near_items
+        "near_items",  # int64: for each cell, the rects within near_margin() of it
+        "goal",  # (cells,) bool: the cell's centre lies in the goal rectangle
+        "start_cells",  # int64: free cells from which the goal can be reached
+        "dirs",  # (16, 2) float64: the unit vector of each heading bin
+        "sensors",  # (16, 8, 5) float64: per heading, trigger sonars as ox, oy, dx, dy, length
+        "cell",  # float: cell edge, metres
+        "nx",  # int: columns
+        "ny",  # int: rows
+    ],
+)
+
+HEADINGS = 16
+N_ACTIONS = 3
+FORWARD = int(Action.FORWARD)
+TURN_CW = int(Action.TURN_CW)
+TURN_CCW = int(Action.TURN_CCW)
+
+REWARD_STEP = -1.0
+REWARD_BACKOFF = -50.0
+REWARD_GOAL = 1000.0
+
+# How far past a cell boundary a motion ends, so that the new cell is unambiguous.
+EPS = 1e-6
+# A motion that would touch an obstacle with the body stops this far short of it.
+CONTACT_GAP = 1e-3
+TURN_SECONDS = (2.0 * math.pi / HEADINGS) / robot.TURN_SPEED
+# Farthest reach of a trigger sonar from the robot's centre (origin + threshold).
+REACH = max(math.hypot(x, y) + t for x, y, _, t in robot.trigger_sonars()) + 1e-3
+
+
+def near_margin(cell: float) -> float:
+    """How far from a cell an obstacle can matter to a motion that starts in it: a
+    forward moves at most a cell diagonal, a back-off at most BACKOFF_MAX, and the
+    sonars reach REACH beyond the centre."""
+    return max(robot.BACKOFF_MAX, cell * math.sqrt(2.0) + EPS) + REACH + 0.05
+
+
+def heading_tables() -> tuple[np.ndarray, np.ndarray]:
+    """The heading unit vectors and the trigger sonars in the world frame, per bin.
+
+    Components within 1e-12 of 0 or ±1 are snapped, so that axis-parallel rays
+    are exactly axis-parallel."""
+
+    def snap(v: float) -> float:
+        for exact in (-1.0, 0.0, 1.0):
+            if abs(v - exact) < 1e-12:
+                return exact
+        return v
+
+    dirs = np.empty((HEADINGS, 2))
+    sensors = np.empty((HEADINGS, 8, 5))
+    table = robot.trigger_sonars()
+    for k in range(HEADINGS):
+        th = k * 2.0 * math.pi / HEADINGS
+        c, s = snap(math.cos(th)), snap(math.sin(th))
+        dirs[k] = c, s
+        for n, (sx, sy, sth, length) in enumerate(table):
+            sensors[k, n] = (
+                c * sx - s * sy,
+                s * sx + c * sy,
+                snap(math.cos(th + sth)),
+                snap(math.sin(th + sth)),
+                length,
+            )
+    return dirs, sensors
+
+
+@njit(cache=True, nogil=True)
+def cell_of(world, x, y):
+    """The index j·nx + i of the cell holding (x, y)."""
+    i = min(max(int(math.floor(x / world.cell)), 0), world.nx - 1)
+    j = min(max(int(math.floor(y / world.cell)), 0), world.ny - 1)
+    return j * world.nx + i
+
+
+@njit(cache=True, nogil=True)
+def state_index(world, x, y, k):
+    """The learner's state: (cell, heading) as one int, cell·16 + k."""
+    return cell_of(world, x, y) * HEADINGS + k
+
+
+@njit(cache=True, nogil=True)
+def _cell_exit(world, x, y, hx, hy):
+    """Distance along h from (x, y) to just past the boundary of its cell."""
+    c = cell_of(world, x, y)
+    i = c % world.nx
+    j = c // world.nx
+    t = INF
+    if hx > 0.0:
+        t = min(t, ((i + 1) * world.cell - x) / hx)
+    elif hx < 0.0:
+        t = min(t, (i * world.cell - x) / hx)
+    if hy > 0.0:
+        t = min(t, ((j + 1) * world.cell - y) / hy)
+    elif hy < 0.0:
+        t = min(t, (j * world.cell - y) / hy)
+    return max(t, 0.0) + EPS
+
+
+@njit(cache=True, nogil=True)
+def triggered(world, x, y, k):
+    """True when a frontal sonar reads under 0.30 m or a lateral one under 0.25 m."""
+    c = cell_of(world, x, y)
+    sens = world.sensors[k]
+    for n in range(world.near_start[c], world.near_start[c + 1]):
+        r = world.near_items[n]
+        x0 = world.rects[r, 0]
+        x1 = world.rects[r, 1]
+        y0 = world.rects[r, 2]
+        y1 = world.rects[r, 3]
+        if x0 > x + REACH or x1 < x - REACH or y0 > y + REACH or y1 < y - REACH:
+            continue
+        for s in range(sens.shape[0]):
+            if segment_hits_rect(
+                x + sens[s, 0], y + sens[s, 1], sens[s, 2], sens[s, 3], sens[s, 4], x0, x1, y0, y1
+            ):
+                return True
+    return False
+
+
+@njit(cache=True, nogil=True)
+def _forward_stop(world, x, y, k, t_end):
+    """How far a forward from (x, y) goes before it must stop (≤ t_end), and whether
+    it stopped at a threshold (True) or got all the way to t_end (False)."""
+    c = cell_of(world, x, y)
+    hx = world.dirs[k, 0]
+    hy = world.dirs[k, 1]
+    sens = world.sensors[k]
+    # The region the sonars sweep, for cheap rejection of far obstacles.
+    ex = x + t_end * hx
+    ey = y + t_end * hy
+    bx0 = min(x, ex) - REACH
+    bx1 = max(x, ex) + REACH
+    by0 = min(y, ey) - REACH
+    by1 = max(y, ey) + REACH
+    t_stop = t_end
+    for n in range(world.near_start[c], world.near_start[c + 1]):
+        r = world.near_items[n]
+        x0 = world.rects[r, 0]
+        x1 = world.rects[r, 1]
+        y0 = world.rects[r, 2]
+        y1 = world.rects[r, 3]
+        if x0 > bx1 or x1 < bx0 or y0 > by1 or y1 < by0:
+            continue
+        for s in range(sens.shape[0]):
+            t_in, t_out = sweep_interval(
+                x + sens[s, 0], y + sens[s, 1], sens[s, 2], sens[s, 3], sens[s, 4],
+                hx, hy, x0, x1, y0, y1, 0.0, t_stop,
+            )  # fmt: skip
+            if t_in <= t_out:
+                t_stop = t_in
+        t_body = disk_contact(x, y, hx, hy, robot.BODY_RADIUS, x0, x1, y0, y1) - CONTACT_GAP
+        if t_body < t_stop:
+            t_stop = max(t_body, 0.0)
+    return t_stop, t_stop < t_end
+
+
+@njit(cache=True, nogil=True)
+def _backoff_distance(world, x, y, k):
+    """How far the back-off drives backwards from (x, y): to the first point past
+    the cell boundary with no trigger reading, at most BACKOFF_MAX, and short of
+    anything behind the robot."""
+    c = cell_of(world, x, y)
+    bx = -world.dirs[k, 0]
+    by = -world.dirs[k, 1]
+    sens = world.sensors[k]
+    s_cap = robot.BACKOFF_MAX
+    for n in range(world.near_start[c], world.near_start[c + 1]):
+        r = world.near_items[n]
+        contact = disk_contact(
+            x, y, bx, by, robot.BODY_RADIUS,
+            world.rects[r, 0], world.rects[r, 1], world.rects[r, 2], world.rects[r, 3],
+        )  # fmt: skip
+        s_cap = min(s_cap, contact - CONTACT_GAP)
+    if s_cap <= 0.0:
+        return 0.0
+    # The trigger readings hold on a union of intervals of s; step past those
+    # that cover the candidate until it is free of them.
+    s_goal = _cell_exit(world, x, y, bx, by)
+    ax0 = min(x, x + s_cap * bx) - REACH
+    ax1 = max(x, x + s_cap * bx) + REACH
+    ay0 = min(y, y + s_cap * by) - REACH
+    ay1 = max(y, y + s_cap * by) + REACH
+    moved = True
+    while moved and s_goal < s_cap:
+        moved = False
+        for n in range(world.near_start[c], world.near_start[c + 1]):
+            r = world.near_items[n]
+            x0 = world.rects[r, 0]
+            x1 = world.rects[r, 1]
+            y0 = world.rects[r, 2]
+            y1 = world.rects[r, 3]
+            if x0 > ax1 or x1 < ax0 or y0 > ay1 or y1 < ay0:
+                continue
+            for s in range(sens.shape[0]):
+                t_in, t_out = sweep_interval(
+                    x + sens[s, 0], y + sens[s, 1], sens[s, 2], sens[s, 3], sens[s, 4],
+                    bx, by, x0, x1, y0, y1, s_goal, s_cap + 1.0,
+                )  # fmt: skip
+                if t_in <= t_out and t_in <= s_goal:
+                    s_goal = t_out + EPS
+                    moved = True
+    return min(s_goal, s_cap)
+
+
+@njit(cache=True, nogil=True)
+def step(world, x, y, k, action):
+    """Execute one action from pose (x, y, bin k).
+
+    Returns (x, y, k, reward, backed_off, seconds, terminal)."""
+    seconds = 0.0
+    must_back_off = False
+    if action == TURN_CCW:
+        k = (k + 1) % HEADINGS
+        seconds = TURN_SECONDS
+    elif action == TURN_CW:
+        k = (k + HEADINGS - 1) % HEADINGS
+        seconds = TURN_SECONDS
+    else:
+        hx = world.dirs[k, 0]
+        hy = world.dirs[k, 1]
+        t_end = _cell_exit(world, x, y, hx, hy)
+        t, must_back_off = _forward_stop(world, x, y, k, t_end)
+        x += t * hx
+        y += t * hy
+        seconds = t / robot.FORWARD_SPEED
+    backed_off = must_back_off or triggered(world, x, y, k)
+    if backed_off:
+        s = _backoff_distance(world, x, y, k)
+        x -= s * world.dirs[k, 0]
+        y -= s * world.dirs[k, 1]
+        seconds += s / robot.FORWARD_SPEED
+    terminal = world.goal[cell_of(world, x, y)]
+    if terminal:
+        reward = REWARD_GOAL
+    elif backed_off:
+        reward = REWARD_BACKOFF
+    else:
+        reward = REWARD_STEP
+    return x, y, k, reward, backed_off, seconds, terminal
+
+
+@njit(cache=True, nogil=True)
+def random_start(world, rng):
+    """A start pose: a random reachable free cell, at its centre, with a random
+    heading at its bin centre. Draws two numbers from `rng`."""
+    c = world.start_cells[below(rng, world.start_cells.shape[0])]
+    k = below(rng, HEADINGS)
+    x = (c % world.nx + 0.5) * world.cell
+    y = (c // world.nx + 0.5) * world.cell
+    return x, y, k
+
+
+@njit(cache=True, nogil=True)
+def random_walk(world, n_actions, rng):
+    """Uniformly random actions from random starts, restarting at the goal: the
+    benchmark's workload. Returns (goals reached, back-offs, robot seconds)."""
+    x, y, k = random_start(world, rng)
+    goals = 0
+    backoffs = 0
+    seconds = 0.0
+    for _ in range(n_actions):
+        x, y, k, _, backed, dt, terminal = step(world, x, y, k, below(rng, N_ACTIONS))
+        backoffs += backed
+        seconds += dt
+        if terminal:
+            goals += 1
+            x, y, k = random_start(world, rng)
+    return goals, backoffs, seconds
