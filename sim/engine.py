@@ -16,7 +16,12 @@ returns the new pose, the reward and the robot time it took:
   final cell lies in the goal (terminal).
 
 All functions take the world as a :data:`FastWorld` of arrays, built by
-:class:`hfdlab.sim.lab.Lab`, and are plain Python under ``@njit``.
+:class:`hfdlab.sim.lab.Lab`, and are plain Python under ``@njit``. They are
+inlined into their compiled callers (``inline="always"``), and a loop that runs
+them is compiled with :data:`hot_loop`: numba's reference counting increfs every
+array taken out of the world tuple, which costs more than an action in open
+floor (3.5 → 14 million actions per second once it is off). A hot loop
+therefore allocates nothing; its caller passes in every array it fills.
 """
 
 from __future__ import annotations
@@ -37,7 +42,8 @@ FastWorld = namedtuple(
     [
         "rects",  # (n, 4) float64: x0, x1, y0, y1 of walls and obstacles
         "near_start",  # (cells + 1,) int64: CSR offsets into near_items
-        "near_items",  # int64: for each cell, the rects within near_margin() of it
+        "near_items",  # int64: for each cell, the rects within near_margin() of it,
+        "near_gap",  # float64: ... nearest first, with their distance from the cell
         "goal",  # (cells,) bool: the cell's centre lies in the goal rectangle
         "start_cells",  # int64: free cells from which the goal can be reached
         "dirs",  # (16, 2) float64: the unit vector of each heading bin
@@ -47,6 +53,10 @@ FastWorld = namedtuple(
         "ny",  # int: rows
     ],
 )
+
+# The decorator of compiled loops that run the engine: no reference counting
+# (so no allocation inside), no GIL, cached on disk.
+hot_loop = njit(cache=True, nogil=True, _nrt=False)
 
 HEADINGS = 16
 N_ACTIONS = 3
@@ -104,21 +114,22 @@ def heading_tables() -> tuple[np.ndarray, np.ndarray]:
     return dirs, sensors
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def cell_of(world, x, y):
     """The index j·nx + i of the cell holding (x, y)."""
-    i = min(max(int(math.floor(x / world.cell)), 0), world.nx - 1)
-    j = min(max(int(math.floor(y / world.cell)), 0), world.ny - 1)
+    # Centres stay inside the room, so truncation is floor here.
+    i = min(max(int(x / world.cell), 0), world.nx - 1)
+    j = min(max(int(y / world.cell), 0), world.ny - 1)
     return j * world.nx + i
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def state_index(world, x, y, k):
     """The learner's state: (cell, heading) as one int, cell·16 + k."""
     return cell_of(world, x, y) * HEADINGS + k
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _cell_exit(world, x, y, hx, hy):
     """Distance along h from (x, y) to just past the boundary of its cell."""
     c = cell_of(world, x, y)
@@ -136,31 +147,45 @@ def _cell_exit(world, x, y, hx, hy):
     return max(t, 0.0) + EPS
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def triggered(world, x, y, k):
     """True when a frontal sonar reads under 0.30 m or a lateral one under 0.25 m."""
+    rects = world.rects
+    near_start = world.near_start
+    near_items = world.near_items
+    near_gap = world.near_gap
     c = cell_of(world, x, y)
     sens = world.sensors[k]
-    for n in range(world.near_start[c], world.near_start[c + 1]):
-        r = world.near_items[n]
-        x0 = world.rects[r, 0]
-        x1 = world.rects[r, 1]
-        y0 = world.rects[r, 2]
-        y1 = world.rects[r, 3]
+    for n in range(near_start[c], near_start[c + 1]):
+        if near_gap[n] > REACH:
+            break
+        r = near_items[n]
+        x0 = rects[r, 0]
+        x1 = rects[r, 1]
+        y0 = rects[r, 2]
+        y1 = rects[r, 3]
         if x0 > x + REACH or x1 < x - REACH or y0 > y + REACH or y1 < y - REACH:
             continue
         for s in range(sens.shape[0]):
-            if segment_hits_rect(
-                x + sens[s, 0], y + sens[s, 1], sens[s, 2], sens[s, 3], sens[s, 4], x0, x1, y0, y1
-            ):
+            ax = x + sens[s, 0]
+            ay = y + sens[s, 1]
+            bx = ax + sens[s, 2] * sens[s, 4]
+            by = ay + sens[s, 3] * sens[s, 4]
+            if min(ax, bx) > x1 or max(ax, bx) < x0 or min(ay, by) > y1 or max(ay, by) < y0:
+                continue
+            if segment_hits_rect(ax, ay, sens[s, 2], sens[s, 3], sens[s, 4], x0, x1, y0, y1):
                 return True
     return False
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _forward_stop(world, x, y, k, t_end):
     """How far a forward from (x, y) goes before it must stop (≤ t_end), and whether
     it stopped at a threshold (True) or got all the way to t_end (False)."""
+    rects = world.rects
+    near_start = world.near_start
+    near_items = world.near_items
+    near_gap = world.near_gap
     c = cell_of(world, x, y)
     hx = world.dirs[k, 0]
     hy = world.dirs[k, 1]
@@ -173,12 +198,15 @@ def _forward_stop(world, x, y, k, t_end):
     by0 = min(y, ey) - REACH
     by1 = max(y, ey) + REACH
     t_stop = t_end
-    for n in range(world.near_start[c], world.near_start[c + 1]):
-        r = world.near_items[n]
-        x0 = world.rects[r, 0]
-        x1 = world.rects[r, 1]
-        y0 = world.rects[r, 2]
-        y1 = world.rects[r, 3]
+    reach = t_end + REACH
+    for n in range(near_start[c], near_start[c + 1]):
+        if near_gap[n] > reach:
+            break
+        r = near_items[n]
+        x0 = rects[r, 0]
+        x1 = rects[r, 1]
+        y0 = rects[r, 2]
+        y1 = rects[r, 3]
         if x0 > bx1 or x1 < bx0 or y0 > by1 or y1 < by0:
             continue
         for s in range(sens.shape[0]):
@@ -194,21 +222,27 @@ def _forward_stop(world, x, y, k, t_end):
     return t_stop, t_stop < t_end
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def _backoff_distance(world, x, y, k):
     """How far the back-off drives backwards from (x, y): to the first point past
     the cell boundary with no trigger reading, at most BACKOFF_MAX, and short of
     anything behind the robot."""
+    rects = world.rects
+    near_start = world.near_start
+    near_items = world.near_items
+    near_gap = world.near_gap
     c = cell_of(world, x, y)
     bx = -world.dirs[k, 0]
     by = -world.dirs[k, 1]
     sens = world.sensors[k]
     s_cap = robot.BACKOFF_MAX
-    for n in range(world.near_start[c], world.near_start[c + 1]):
-        r = world.near_items[n]
+    for n in range(near_start[c], near_start[c + 1]):
+        if near_gap[n] > s_cap + robot.BODY_RADIUS:
+            break
+        r = near_items[n]
         contact = disk_contact(
             x, y, bx, by, robot.BODY_RADIUS,
-            world.rects[r, 0], world.rects[r, 1], world.rects[r, 2], world.rects[r, 3],
+            rects[r, 0], rects[r, 1], rects[r, 2], rects[r, 3],
         )  # fmt: skip
         s_cap = min(s_cap, contact - CONTACT_GAP)
     if s_cap <= 0.0:
@@ -220,15 +254,18 @@ def _backoff_distance(world, x, y, k):
     ax1 = max(x, x + s_cap * bx) + REACH
     ay0 = min(y, y + s_cap * by) - REACH
     ay1 = max(y, y + s_cap * by) + REACH
+    reach = s_cap + REACH
     moved = True
     while moved and s_goal < s_cap:
         moved = False
-        for n in range(world.near_start[c], world.near_start[c + 1]):
-            r = world.near_items[n]
-            x0 = world.rects[r, 0]
-            x1 = world.rects[r, 1]
-            y0 = world.rects[r, 2]
-            y1 = world.rects[r, 3]
+        for n in range(near_start[c], near_start[c + 1]):
+            if near_gap[n] > reach:
+                break
+            r = near_items[n]
+            x0 = rects[r, 0]
+            x1 = rects[r, 1]
+            y0 = rects[r, 2]
+            y1 = rects[r, 3]
             if x0 > ax1 or x1 < ax0 or y0 > ay1 or y1 < ay0:
                 continue
             for s in range(sens.shape[0]):
@@ -242,7 +279,7 @@ def _backoff_distance(world, x, y, k):
     return min(s_goal, s_cap)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def step(world, x, y, k, action):
     """Execute one action from pose (x, y, bin k).
 
@@ -263,7 +300,9 @@ def step(world, x, y, k, action):
         x += t * hx
         y += t * hy
         seconds = t / robot.FORWARD_SPEED
-    backed_off = must_back_off or triggered(world, x, y, k)
+    # A forward that did not stop swept [0, t_end] free of trigger readings, so
+    # only a turn needs the check at its final pose.
+    backed_off = must_back_off or (action != FORWARD and triggered(world, x, y, k))
     if backed_off:
         s = _backoff_distance(world, x, y, k)
         x -= s * world.dirs[k, 0]
@@ -279,7 +318,7 @@ def step(world, x, y, k, action):
     return x, y, k, reward, backed_off, seconds, terminal
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, inline="always")
 def random_start(world, rng):
     """A start pose: a random reachable free cell, at its centre, with a random
     heading at its bin centre. Draws two numbers from `rng`."""
@@ -290,7 +329,7 @@ def random_start(world, rng):
     return x, y, k
 
 
-@njit(cache=True, nogil=True)
+@hot_loop
 def random_walk(world, n_actions, rng):
     """Uniformly random actions from random starts, restarting at the goal: the
     benchmark's workload. Returns (goals reached, back-offs, robot seconds)."""

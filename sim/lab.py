@@ -58,7 +58,7 @@ class Lab:
         )  # fmt: skip
         rects = walls + m.obstacles
         rect_array = np.array([(r.x0, r.x1, r.y0, r.y1) for r in rects], dtype=np.float64)
-        near_start, near_items = _near_lists(rect_array, m.cell, nx, ny)
+        near_start, near_items, near_gap = _near_lists(rect_array, m.cell, nx, ny)
         centres_x = (np.arange(nx) + 0.5) * m.cell
         centres_y = (np.arange(ny) + 0.5) * m.cell
         goal = (
@@ -69,7 +69,7 @@ class Lab:
         )
         dirs, sensors = engine.heading_tables()
         world = FastWorld(
-            rect_array, near_start, near_items, goal.ravel().copy(),
+            rect_array, near_start, near_items, near_gap, goal.ravel().copy(),
             np.zeros(0, dtype=np.int64), dirs, sensors, float(m.cell), nx, ny,
         )  # fmt: skip
         free = _free_mask(world, rect_array)
@@ -169,15 +169,20 @@ def _near_lists(rects: np.ndarray, cell: float, nx: int, ny: int):
     """For each cell, the rectangles that a motion starting in it could sense."""
     margin = engine.near_margin(cell)
     items: list[int] = []
+    gaps: list[float] = []
     start = np.zeros(nx * ny + 1, dtype=np.int64)
     for c in range(nx * ny):
         j, i = divmod(c, nx)
-        cx0, cx1 = i * cell - margin, (i + 1) * cell + margin
-        cy0, cy1 = j * cell - margin, (j + 1) * cell + margin
-        hit = (rects[:, 0] <= cx1) & (rects[:, 1] >= cx0) & (rects[:, 2] <= cy1) & (rects[:, 3] >= cy0)
-        items.extend(np.flatnonzero(hit).tolist())
+        # The gap between the cell and each rectangle (0 where they overlap).
+        gx = np.maximum(0.0, np.maximum(rects[:, 0] - (i + 1) * cell, i * cell - rects[:, 1]))
+        gy = np.maximum(0.0, np.maximum(rects[:, 2] - (j + 1) * cell, j * cell - rects[:, 3]))
+        gap = np.hypot(gx, gy)
+        near = np.flatnonzero(gap <= margin)
+        near = near[np.argsort(gap[near], kind="stable")]
+        items.extend(near.tolist())
+        gaps.extend(gap[near].tolist())
         start[c + 1] = len(items)
-    return start, np.array(items, dtype=np.int64)
+    return start, np.array(items, dtype=np.int64), np.array(gaps, dtype=np.float64)
 
 
 def _free_mask(world: FastWorld, rects: np.ndarray) -> np.ndarray:
