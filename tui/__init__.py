@@ -1,0 +1,1 @@
+"""The terminal faces of hfdlab: the command line and the Textual app."""
