@@ -1,0 +1,1 @@
+"""Learning in the lab: Q-learning, HAQL, HfDAQL, heuristics, the teacher, experiments."""

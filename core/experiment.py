@@ -1,0 +1,165 @@
+"""The paper's experiment (SPEC §7): algorithms × sessions × episodes.
+
+Sessions differ by seed only. In one session every algorithm meets the same
+sequence of start poses (one generator, seeded by the session) and the same
+exploration stream; the heuristic of HfDAQL comes from the same demonstrations
+in every session. Sessions run in threads: the compiled loop releases the GIL.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hfdlab.sim.lab import Lab
+from hfdlab.sim.rng import SplitMix64, derive_seed, seed_state
+
+from . import heuristics
+from .demonstrations import Demonstration, teacher_demonstrations
+from .learning import RECORD_FIELDS, run_episodes, run_episodes_reference
+from .params import Params
+
+ALGORITHMS = {"q": "Q-learning", "haql": "HAQL (ad hoc)", "hfdaql": "HfDAQL"}
+ENGINES = ("fast", "reference")
+# Streams of random numbers, each seeded from (seed, session, stream).
+STREAM_STARTS, STREAM_EXPLORE, STREAM_TEACHER = 1, 2, 3
+# Episodes per compiled call: progress and cancellation are checked between calls.
+CHUNK = 25
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """What to run. The defaults are the paper's protocol."""
+
+    algorithms: tuple[str, ...] = ("q", "haql", "hfdaql")
+    episodes: int = 500
+    sessions: int = 10
+    demos: int = 5  # scripted teacher demonstrations, when none are given
+    seed: int = 0
+    engine: str = "fast"
+    params: Params = field(default_factory=Params)
+
+    def check(self) -> None:
+        """Raise ValueError naming the first setting out of range."""
+        unknown = [a for a in self.algorithms if a not in ALGORITHMS]
+        if unknown or not self.algorithms:
+            raise ValueError(
+                f"unknown algorithm {unknown[0]!r}" if unknown else "no algorithm chosen"
+                f" (choose from {', '.join(ALGORITHMS)})"
+            )
+        if len(set(self.algorithms)) != len(self.algorithms):
+            raise ValueError("an algorithm is named twice")
+        if self.engine not in ENGINES:
+            raise ValueError(f"unknown engine {self.engine!r} (choose from {', '.join(ENGINES)})")
+        for name, lo, hi in (("episodes", 1, 1_000_000), ("sessions", 1, 10_000),
+                             ("demos", 0, 10_000)):  # fmt: skip
+            v = getattr(self, name)
+            if not lo <= v <= hi:
+                raise ValueError(f"{name} = {v} must be between {lo:,} and {hi:,}")
+        if not 0 <= self.seed < 2**63:
+            raise ValueError(f"seed = {self.seed} must be between 0 and 2**63 - 1")
+        self.params.check()
+
+
+@dataclass
+class Results:
+    """What a run produced. records[a, s, e] holds RECORD_FIELDS of episode e of
+    session s of algorithm a; paths[(a, s)] the poses (x, y, k) of its first episode."""
+
+    experiment: Experiment
+    records: np.ndarray  # (algorithms, sessions, episodes, 5) float64
+    done: np.ndarray  # (algorithms, sessions) int: episodes completed
+    paths: dict[tuple[int, int], np.ndarray]
+    demonstrations: list[Demonstration]
+    heuristic: np.ndarray | None  # HfDAQL's H, if HfDAQL ran
+    coverage: float | None
+
+    @property
+    def complete(self) -> bool:
+        return bool((self.done == self.experiment.episodes).all())
+
+    def field(self, name: str) -> np.ndarray:
+        """(algorithms, sessions, episodes) of one record field."""
+        return self.records[..., RECORD_FIELDS.index(name)]
+
+
+def heuristic_for(lab: Lab, algorithm: str, params: Params,
+                  demonstrations: Sequence[Demonstration]) -> np.ndarray:  # fmt: skip
+    """H of an algorithm: 0 for Q-learning, ad hoc for HAQL, spread demonstrations for HfDAQL."""
+    if algorithm == "q":
+        return heuristics.zero(lab)
+    if algorithm == "haql":
+        return heuristics.ad_hoc(lab, params.adhoc)
+    pairs = [p for d in demonstrations for p in d.pairs()]
+    return heuristics.spread(lab, pairs, params.eta, params.tau, params.radius)
+
+
+Progress = Callable[[str, int, int], None]  # (algorithm, session, episodes done)
+
+
+def run_experiment(
+    lab: Lab,
+    exp: Experiment,
+    demonstrations: Sequence[Demonstration] | None = None,
+    progress: Progress | None = None,
+    cancel: threading.Event | None = None,
+    workers: int | None = None,
+) -> Results:
+    """Run every (algorithm, session) of `exp`; a set `cancel` stops between chunks
+    of episodes and the results say how far each got."""
+    exp.check()
+    if demonstrations is None:
+        demonstrations = (
+            teacher_demonstrations(lab, exp.demos, derive_seed(exp.seed, STREAM_TEACHER))
+            if "hfdaql" in exp.algorithms else []
+        )  # fmt: skip
+    demonstrations = list(demonstrations)
+    hs = {a: heuristic_for(lab, a, exp.params, demonstrations) for a in exp.algorithms}
+    n_alg = len(exp.algorithms)
+    records = np.zeros((n_alg, exp.sessions, exp.episodes, len(RECORD_FIELDS)))
+    done = np.zeros((n_alg, exp.sessions), dtype=np.int64)
+    paths: dict[tuple[int, int], np.ndarray] = {}
+    cancel = cancel or threading.Event()
+
+    def job(a: int, session: int) -> None:
+        name = exp.algorithms[a]
+        p = exp.params
+        q = np.zeros((lab.n_states, 3))
+        start_seed = derive_seed(exp.seed, session, STREAM_STARTS)
+        explore_seed = derive_seed(exp.seed, session, STREAM_EXPLORE)
+        path = np.zeros((p.max_steps, 3))
+        path_len = np.zeros(1, dtype=np.int64)
+        no_path = np.zeros((0, 3))
+        if exp.engine == "fast":
+            starts, explore = seed_state(start_seed), seed_state(explore_seed)
+            run, world = run_episodes, lab.world
+        else:
+            from hfdlab.sim.reference import ReferenceEngine
+
+            starts, explore = SplitMix64(start_seed), SplitMix64(explore_seed)
+            run, world = run_episodes_reference, ReferenceEngine(lab)
+        for first in range(0, exp.episodes, CHUNK):
+            if cancel.is_set():
+                break
+            n = min(CHUNK, exp.episodes - first)
+            run(world, q, hs[name], p.xi, p.alpha, p.gamma, p.epsilon, p.max_steps, n,
+                starts, explore, records[a, session, first:first + n],
+                path if first == 0 else no_path, path_len)  # fmt: skip
+            done[a, session] = first + n
+            if first == 0:
+                paths[(a, session)] = path[: path_len[0]].copy()
+            if progress is not None:
+                progress(name, session, first + n)
+
+    jobs = [(a, s) for s in range(exp.sessions) for a in range(n_alg)]
+    with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+        for future in [pool.submit(job, a, s) for a, s in jobs]:
+            future.result()
+    h = hs.get("hfdaql")
+    coverage = heuristics.coverage(lab, h) if h is not None else None
+    return Results(exp, records, done, paths, demonstrations, h, coverage)

@@ -1,0 +1,58 @@
+"""The command line as a user meets it: real runs, and one line + exit 2 for mistakes."""
+
+import csv
+
+import pytest
+
+from hfdlab.tui.cli import main
+
+
+def run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_lab_draws_the_map_and_its_facts(capsys):
+    code, out, err = run(capsys, "lab")
+    assert code == 0 and not err
+    assert "502 cells (43.3% of the room" in out
+    assert "G" in out and "▒" in out
+
+
+def test_train_prints_the_summary_and_writes_tidy_csv(capsys, tmp_path):
+    target = tmp_path / "r.csv"
+    code, out, err = run(capsys, "train", "--episodes", "4", "--sessions", "2", "--seed", "3",
+                         "--csv", str(target), "--quiet", "--max-steps", "20000")
+    assert code == 0, err
+    assert "Q-learning" in out and "HAQL (ad hoc)" in out and "HfDAQL" in out
+    assert "Figure 3" in out and "Figure 4" in out
+    rows = list(csv.DictReader(target.open()))
+    assert len(rows) == 3 * 2 * 4
+    assert set(rows[0]) == {"algorithm", "session", "episode", "steps", "return", "backoffs",
+                            "robot_seconds", "truncated"}
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["train", "--episodes", "0"], "episodes = 0"),
+    (["train", "--episodes", "ten"], "invalid int value: 'ten'"),
+    (["train", "--algorithms", "q,sarsa"], "unknown algorithm 'sarsa'"),
+    (["train", "--gamma", "1.5"], "gamma = 1.5 is outside"),
+    (["train", "--engine", "warp"], "invalid choice: 'warp'"),
+    (["train", "--csv", "/no/such/dir/r.csv"], "no such folder /no/such/dir"),
+    (["train", "--map", "/no/such/map.toml"], "/no/such/map.toml: no such map file"),
+    (["--frobnicate"], "unrecognized arguments"),
+])  # fmt: skip
+def test_mistakes_are_one_line_and_exit_2(capsys, argv, words):
+    code, out, err = run(capsys, *argv)
+    assert code == 2
+    assert words in err
+    assert len(err.strip().splitlines()) == 1
+    assert "Traceback" not in err
+
+
+def test_a_broken_map_file_names_itself(capsys, tmp_path):
+    bad = tmp_path / "broken.toml"
+    bad.write_text("width = [")
+    code, _, err = run(capsys, "lab", "--map", str(bad))
+    assert code == 2 and f"{bad}: not valid TOML" in err

@@ -1,0 +1,77 @@
+"""`hfdlab train`'s output: rich progress bars while it runs, then the summary
+table and the paper's figures."""
+
+from __future__ import annotations
+
+import time
+
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+from rich.text import Text
+
+from hfdlab.core import stats
+from hfdlab.core.experiment import ALGORITHMS, Experiment, Results, run_experiment
+from hfdlab.sim.lab import Lab
+
+from .figures import learning_curves, t_statistics
+
+
+def run_with_progress(console: Console, lab: Lab, exp: Experiment, quiet: bool = False) -> Results:
+    if quiet:
+        return run_experiment(lab, exp)
+    columns = (TextColumn("{task.description:<14}"), BarColumn(), MofNCompleteColumn(),
+               TextColumn("episodes"), TimeElapsedColumn())  # fmt: skip
+    with Progress(*columns, console=console, transient=False) as bars:
+        tasks = {a: bars.add_task(ALGORITHMS[a], total=exp.sessions * exp.episodes)
+                 for a in exp.algorithms}  # fmt: skip
+        done: dict[tuple[str, int], int] = {}
+
+        def progress(algorithm: str, session: int, episodes: int) -> None:
+            done[(algorithm, session)] = episodes
+            total = sum(v for (a, _), v in done.items() if a == algorithm)
+            bars.update(tasks[algorithm], completed=total)
+
+        start = time.perf_counter()
+        results = run_experiment(lab, exp, progress=progress)
+    console.print(f"[dim]{exp.sessions} sessions × {exp.episodes} episodes in "
+                  f"{time.perf_counter() - start:.1f} s on the {exp.engine} engine[/]")
+    return results
+
+
+def summary_table(results: Results) -> Table:
+    exp = results.experiment
+    table = Table(title=f"{exp.sessions} sessions × {exp.episodes} episodes, seed {exp.seed}",
+                  title_justify="left")  # fmt: skip
+    for header in ("algorithm", "ep.1 steps", "steps 1-10", "steps last 50",
+                   "ep.1 robot time", "truncated", "coverage"):  # fmt: skip
+        table.add_column(header, justify="left" if header == "algorithm" else "right",
+                         no_wrap=header == "algorithm")  # fmt: skip
+    table.caption = "steps: mean over sessions; robot time: mean of episode 1"
+    for row in stats.summary(results):
+        table.add_row(
+            row.label, f"{row.first_steps:,.0f}", f"{row.early_steps:,.0f}",
+            f"{row.late_steps:,.0f}", stats.format_duration(row.first_seconds),
+            str(row.truncated), "" if row.coverage is None else f"{row.coverage:.0%}",
+        )  # fmt: skip
+    return table
+
+
+def print_results(console: Console, lab: Lab, results: Results, plots: bool = True) -> None:
+    console.print(summary_table(results))
+    if results.demonstrations:
+        lengths = [len(d) for d in results.demonstrations]
+        console.print(f"HfDAQL's heuristic: {len(lengths)} teacher demonstrations of "
+                      f"{', '.join(map(str, lengths))} actions")  # fmt: skip
+    for test in stats.early_tests(results):
+        verdict = "significant" if test.significant else "not significant"
+        console.print(
+            f"first {test.episodes} episodes, {ALGORITHMS[test.algorithm]} vs HfDAQL: "
+            f"t = {test.t:.2f}, p = {test.p:.3g} ({verdict} at 5%)"
+        )
+    if plots:
+        width = max(60, min(console.width, 120))
+        console.print(Text.from_ansi(learning_curves(results, width)))
+        figure = t_statistics(results, width)
+        if figure:
+            console.print(Text.from_ansi(figure))
