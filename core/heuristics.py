@@ -41,7 +41,7 @@ def spread(
     pairs: Iterable[tuple[int, int]],
     eta: float = 10.0,
     tau: float = 0.5,
-    radius: int = 5,
+    radius: int = 4,
 ) -> np.ndarray:
     """HfDAQL's heuristic (Algorithm 2, eq. (5)) from demonstrated (state, action) pairs.
 

@@ -15,7 +15,7 @@ class Params:
     xi: float = 1.0  # weight ξ of the heuristic in eq. (4)
     eta: float = 10.0  # η: the heuristic given to each demonstrated pair
     tau: float = 0.5  # similarity factor τ of eq. (3): σ = τⁿ
-    radius: int = 5  # spreading radius, in cells through free floor (see README)
+    radius: int = 4  # spreading radius, in cells through free floor (see README)
     adhoc: float = 5.0  # HAQL's ad hoc heuristic for FORWARD towards east / south-east
     max_steps: int = 100_000  # an episode is cut (truncated) after this many actions
 
