@@ -1,0 +1,1 @@
+"""Sessions as files: writing, reading, checking and replaying them."""
