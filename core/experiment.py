@@ -25,7 +25,7 @@ from .learning import RECORD_FIELDS, run_episodes, run_episodes_reference
 from .params import Params
 
 ALGORITHMS = {"q": "Q-learning", "haql": "HAQL (ad hoc)", "hfdaql": "HfDAQL"}
-ENGINES = ("fast", "reference")
+ENGINES = ("fast", "reference", "physics")
 # Streams of random numbers, each seeded from (seed, session, stream).
 STREAM_STARTS, STREAM_EXPLORE, STREAM_TEACHER = 1, 2, 3
 # Episodes per compiled call: progress and cancellation are checked between calls.
@@ -99,6 +99,30 @@ def heuristic_for(lab: Lab, algorithm: str, params: Params,
     return heuristics.spread(lab, pairs, params.eta, params.tau, params.radius)
 
 
+class _PhysicsStepper:
+    """The physics engine behind the plain-Python loop's engine interface."""
+
+    def __init__(self, lab: Lab):
+        from hfdlab.sim.physics import PhysicsEngine
+        from hfdlab.sim.reference import ReferenceEngine
+
+        self.lab = lab
+        self.physics = PhysicsEngine(lab)
+        self.random_start = ReferenceEngine(lab).random_start  # the same draws as the others
+
+    def step(self, x: float, y: float, k: int, action: int):
+        self.physics.reset(x, y, k)
+        return tuple(self.physics.step(action))
+
+
+def _interpreted_engine(lab: Lab, name: str):
+    if name == "physics":
+        return _PhysicsStepper(lab)
+    from hfdlab.sim.reference import ReferenceEngine
+
+    return ReferenceEngine(lab)
+
+
 Progress = Callable[[str, int, int], None]  # (algorithm, session, episodes done)
 
 
@@ -139,10 +163,8 @@ def run_experiment(
             starts, explore = seed_state(start_seed), seed_state(explore_seed)
             run, world = run_episodes, lab.world
         else:
-            from hfdlab.sim.reference import ReferenceEngine
-
             starts, explore = SplitMix64(start_seed), SplitMix64(explore_seed)
-            run, world = run_episodes_reference, ReferenceEngine(lab)
+            run, world = run_episodes_reference, _interpreted_engine(lab, exp.engine)
         for first in range(0, exp.episodes, CHUNK):
             if cancel.is_set():
                 break

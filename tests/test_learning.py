@@ -169,6 +169,16 @@ def test_compiled_and_reference_loops_agree_exactly(lab):
     assert r1[:, 0].sum() > 300  # it did run
 
 
+def test_training_on_the_physics_engine_gives_the_fast_engines_results(lab):
+    exp = Experiment(algorithms=("q", "hfdaql"), episodes=2, sessions=1, demos=2,
+                     params=Params(max_steps=250))  # fmt: skip
+    fast = run_experiment(lab, exp)
+    physics = run_experiment(lab, Experiment(**{**exp.__dict__, "engine": "physics"}))
+    exact = [RECORD_FIELDS.index(f) for f in ("steps", "return", "backoffs", "truncated")]
+    assert np.array_equal(fast.records[..., exact], physics.records[..., exact])
+    np.testing.assert_allclose(fast.records[..., 3], physics.records[..., 3], rtol=1e-9)
+
+
 def test_truncated_episodes_are_reported():
     lab = make_lab(ROOM)
     r = run_experiment(lab, Experiment(algorithms=("q",), episodes=3, sessions=1,

@@ -43,12 +43,13 @@ def summary_table(results: Results) -> Table:
     exp = results.experiment
     table = Table(title=f"{exp.sessions} sessions × {exp.episodes} episodes, seed {exp.seed}",
                   title_justify="left")  # fmt: skip
-    for header in ("algorithm", "ep. 1", "1-10", "last 50", "ep. 1 time", "truncated",
-                   "coverage"):  # fmt: skip
+    early, late = min(10, exp.episodes), min(50, exp.episodes)
+    for header in ("algorithm", "ep. 1", f"1-{early}", f"last {late}", "ep. 1 time",
+                   "truncated", "coverage"):  # fmt: skip
         table.add_column(header, justify="left" if header == "algorithm" else "right",
                          no_wrap=True)  # fmt: skip
-    table.caption = ("steps per episode (ep. 1, mean of 1-10, mean of the last 50) and robot "
-                     "time of episode 1, means over sessions")  # fmt: skip
+    table.caption = (f"steps per episode (ep. 1, mean of 1-{early}, mean of the last {late}) "
+                     "and robot time of episode 1, means over sessions")  # fmt: skip
     for row in stats.summary(results):
         table.add_row(
             row.label, f"{row.first_steps:,.0f}", f"{row.early_steps:,.0f}",
