@@ -228,3 +228,18 @@ def test_hfdaql_needs_fewer_steps_than_q_learning_early(lab):
 def test_out_of_range_settings_are_refused(bad):
     with pytest.raises(ValueError):
         Experiment(**bad).check()
+
+
+def test_the_demonstration_study_sets_coverage_beside_count(lab):
+    from hfdlab.core.study import demonstration_study
+
+    study = demonstration_study(lab, range(1, 4), teacher_seeds=2, sessions=2, episodes=3)
+    assert [(r.demos, r.teacher_seed) for r in study.rows] == [
+        (n, t) for n in (1, 2, 3) for t in (0, 1)]  # fmt: skip
+    for t in (0, 1):
+        # n demonstrations are the first n of n + 1: coverage can only grow
+        covs = [r.coverage for r in study.rows if r.teacher_seed == t]
+        assert covs == sorted(covs) and 0 < covs[0] < 1
+    rho, p = study.correlation("coverage")
+    assert -1 <= rho <= 1 and 0 <= p <= 1
+    assert [n for n, _, _ in study.by_count()] == [1, 2, 3]
