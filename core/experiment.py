@@ -156,7 +156,7 @@ def run_experiment(
         q = np.zeros((lab.n_states, 3))
         start_seed = derive_seed(exp.seed, session, STREAM_STARTS)
         explore_seed = derive_seed(exp.seed, session, STREAM_EXPLORE)
-        path = np.zeros((p.max_steps, 3))
+        path = np.zeros((p.max_steps + 1, 3))
         path_len = np.zeros(1, dtype=np.int64)
         no_path = np.zeros((0, 3))
         if exp.engine == "fast":

@@ -55,8 +55,10 @@ def run_episodes(
     """Run `n_episodes` episodes, learning into `q` (in place).
 
     records[e] gets (steps, return, back-offs, robot seconds, truncated) of
-    episode e; path[t] the pose (x, y, k) before action t of the first episode,
-    for as many rows as `path` holds, and path_len[0] how many it used."""
+    episode e; path[t] the pose (x, y, k) before action t of the first episode and
+    one row more for where it ended, for as many rows as `path` holds, and
+    path_len[0] how many it used. (A turn changes k by one and a forward keeps it,
+    so the actions can be read back from the poses.)"""
     for e in range(n_episodes):
         x, y, k = engine.random_start(world, start_rng)
         s = engine.state_index(world, x, y, k)
@@ -84,12 +86,24 @@ def run_episodes(
             total += r
             backoffs += backed
             seconds += dt
+        if e == 0 and steps < path.shape[0]:
+            path[steps, 0] = x
+            path[steps, 1] = y
+            path[steps, 2] = k
+            path_len[0] = steps + 1
         records[e, STEPS] = steps
         records[e, RETURN] = total
         records[e, BACKOFFS] = backoffs
         records[e, SECONDS] = seconds
         records[e, TRUNCATED] = 0.0 if terminal else 1.0
     return n_episodes
+
+
+def path_actions(path) -> list[int]:
+    """The actions of a recorded path, read back from its poses' headings."""
+    turns = {1: 2, engine.HEADINGS - 1: 1}  # +1 bin: TURN_CCW, -1 bin: TURN_CW
+    ks = [int(k) for k in path[:, 2]]
+    return [turns.get((b - a) % engine.HEADINGS, 0) for a, b in zip(ks, ks[1:], strict=False)]
 
 
 def _choose_reference(q, h, xi, s, epsilon, rng: SplitMix64) -> int:
@@ -125,5 +139,8 @@ def run_episodes_reference(
             total += r
             backoffs += backed
             seconds += dt
+        if e == 0 and steps < path.shape[0]:
+            path[steps] = x, y, k
+            path_len[0] = steps + 1
         records[e] = steps, total, backoffs, seconds, 0.0 if terminal else 1.0
     return n_episodes

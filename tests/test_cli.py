@@ -56,3 +56,23 @@ def test_a_broken_map_file_names_itself(capsys, tmp_path):
     bad.write_text("width = [")
     code, _, err = run(capsys, "lab", "--map", str(bad))
     assert code == 2 and f"{bad}: not valid TOML" in err
+
+
+def test_verify_reports_agreement_on_a_map(capsys):
+    code, out, err = run(capsys, "verify", "--samples", "60")
+    assert code == 0, err
+    assert "next state agrees 100.00%" in out and "can be trusted" in out
+
+
+def test_a_session_saved_by_train_can_be_described_and_rerun(capsys, tmp_path):
+    target = tmp_path / "s.hfd"
+    code, _, err = run(capsys, "train", "--episodes", "3", "--sessions", "2", "--quiet",
+                       "--no-plots", "--save", str(target), "--max-steps", "20000")
+    assert code == 0, err
+    code, out, _ = run(capsys, "info", str(target))
+    assert code == 0
+    assert "5 (teacher)" in out and "2 sessions × 3 episodes, seed 0" in out
+    code, out, _ = run(capsys, "rerun", str(target))
+    assert code == 0 and "reproduced" in out and "bit for bit" in out
+    code, _, err = run(capsys, "info", str(tmp_path / "none.hfd"))
+    assert code == 2 and "none.hfd: no such file" in err

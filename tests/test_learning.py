@@ -243,3 +243,21 @@ def test_the_demonstration_study_sets_coverage_beside_count(lab):
     rho, p = study.correlation("coverage")
     assert -1 <= rho <= 1 and 0 <= p <= 1
     assert [n for n, _, _ in study.by_count()] == [1, 2, 3]
+
+
+def test_first_episode_paths_replay_to_the_same_end(lab):
+    """A path holds every pose of the first episode, start to goal; its actions, read
+    back from the headings, drive the fast engine through exactly those poses."""
+    from hfdlab.core.learning import path_actions
+    from hfdlab.sim import engine
+
+    r = run_experiment(lab, SMALL)
+    for a in range(3):
+        path = r.paths[(a, 0)]
+        assert len(path) == r.field("steps")[a, 0, 0] + 1
+        x, y, k = path[0]
+        for n, action in enumerate(path_actions(path)):
+            x, y, k, *_ = engine.step(lab.world, x, y, int(k), action)
+            assert (x, y, k) == tuple(path[n + 1])
+        i, j = lab.cell_of(x, y)
+        assert lab.goal[j, i]

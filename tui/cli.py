@@ -8,7 +8,10 @@ import sys
 
 from rich.console import Console
 
+from hfdlab.saves.container import SessionError
 from hfdlab.sim.maps import MapError
+
+from . import session_commands
 
 console = Console()
 err_console = Console(stderr=True)
@@ -27,12 +30,41 @@ def _add_map(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--map", metavar="FILE", help="a TOML map file (default: the FEI lab)")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="hfdlab", description=__doc__.split("\n")[0])
+def build_parser(train: bool = True) -> argparse.ArgumentParser:
+    """The command line; without `train`, the parser leaves out that command's flags,
+    whose defaults import the learning code (and numba): the app starts faster."""
+    parser = _Parser(prog="hfdlab", description="With no command: open the lab in the "
+                     "terminal (the Textual app). " + __doc__.split("\n")[0])  # fmt: skip
+    parser.add_argument("--map", dest="app_map", metavar="FILE",
+                        help="the app's TOML map file (default: the FEI lab)")
+    parser.add_argument("--seed", dest="app_seed", type=int, default=0,
+                        help="the app's seed for start poses and the teacher (default 0)")
     commands = parser.add_subparsers(dest="command", parser_class=_Parser)
     lab = commands.add_parser("lab", help="draw the lab and its free cells")
     _add_map(lab)
-    _add_train(commands)
+    if train:
+        _add_train(commands)
+    session_commands.add_commands(commands)
+    study = commands.add_parser(
+        "study", help="the demonstration study: quantity against quality (coverage)",
+        description="For 1..N scripted demonstrations and several teacher seeds, train "
+        "HfDAQL for a few episodes and set its early steps beside the number of "
+        "demonstrations and their coverage.",
+    )  # fmt: skip
+    _add_map(study)
+    study.add_argument("--max-demos", type=int, default=10)
+    study.add_argument("--teacher-seeds", type=int, default=5)
+    study.add_argument("--sessions", type=int, default=5)
+    study.add_argument("--episodes", type=int, default=10)
+    study.add_argument("--seed", type=int, default=0)
+    verify = commands.add_parser(
+        "verify", help="check that the fast engine agrees with the physics engine on a map",
+        description="Run the fast and the physics engine from seeded random poses and "
+        "actions, print their agreement and the worst cases; exit 1 below 99%%.",
+    )  # fmt: skip
+    _add_map(verify)
+    verify.add_argument("--samples", type=int, default=2000)
+    verify.add_argument("--seed", type=int, default=0)
     return parser
 
 
@@ -65,6 +97,7 @@ def _add_train(commands) -> None:
     train.add_argument("--max-steps", type=int, default=p.max_steps,
                        help="actions after which an episode is truncated")
     train.add_argument("--csv", metavar="FILE", help="write the tidy per-episode results here")
+    train.add_argument("--save", metavar="FILE", help="save the session (.hfd) here")
     train.add_argument("--engine", choices=ENGINES, default=exp.engine)
     train.add_argument("--no-plots", action="store_true", help="print the table only")
     train.add_argument("--quiet", action="store_true", help="no progress bars")
@@ -103,10 +136,10 @@ def cmd_train(args: argparse.Namespace) -> int:
         exp.check()
     except ValueError as exc:
         raise UsageError(f"hfdlab train: {exc}") from None
-    if args.csv:
-        folder = Path(args.csv).parent
-        if not folder.is_dir():
-            raise UsageError(f"hfdlab train: --csv {args.csv}: no such folder {folder}")
+    for flag, target in (("--csv", args.csv), ("--save", args.save)):
+        if target and not Path(target).parent.is_dir():
+            raise UsageError(f"hfdlab train: {flag} {target}: no such folder "
+                             f"{Path(target).parent}")  # fmt: skip
     lab = Lab.load(args.map)
     results = run_with_progress(console, lab, exp, quiet=args.quiet)
     print_results(console, lab, results, plots=not args.no_plots)
@@ -118,20 +151,106 @@ def cmd_train(args: argparse.Namespace) -> int:
         except OSError as exc:
             raise UsageError(f"hfdlab train: --csv {args.csv}: {exc.strerror}") from None
         console.print(f"wrote {args.csv}")
+    if args.save:
+        from hfdlab.saves.session import Session, save_session
+
+        try:
+            save_session(args.save, Session.from_results(lab, results))
+        except OSError as exc:
+            raise UsageError(f"hfdlab train: --save {args.save}: {exc.strerror}") from None
+        console.print(f"saved the session to {args.save}")
     return 0
 
 
-COMMANDS = {"lab": cmd_lab, "train": cmd_train}
+def cmd_app(args: argparse.Namespace, launched: float) -> int:
+    """The Textual app. The map file is read and checked here, so that a bad file is
+    one line before the screen changes; the rest of the lab is prepared in the app."""
+    from hfdlab.sim.maps import load_map
+
+    from .app import HfdLabApp
+
+    app = HfdLabApp(load_map(args.app_map), seed=args.app_seed, launched=launched)
+    app.run()
+    if app.error:
+        raise MapError(app.error)
+    return app.return_code or 0
+
+
+VERIFY_THRESHOLD = 0.99
+
+
+def cmd_study(args: argparse.Namespace) -> int:
+    from rich.table import Table
+
+    from hfdlab.core.study import demonstration_study
+    from hfdlab.sim.lab import Lab
+
+    for flag, value, hi in (("--max-demos", args.max_demos, 100),
+                            ("--teacher-seeds", args.teacher_seeds, 1000),
+                            ("--sessions", args.sessions, 1000),
+                            ("--episodes", args.episodes, 10_000)):  # fmt: skip
+        if not 1 <= value <= hi:
+            raise UsageError(f"hfdlab study: {flag} {value} must be between 1 and {hi:,}")
+    lab = Lab.load(args.map)
+    with console.status("demonstrating and training..."):
+        study = demonstration_study(lab, range(1, args.max_demos + 1), args.teacher_seeds,
+                                    args.sessions, args.episodes, args.seed)  # fmt: skip
+    table = Table(title=f"HfDAQL's first {args.episodes} episodes, {args.sessions} sessions, "
+                  f"{args.teacher_seeds} teacher seeds per row", title_justify="left")
+    for header in ("demonstrations", "mean coverage", "mean steps per episode"):
+        table.add_column(header, justify="right")
+    for n, cov, steps in study.by_count():
+        table.add_row(str(n), f"{cov:.0%}", f"{steps:,.0f}")
+    console.print(table)
+    for against, label in (("coverage", "quality (coverage)"), ("demos", "quantity")):
+        rho, p = study.correlation(against)
+        console.print(f"early steps against {label}: Spearman ρ = {rho:+.2f} (p = {p:.2g})")
+    return 0
+
+
+def cmd_verify(args: argparse.Namespace) -> int:
+    from hfdlab.sim.conformance import compare
+    from hfdlab.sim.lab import Lab
+
+    if not 1 <= args.samples <= 10_000_000:
+        raise UsageError(f"hfdlab verify: --samples {args.samples} must be at least 1")
+    lab = Lab.load(args.map)
+    with console.status(f"comparing the engines on {args.samples:,} samples..."):
+        report = compare(lab, args.samples, args.seed)
+    console.print(report.summary(), highlight=False)
+    if report.agreement < VERIFY_THRESHOLD:
+        console.print(f"[bold red]the fast engine agrees on only {report.agreement:.2%} "
+                      f"(below {VERIFY_THRESHOLD:.0%}): do not trust it on this map[/]")
+        return 1
+    console.print(f"[bold green]the fast engine agrees on {report.agreement:.2%}: it can be "
+                  "trusted on this map[/]")  # fmt: skip
+    return 0
+
+
+COMMANDS = {
+    "lab": cmd_lab,
+    "verify": cmd_verify,
+    "study": cmd_study,
+    "train": cmd_train,
+    "info": lambda args: session_commands.cmd_info(args, console),
+    "rerun": lambda args: session_commands.cmd_rerun(args, console),
+}
 
 
 def main(argv: list[str] | None = None) -> int:
+    import time
+
+    launched = time.perf_counter()
     try:
-        args = build_parser().parse_args(argv)
-        command = args.command or "lab"
+        argv = sys.argv[1:] if argv is None else list(argv)
+        full = "train" in argv or "-h" in argv or "--help" in argv
+        args = build_parser(train=full).parse_args(argv)
         if args.command is None:
-            args.map = None
-        return COMMANDS[command](args)
-    except (UsageError, MapError) as exc:
+            return cmd_app(args, launched)
+        if getattr(args, "map", None) is None:
+            args.map = args.app_map  # hfdlab --map FILE lab
+        return COMMANDS[args.command](args)
+    except (UsageError, MapError, SessionError) as exc:
         err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
         return 2
     except KeyboardInterrupt:

@@ -1,17 +1,18 @@
-"""`hfdlab info FILE` and `hfdlab rerun FILE`: saved sessions on the command line."""
+"""`hfdlab info FILE` and `hfdlab rerun FILE`: saved sessions on the command line.
+
+Registering the commands imports nothing heavy (the app's first frame waits for
+this module); the commands import what they need when they run."""
 
 from __future__ import annotations
 
 import argparse
+from typing import TYPE_CHECKING
 
 from rich.console import Console
 from rich.table import Table
 
-from hfdlab.core import stats
-from hfdlab.core.experiment import ALGORITHMS
-from hfdlab.saves.session import Session, load_session
-
-from .train_view import summary_table
+if TYPE_CHECKING:
+    from hfdlab.saves.session import Session
 
 
 def add_commands(commands) -> None:
@@ -24,6 +25,8 @@ def add_commands(commands) -> None:
 
 
 def describe(session: Session) -> Table:
+    from hfdlab.core.experiment import ALGORITHMS
+
     lab, exp = session.lab, session.experiment
     p = exp.params
     table = Table.grid(padding=(0, 2))
@@ -51,6 +54,12 @@ def describe(session: Session) -> Table:
 
 
 def cmd_info(args: argparse.Namespace, console: Console) -> int:
+    from hfdlab.core import stats
+    from hfdlab.core.experiment import ALGORITHMS
+    from hfdlab.saves.session import load_session
+
+    from .train_view import summary_table
+
     session = load_session(args.file)
     console.print(describe(session))
     if session.results is not None:
@@ -65,6 +74,7 @@ def cmd_info(args: argparse.Namespace, console: Console) -> int:
 
 def cmd_rerun(args: argparse.Namespace, console: Console) -> int:
     from hfdlab.saves.rerun import rerun
+    from hfdlab.saves.session import load_session
 
     session = load_session(args.file)
     if session.results is None:

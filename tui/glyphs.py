@@ -1,0 +1,104 @@
+"""What the map's cells look like: glyph first, colour second, so that the map reads
+under NO_COLOR=1 and over a 16-colour SSH session. Every style is built once here.
+
+A cell is two characters wide, so that a 25 cm cell looks square in a terminal.
+"""
+
+from __future__ import annotations
+
+import math
+
+from rich.style import Style
+
+from hfdlab.sim.maps import Map
+
+CELL_WIDTH = 2  # characters per map cell
+
+# Base layer: the room. Kinds are those of Lab.cell_kinds plus the floor's three.
+ROOM = {
+    "wall": ("██", Style(color="bright_white")),
+    "desk": ("▒▒", Style(color="yellow")),
+    "locker": ("▓▓", Style(color="magenta")),
+    "obstacle": ("▒▒", Style(color="white")),
+    "goal": ("░░", Style(color="bright_green", bold=True)),
+    "free": ("· ", Style(color="blue")),
+    "cut off": ("~ ", Style(color="red")),
+    "floor": ("  ", Style()),
+}
+LEGEND_KINDS = ("wall", "desk", "locker", "goal", "free", "cut off")
+
+# The robot: one arrow for each 45° (16 headings share 8 arrows; the status panel
+# gives the exact degrees), drawn in the half of its cell that holds its centre.
+ARROWS = "→↗↑↖←↙↓↘"
+ROBOT = Style(color="black", bgcolor="bright_white", bold=True)
+ROBOT_FLASH = Style(color="bright_white", bgcolor="red", bold=True)
+
+# Sonar rays: a line glyph along the ray's direction, a cross where it hits.
+RAY_GLYPHS = ("──", "╱╱", "││", "╲╲")
+RAY = Style(color="cyan")
+RAY_HIT = ("××", Style(color="bright_red", bold=True))
+
+# Demonstration trails: the one being recorded, and the recorded ones, whose colour
+# cycles with their number.
+TRAIL_CURRENT = ("•", Style(color="bright_white", bold=True))
+TRAIL_GLYPH = "∘"
+TRAIL_COLOURS = ("bright_cyan", "bright_magenta", "bright_green", "orange1", "bright_blue",
+                 "bright_red")  # fmt: skip
+TRAIL_STYLES = tuple(Style(color=c) for c in TRAIL_COLOURS)
+
+# The heat map of H: bucket b holds η/2^(b+1) ≤ H < η/2^b, the top bucket H ≥ η (a
+# demonstrated pair). With the paper's τ = 0.5 a bucket is one step of spreading.
+HEAT_GLYPHS = ("..", "::", "--", "==", "++", "**", "##")  # lowest to highest
+HEAT_COLOURS = ("#30123b", "#4145ab", "#2db5e8", "#3dfa8a", "#c3f034", "#fca50a", "#e4460a")
+HEAT_FOREGROUND = ("white", "white", "black", "black", "black", "black", "white")
+HEAT_STYLES = tuple(
+    Style(color=fg, bgcolor=bg) for fg, bg in zip(HEAT_FOREGROUND, HEAT_COLOURS, strict=True)
+)
+HEAT_LEVELS = len(HEAT_GLYPHS)
+
+
+def heat_bucket(value: float, eta: float) -> int:
+    """The heat-map bucket of a heuristic value: -1 for none, 0 … HEAT_LEVELS-1."""
+    if not value > 0.0 or not eta > 0.0:
+        return -1
+    if value >= eta:
+        return HEAT_LEVELS - 1
+    halvings = math.ceil(math.log2(eta / value)) - 1  # value in [η/2^(h+1), η/2^h)
+    return max(HEAT_LEVELS - 2 - halvings, 0)
+
+
+def heat_floor(bucket: int, eta: float) -> float:
+    """The least value of a bucket (the lowest bucket takes anything above 0)."""
+    if bucket <= 0:
+        return 0.0
+    return eta / 2 ** (HEAT_LEVELS - 1 - bucket)
+
+
+def arrow(theta: float) -> str:
+    """The arrow of the 45° sector holding θ (radians)."""
+    return ARROWS[math.floor(math.degrees(theta) / 45.0 + 0.5) % len(ARROWS)]
+
+
+def ray_glyph(dx: float, dy: float) -> str:
+    """The line glyph nearest to a ray's direction."""
+    sector = math.floor(math.degrees(math.atan2(dy, dx)) / 45.0 + 0.5) % 4
+    return RAY_GLYPHS[sector]
+
+
+def room_kinds(room: Map) -> list[list[str]]:
+    """Per row j, per column i: the kind of the obstacle holding the cell's centre, "goal"
+    or "" (floor). The same answer as Lab.cell_kinds, from the map file alone, so that
+    the first frame can draw the room before the lab's compiled engine is ready."""
+    nx, ny, cell = room.columns, room.rows, room.cell
+    kinds = [["" for _ in range(nx)] for _ in range(ny)]
+    for j in range(ny):
+        for i in range(nx):
+            x, y = (i + 0.5) * cell, (j + 0.5) * cell
+            for rect in room.obstacles:
+                if rect.contains(x, y):
+                    kinds[j][i] = rect.kind or "obstacle"
+                    break
+            else:
+                if room.goal.contains(x, y):
+                    kinds[j][i] = "goal"
+    return kinds

@@ -1,0 +1,43 @@
+"""The help screen: every key the app knows, with its alternates."""
+
+from __future__ import annotations
+
+from rich.table import Table
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import VerticalScroll
+from textual.screen import ModalScreen
+from textual.widgets import Static
+
+ABOUT = (
+    "Drive the Pioneer to the goal (lower right) to record a demonstration; each key "
+    "press is one action. HfDAQL spreads the demonstrated (state, action) pairs over "
+    "the map as the heuristic H; the heat map shows it."
+)
+
+
+class HelpScreen(ModalScreen[None]):
+    """Lists (keys, what they do) rows given by the app."""
+
+    BINDINGS = [
+        Binding("escape,question_mark,f1,q", "dismiss", "close help"),
+    ]
+
+    def __init__(self, rows: list[tuple[str, str]]):
+        super().__init__()
+        self.rows = rows
+
+    def compose(self) -> ComposeResult:
+        table = Table(box=None, padding=(0, 2), show_header=True, header_style="bold")
+        table.add_column("keys", no_wrap=True, style="bold cyan")
+        table.add_column("what they do")
+        for keys, description in self.rows:
+            table.add_row(keys, description)
+        with VerticalScroll(id="help-body"):
+            yield Static(ABOUT, id="help-about")
+            yield Static(table)
+            yield Static("Click a free cell of the map to start a demonstration there. "
+                         "Esc, ? or F1 closes this screen.", id="help-foot")
+
+    def action_dismiss(self) -> None:  # type: ignore[override]
+        self.dismiss(None)

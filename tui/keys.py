@@ -1,0 +1,66 @@
+"""Every key of the app: the bindings (with their alternates) and what the help
+screen says about them."""
+
+from __future__ import annotations
+
+from textual.binding import Binding
+
+TEACHER_DEMOS = 5  # the paper's number of demonstrations
+DRIVE = Binding.Group("drive", compact=True)
+
+BINDINGS = [
+    Binding("up,w,k", "drive('forward')", "forward", key_display="↑", group=DRIVE),
+    Binding("left,a,h", "drive('ccw')", "turn ccw", key_display="←", group=DRIVE),
+    Binding("right,d,l", "drive('cw')", "turn cw", key_display="→", group=DRIVE),
+    Binding("n", "new", "new demo"),
+    Binding("x", "discard", "discard", show=False),
+    Binding("t", "teacher", "teacher"),
+    Binding("m", "demonstrations", "demos", show=False),
+    Binding("o", "overlay", "heat map"),
+    Binding("comma,less_than_sign", "heading(-1)", "heat: previous heading", show=False),
+    Binding("full_stop,greater_than_sign", "heading(1)", "heat: next heading", show=False),
+    Binding("1", "param('tau', -1)", "τ down", show=False),
+    Binding("2", "param('tau', 1)", "τ up", show=False),
+    Binding("3", "param('eta', -1)", "η down", show=False),
+    Binding("4", "param('eta', 1)", "η up", show=False),
+    Binding("5", "param('radius', -1)", "radius down", show=False),
+    Binding("6", "param('radius', 1)", "radius up", show=False),
+    Binding("s", "sonar", "sonar"),
+    Binding("p", "trails", "trails", show=False),
+    Binding("minus,underscore", "speed(-1)", "slower", show=False),
+    Binding("plus,equals_sign", "speed(1)", "faster", show=False),
+    Binding("question_mark,f1", "help", "help", key_display="?"),
+    Binding("ctrl+q", "quit", "quit", key_display="^q"),
+]
+
+KEY_NAMES = {"up": "↑", "left": "←", "right": "→", "down": "↓", "question_mark": "?",
+             "plus": "+", "minus": "-", "equals_sign": "=", "underscore": "_", "comma": ",",
+             "full_stop": ".", "less_than_sign": "<", "greater_than_sign": ">",
+             "delete": "Del", "escape": "Esc", "f1": "F1"}  # fmt: skip
+
+LONG = {
+    "drive('forward')": "FORWARD: drive until the cell changes",
+    "drive('ccw')": "TURN_CCW: turn 22.5° counter-clockwise",
+    "drive('cw')": "TURN_CW: turn 22.5° clockwise",
+    "new": "new demonstration from a random start pose",
+    "discard": "discard the demonstration under way (back to its start)",
+    "teacher": f"load the scripted teacher's {TEACHER_DEMOS} demonstrations",
+    "demonstrations": "list recorded demonstrations (delete one there)",
+    "overlay": "show / hide the heat map of the heuristic H",
+    "sonar": "show / hide the 16 sonar rays",
+    "trails": "show / hide the recorded demonstrations' trails",
+    "speed(-1)": "slower animation (0.5× … 32× robot time)",
+    "speed(1)": "faster animation",
+    "help": "this screen",
+    "quit": "quit",
+}
+
+
+def key_rows() -> list[tuple[str, str]]:
+    """(keys, what they do) for every binding, for the help screen."""
+    rows = []
+    for binding in BINDINGS:
+        keys = " ".join(KEY_NAMES.get(k, k) for k in binding.key.split(","))
+        rows.append((keys, LONG.get(binding.action, binding.description)))
+    rows.append(("click", "start a demonstration from the free cell clicked"))
+    return rows
