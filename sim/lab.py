@@ -140,20 +140,8 @@ class Lab:
         return self.state(i, j, heading_bin(theta))
 
     def cell_kinds(self) -> list[list[str]]:
-        """Per row j, per column i: the kind of the obstacle holding the cell's centre
-        ("wall", "desk", "locker", or the map's own label), "goal", or "" for floor."""
-        kinds = [["" for _ in range(self.nx)] for _ in range(self.ny)]
-        for j in range(self.ny):
-            for i in range(self.nx):
-                x, y = self.centre(i, j)
-                for rect in self.map.obstacles:
-                    if rect.contains(x, y):
-                        kinds[j][i] = rect.kind or "obstacle"
-                        break
-                else:
-                    if self.goal[j, i]:
-                        kinds[j][i] = "goal"
-        return kinds
+        """See :meth:`Map.cell_kinds`."""
+        return self.map.cell_kinds()
 
     def free_distances(self, sources: list[tuple[int, int]], limit: int) -> np.ndarray:
         """Steps from the nearest source cell to every free cell, moving through free

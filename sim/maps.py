@@ -61,6 +61,22 @@ class Map:
     def rows(self) -> int:
         return round(self.height / self.cell)
 
+    def cell_kinds(self) -> list[list[str]]:
+        """Per row j, per column i: the kind of the obstacle holding the cell's centre
+        ("wall", "desk", "locker", or the map's own label), "goal", or "" for floor."""
+        kinds = [["" for _ in range(self.columns)] for _ in range(self.rows)]
+        for j in range(self.rows):
+            for i in range(self.columns):
+                x, y = (i + 0.5) * self.cell, (j + 0.5) * self.cell
+                for rect in self.obstacles:
+                    if rect.contains(x, y):
+                        kinds[j][i] = rect.kind or "obstacle"
+                        break
+                else:
+                    if self.goal.contains(x, y):
+                        kinds[j][i] = "goal"
+        return kinds
+
     def to_toml(self) -> str:
         """The map as a TOML file that :func:`parse_map` reads back to an equal map."""
         lines = [

@@ -10,11 +10,9 @@ import math
 
 from rich.style import Style
 
-from hfdlab.sim.maps import Map
-
 CELL_WIDTH = 2  # characters per map cell
 
-# Base layer: the room. Kinds are those of Lab.cell_kinds plus the floor's three.
+# Base layer: the room. Kinds are those of Map.cell_kinds plus the floor's three.
 ROOM = {
     "wall": ("██", Style(color="bright_white")),
     "desk": ("▒▒", Style(color="yellow")),
@@ -83,22 +81,3 @@ def ray_glyph(dx: float, dy: float) -> str:
     """The line glyph nearest to a ray's direction."""
     sector = math.floor(math.degrees(math.atan2(dy, dx)) / 45.0 + 0.5) % 4
     return RAY_GLYPHS[sector]
-
-
-def room_kinds(room: Map) -> list[list[str]]:
-    """Per row j, per column i: the kind of the obstacle holding the cell's centre, "goal"
-    or "" (floor). The same answer as Lab.cell_kinds, from the map file alone, so that
-    the first frame can draw the room before the lab's compiled engine is ready."""
-    nx, ny, cell = room.columns, room.rows, room.cell
-    kinds = [["" for _ in range(nx)] for _ in range(ny)]
-    for j in range(ny):
-        for i in range(nx):
-            x, y = (i + 0.5) * cell, (j + 0.5) * cell
-            for rect in room.obstacles:
-                if rect.contains(x, y):
-                    kinds[j][i] = rect.kind or "obstacle"
-                    break
-            else:
-                if room.goal.contains(x, y):
-                    kinds[j][i] = "goal"
-    return kinds

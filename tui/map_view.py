@@ -59,7 +59,7 @@ class LabMap(ScrollView, can_focus=False):
         super().__init__(**kwargs)
         self.room = room
         self.nx, self.ny, self.cell = room.columns, room.rows, room.cell
-        self._kinds = glyphs.room_kinds(room)
+        self._kinds = room.cell_kinds()
         self._free: np.ndarray | None = None  # (ny, nx) bool, once the lab is ready
         self._reachable: np.ndarray | None = None
         self._robot: Robot | None = None
