@@ -318,6 +318,31 @@ def step(world, x, y, k, action):
     return x, y, k, reward, backed_off, seconds, terminal
 
 
+@njit(cache=True, nogil=True)
+def free_cells(world):
+    """(ny, nx) bool: cells where the robot, centred in the cell, fits and triggers no
+    back-off whatever its heading."""
+    free = np.zeros((world.ny, world.nx), dtype=np.bool_)
+    rects = world.rects
+    for j in range(world.ny):
+        for i in range(world.nx):
+            x = (i + 0.5) * world.cell
+            y = (j + 0.5) * world.cell
+            ok = True
+            for r in range(rects.shape[0]):
+                contact = disk_contact(x, y, 1.0, 0.0, robot.BODY_RADIUS,
+                                       rects[r, 0], rects[r, 1], rects[r, 2], rects[r, 3])
+                if contact <= 0.0:
+                    ok = False
+                    break
+            k = 0
+            while ok and k < HEADINGS:
+                ok = not triggered(world, x, y, k)
+                k += 1
+            free[j, i] = ok
+    return free
+
+
 @njit(cache=True, nogil=True, inline="always")
 def random_start(world, rng):
     """A start pose: a random reachable free cell, at its centre, with a random

@@ -17,9 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from . import engine, robot
+from . import engine
 from .engine import HEADINGS, FastWorld
-from .geometry import disk_contact
 from .maps import Map, MapError, Rect, load_map
 
 WALL_THICKNESS = 1.0
@@ -72,7 +71,7 @@ class Lab:
             rect_array, near_start, near_items, near_gap, goal.ravel().copy(),
             np.zeros(0, dtype=np.int64), dirs, sensors, float(m.cell), nx, ny,
         )  # fmt: skip
-        free = _free_mask(world, rect_array)
+        free = engine.free_cells(world)
         if not free.any():
             raise MapError(f"{m.source}: no free cell: the robot fits nowhere in this room")
         free_goal = free & goal
@@ -187,16 +186,6 @@ def _near_lists(rects: np.ndarray, cell: float, nx: int, ny: int):
         gaps.extend(gap[near].tolist())
         start[c + 1] = len(items)
     return start, np.array(items, dtype=np.int64), np.array(gaps, dtype=np.float64)
-
-
-def _free_mask(world: FastWorld, rects: np.ndarray) -> np.ndarray:
-    free = np.zeros((world.ny, world.nx), dtype=bool)
-    for j in range(world.ny):
-        for i in range(world.nx):
-            x, y = (i + 0.5) * world.cell, (j + 0.5) * world.cell
-            fits = all(disk_contact(x, y, 1.0, 0.0, robot.BODY_RADIUS, *r) > 0.0 for r in rects)
-            free[j, i] = fits and not any(engine.triggered(world, x, y, k) for k in range(HEADINGS))
-    return free
 
 
 def _free_neighbours(free: np.ndarray, i: int, j: int):
