@@ -29,7 +29,10 @@ ENGINES = ("fast", "reference", "physics")
 # Streams of random numbers, each seeded from (seed, session, stream).
 STREAM_STARTS, STREAM_EXPLORE, STREAM_TEACHER = 1, 2, 3
 # Episodes per compiled call: progress and cancellation are checked between calls.
+# Fewer when episodes may be long, so that a stop takes effect within about a
+# second (2.5 million actions at over 10 million a second).
 CHUNK = 25
+CHUNK_ACTIONS = 2_500_000
 
 
 @dataclass(frozen=True)
@@ -165,10 +168,11 @@ def run_experiment(
         else:
             starts, explore = SplitMix64(start_seed), SplitMix64(explore_seed)
             run, world = run_episodes_reference, _interpreted_engine(lab, exp.engine)
-        for first in range(0, exp.episodes, CHUNK):
+        chunk = max(1, min(CHUNK, CHUNK_ACTIONS // p.max_steps))
+        for first in range(0, exp.episodes, chunk):
             if cancel.is_set():
                 break
-            n = min(CHUNK, exp.episodes - first)
+            n = min(chunk, exp.episodes - first)
             run(world, q, hs[name], p.xi, p.alpha, p.gamma, p.epsilon, p.max_steps, n,
                 starts, explore, records[a, session, first:first + n],
                 path if first == 0 else no_path, path_len)  # fmt: skip

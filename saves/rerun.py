@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass
 
 import numpy as np
@@ -20,11 +21,15 @@ class Reproduction:
     differences: tuple[str, ...]
 
 
-def rerun(session: Session, progress: Progress | None = None) -> Reproduction:
+def rerun(session: Session, progress: Progress | None = None,
+          cancel: threading.Event | None = None) -> Reproduction:  # fmt: skip
+    """Run the session's experiment again on its lab and demonstrations and compare the
+    outcome with the saved results; a set `cancel` stops it early (then it differs)."""
     if session.results is None:
         raise ValueError("this session holds no results to reproduce")
     saved = session.results
-    again = run_experiment(session.lab, session.experiment, session.demonstrations, progress)
+    again = run_experiment(session.lab, session.experiment, session.demonstrations, progress,
+                           cancel)  # fmt: skip
     diffs = []
     if not np.array_equal(again.records, saved.records):
         cells = int((again.records != saved.records).sum())

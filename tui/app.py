@@ -18,6 +18,7 @@ import numpy as np
 from textual import events, work
 from textual.app import App, ComposeResult
 from textual.containers import Container, Vertical, VerticalScroll
+from textual.screen import ModalScreen
 from textual.widgets import Footer, Header, RichLog
 
 from hfdlab.core.params import Params
@@ -27,14 +28,27 @@ from hfdlab.sim.robot import Action
 from . import keys
 from . import teleop as teleop_mod
 from .demos import DemosScreen
+from .dialogs import ConfirmScreen, PathScreen
 from .help import HelpScreen
 from .legend import Legend
 from .map_view import LabMap, Robot
-from .messages import DeleteDemonstration, HeuristicReady, LabFailed, LabReady, TeacherReady
+from .messages import (
+    DeleteDemonstration,
+    HeuristicReady,
+    LabFailed,
+    LabReady,
+    SessionFailed,
+    SessionOpened,
+    SessionSaved,
+    TeacherReady,
+)
+from .replay_screen import ReplayScreen
 from .status import StatusInfo, StatusPanel
 
 if TYPE_CHECKING:
     from hfdlab.core.demonstrations import Demonstration, Recorder
+    from hfdlab.core.experiment import Experiment, Results
+    from hfdlab.saves.session import Session
     from hfdlab.sim.lab import Lab
     from hfdlab.sim.physics import Frame, Outcome, PhysicsEngine
 
@@ -44,6 +58,8 @@ STREAM_STARTS = 7  # derive_seed(seed, STREAM_STARTS, n): the app's n-th random 
 WIDE = (110, 36)
 TAU_STEP, ETA_STEP = 0.05, 1.0
 ACTIONS = {"forward": Action.FORWARD, "ccw": Action.TURN_CCW, "cw": Action.TURN_CW}
+DEFAULT_SESSION = "session.hfd"  # what ctrl+s offers first, in the current folder
+SUFFIX = ".hfd"
 
 
 @dataclass
@@ -72,9 +88,13 @@ class HfdLabApp(App[None]):
         start: tuple[float, float, int] | None = None,
         speed: float = teleop_mod.DEFAULT_SPEED,
         launched: float | None = None,
+        session: Session | None = None,
+        session_path: str | Path | None = None,
     ):
         """`room` is the map to open (or the lab itself, ready made); `start` the pose
-        (x, y, heading bin) of the first demonstration, else a seeded random one."""
+        (x, y, heading bin) of the first demonstration, else a seeded random one. A
+        `session` (loaded from `session_path`) is adopted once the lab is ready and
+        opens in replay mode; pass its lab as `lab`."""
         super().__init__()
         if room is None and lab is None:
             raise ValueError("HfdLabApp needs a map or a lab")
@@ -110,6 +130,14 @@ class HfdLabApp(App[None]):
         self._frame: Frame | None = None  # the latest pose shown while moving
         self._readings: np.ndarray | None = None
         self._key_time: float | None = None
+        # Saved sessions: the results and greedy run that a save writes (the training
+        # screen sets them), the file last saved or opened, the protocol it held.
+        self.results: Results | None = None
+        self.greedy: np.ndarray | None = None  # (n, 3) poses x, y, k
+        self.session_path: Path | None = Path(session_path) if session_path else None
+        self.saved_experiment: Experiment | None = None
+        self.session_busy = False  # saving or opening in a worker
+        self._opening = session
 
     # -- layout -------------------------------------------------------------------------
 
@@ -188,6 +216,11 @@ class HfdLabApp(App[None]):
         self._log(f"lab ready: {free} free cells, "
                   f"{len(self.lab.world.start_cells)} start cells. Drive with ↑ ← →, "
                   f"? for every key.")  # fmt: skip
+        if self._opening is not None:
+            session, self._opening = self._opening, None
+            self.adopt_session(session, self.session_path)
+            self.open_replay(session, self.session_path)
+            return
         if self._first_start is not None:
             self.start_demonstration(*self._first_start)
         else:
@@ -497,6 +530,32 @@ class HfdLabApp(App[None]):
     def action_help(self) -> None:
         self.push_screen(HelpScreen(self.key_rows()))
 
+    # -- training (tui/training_screen.py): one screen, kept while the app runs ----------------
+
+    def action_training(self) -> None:
+        from .training_screen import TrainingScreen  # imports the learning code
+
+        # Installed, so that going back to the lab keeps it (and a training running).
+        screen = getattr(self, "_training", None)
+        if screen is not None and screen.lab is not self.lab:  # a session brought another map
+            self.uninstall_screen(screen)
+            screen = None
+        if screen is None:
+            screen = self._training = TrainingScreen(self.lab, self.params)
+            self.install_screen(screen, "training")
+        screen.take_lab([r.demonstration for r in self.demonstrations], self.params,
+                        self.results)  # fmt: skip
+        self.push_screen(screen)
+
+    def on_training_screen_results_ready(self, message) -> None:
+        self.results = message.results
+        self.greedy = None  # a greedy run belongs to the results it was run on
+        self._log(f"training {'stopped' if not message.results.complete else 'finished'}: "
+                  f"the results are the session's (ctrl+s saves them)")  # fmt: skip
+
+    def on_policy_view_greedy_ran(self, message) -> None:
+        self.greedy = message.poses
+
     def key_rows(self) -> list[tuple[str, str]]:
         return keys.key_rows()
 
@@ -504,6 +563,8 @@ class HfdLabApp(App[None]):
         """Keys that make no sense now are greyed out in the footer and do nothing."""
         if action == "quit":
             return True
+        if action in ("save_session", "open_session"):
+            return self._session_keys(action)
         if len(self.screen_stack) > 1:  # help or the list is open: it has the keys
             return False
         if action == "help":
@@ -533,6 +594,194 @@ class HfdLabApp(App[None]):
         return (step < 0 and self.teleop.speed > speeds[0]) or (
             step > 0 and self.teleop.speed < speeds[-1]
         )
+
+    # -- saved sessions: ctrl+s saves, ctrl+o opens ------------------------------------------
+
+    def current_session(self) -> tuple[Session, str]:
+        """The session as it stands, and a note on what the file will hold: the lab, the
+        recorded demonstrations (with results: those the results were trained on, so that
+        a re-run reproduces them), the results and the greedy run, if any."""
+        from hfdlab.core.experiment import Experiment
+        from hfdlab.saves.session import Session
+
+        demos = [r.demonstration for r in self.demonstrations]
+        if self.results is not None:
+            trained = list(self.results.demonstrations)
+            note = ""
+            if not _same_demonstrations(trained, demos):
+                note = (f"it holds the {len(trained)} demonstrations the results were trained "
+                        f"on, not the {len(demos)} in the lab now")  # fmt: skip
+            exp = self.results.experiment
+            return Session(self.lab, exp, trained, self.results, self.greedy), note
+        exp = replace(self.saved_experiment or Experiment(), seed=self.seed, params=self.params)
+        return Session(self.lab, exp, demos, None, self.greedy), ""
+
+    def action_save_session(self) -> None:
+        default = str(self.session_path or DEFAULT_SESSION)
+        hint = "The lab, the demonstrations and any results; a .hfd file."
+        self.push_screen(PathScreen("Save the session to", default, hint), self._save_to)
+
+    def _save_to(self, answer: str | None) -> None:
+        if answer is None:
+            return
+        path = Path(answer).expanduser()
+        if not path.suffix:
+            path = path.with_suffix(SUFFIX)
+        if path.is_dir():
+            self._session_failed(f"{path}: is a folder, not a file", "save")
+        elif not (path.parent if str(path.parent) else Path(".")).is_dir():
+            self._session_failed(f"{path}: no such folder {path.parent}", "save")
+        elif path.exists():
+            question = f"{path} exists. Overwrite it?"
+            self.push_screen(ConfirmScreen(question, "overwrite", "keep it"),
+                             lambda yes: self._save(path) if yes else None)  # fmt: skip
+        else:
+            self._save(path)
+
+    def _save(self, path: Path) -> None:
+        session, note = self.current_session()
+        try:
+            session.experiment.check()
+        except ValueError as exc:
+            self._session_failed(f"{path}: cannot save this session ({exc})", "save")
+            return
+        self.session_busy = True
+        self.refresh_bindings()
+        self._write_session(session, path, note)
+
+    @work(thread=True, exclusive=True, group="session")
+    def _write_session(self, session: Session, path: Path, note: str) -> None:
+        from hfdlab.saves.session import save_session
+
+        started = time.perf_counter()
+        try:
+            save_session(path, session)
+        except OSError as exc:
+            self.post_message(SessionFailed(f"{path}: cannot write ({exc.strerror or exc})",
+                                            "save"))  # fmt: skip
+            return
+        self.post_message(SessionSaved(path, path.stat().st_size,
+                                       time.perf_counter() - started, note))  # fmt: skip
+
+    def on_session_saved(self, message: SessionSaved) -> None:
+        self.session_busy = False
+        self.session_path = message.path
+        what = f"{len(self.demonstrations)} demonstrations" if not self.results else "results"
+        line = (f"saved the session to {message.path} ({message.size / 1e6:.2f} MB, "
+                f"{message.seconds:.2f} s)")  # fmt: skip
+        self._log(line + (f"; {message.note}" if message.note else ""))
+        self.notify(f"{message.path.name}: {what} saved" + (f"; {message.note}"
+                    if message.note else ""), title="saved")  # fmt: skip
+        self.refresh_bindings()
+
+    def action_open_session(self) -> None:
+        default = str(self.session_path or DEFAULT_SESSION)
+        hint = "A .hfd file: it replaces the session in the lab (save it first)."
+        self.push_screen(PathScreen("Open a session file", default, hint), self._open_from)
+
+    def _open_from(self, answer: str | None) -> None:
+        if answer is None:
+            return
+        path = Path(answer).expanduser()
+        self.session_busy = True
+        self.refresh_bindings()
+        self._log(f"opening {path} …")
+        self._read_session(path)
+
+    @work(thread=True, exclusive=True, group="session")
+    def _read_session(self, path: Path) -> None:
+        from hfdlab.saves.container import SessionError
+        from hfdlab.saves.session import load_session
+
+        started = time.perf_counter()
+        try:
+            session = load_session(path)
+        except SessionError as exc:
+            self.post_message(SessionFailed(str(exc), "open"))
+            return
+        except Exception as exc:  # a hole in the checks: say so, and lose nothing
+            self.post_message(SessionFailed(f"{path}: cannot be read ({type(exc).__name__}: "
+                                            f"{exc})", "open"))  # fmt: skip
+            return
+        self.post_message(SessionOpened(session, path, time.perf_counter() - started))
+
+    def on_session_opened(self, message: SessionOpened) -> None:
+        self.session_busy = False
+        self.adopt_session(message.session, message.path)
+        self._log(f"opened {message.path} in {message.seconds:.2f} s")
+        self.open_replay(message.session, message.path)
+
+    def on_session_failed(self, message: SessionFailed) -> None:
+        self._session_failed(message.error, message.doing)
+
+    def _session_failed(self, error: str, doing: str) -> None:
+        """One line, as a notification and in the log; the session in the app is as it was."""
+        self.session_busy = False
+        title = "cannot save" if doing == "save" else "cannot open"
+        self.notify(error, title=title, severity="error", timeout=10)
+        self._log(f"{title}: {error}")
+        self.refresh_bindings()
+
+    def adopt_session(self, session: Session, path: Path | None = None) -> None:
+        """Make a session the app's own: its lab, demonstrations, parameters, seed, results
+        and greedy run replace what the app held."""
+        from hfdlab.sim.physics import PhysicsEngine
+
+        self.teleop.stop()
+        self._timer.pause()
+        # The same room keeps the app's lab (and the training screen made for it).
+        if session.lab.map.to_toml() != self.lab.map.to_toml():
+            self.lab, self.room = session.lab, session.lab.map
+            self.physics = PhysicsEngine(self.lab)
+            self.teleop = teleop_mod.Teleop(self.physics, self.teleop.speed)
+            self.map.show_room(self.room)
+            self.map.show_lab(self.lab.free, self.lab.reachable)
+            self.sub_title = self.room.name
+        exp = session.experiment
+        self.params, self.seed, self.saved_experiment = exp.params, exp.seed, exp
+        self.results, self.greedy = session.results, session.greedy
+        self.demonstrations = [Recorded(n, d) for n, d in enumerate(session.demonstrations, 1)]
+        self.recorder, self.number, self.starts = None, 0, 0
+        self.h, self.coverage = None, None
+        self.session_path = path
+        results = "with results" if session.results is not None else "without results"
+        self._log(f"session {path.name if path else ''}: {self.room.name}, "
+                  f"{len(self.demonstrations)} demonstrations, {results}")  # fmt: skip
+        self.start_demonstration(*self._random_start())
+        self._trails_changed()
+        self._show_heat()
+        self._recompute_heuristic()
+        self._refresh()
+
+    def open_replay(self, session: Session, path: Path | None = None) -> None:
+        """Replay mode on `session` (in place of a replay already open)."""
+        screen = ReplayScreen(session, path, self.teleop.speed)
+        if not screen.tracks and session.results is None:
+            self.notify("the session holds no demonstrations, episodes or results to replay",
+                        title="opened")  # fmt: skip
+            return
+        if isinstance(self.screen, ReplayScreen):
+            self.pop_screen()
+        self.push_screen(screen)
+
+    def _session_keys(self, action: str) -> bool | None:
+        """ctrl+s and ctrl+o work in the lab and in replay mode; ctrl+s also on the other
+        full screens (training, once it is not running), never under a dialog."""
+        top = self.screen
+        if isinstance(top, ModalScreen):
+            return False
+        if not (top is self.screen_stack[0] or isinstance(top, ReplayScreen)):
+            if action == "open_session":
+                return False  # the screen would keep working on the old lab
+            if getattr(top, "running", False):
+                return None
+        if not self.ready or self.session_busy or self.teacher_loading:
+            return None
+        if action == "open_session" and any(
+            w.group == "training" and w.is_running for w in self.workers
+        ):
+            return None  # its results would land in the session opened
+        return True
 
     # -- the panel and the log ------------------------------------------------------------------
 
@@ -581,3 +830,9 @@ class HfdLabApp(App[None]):
             and not self.teacher_loading
         )
 
+
+def _same_demonstrations(a: list[Demonstration], b: list[Demonstration]) -> bool:
+    return len(a) == len(b) and all(
+        np.array_equal(x.states, y.states) and np.array_equal(x.actions, y.actions)
+        and np.array_equal(x.poses, y.poses) for x, y in zip(a, b, strict=True)
+    )  # fmt: skip

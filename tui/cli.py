@@ -176,6 +176,38 @@ def cmd_app(args: argparse.Namespace, launched: float) -> int:
     return app.return_code or 0
 
 
+def cmd_replay(args: argparse.Namespace, launched: float) -> int:
+    """The app in replay mode on a saved session. The file is read and checked here, so
+    that a bad one is one line before the screen changes."""
+    from hfdlab.saves.session import load_session
+
+    from .app import HfdLabApp
+
+    session = load_session(args.file)
+    app = HfdLabApp(lab=session.lab, seed=session.experiment.seed, launched=launched,
+                    session=session, session_path=args.file)  # fmt: skip
+    app.run()
+    return app.return_code or 0
+
+
+def _session_file_as_command(argv: list[str]) -> list[str]:
+    """`hfdlab [flags] FILE.hfd` means `hfdlab [flags] replay FILE.hfd`."""
+    takes_value = {"--map", "--seed"}
+    n = 0
+    while n < len(argv):
+        word = argv[n]
+        if word in takes_value:
+            n += 2
+            continue
+        if word.startswith("-"):
+            n += 1
+            continue
+        if word.endswith(".hfd") and word not in COMMANDS:
+            return [*argv[:n], "replay", *argv[n:]]
+        return argv
+    return argv
+
+
 VERIFY_THRESHOLD = 0.99
 
 
@@ -235,6 +267,8 @@ COMMANDS = {
     "info": lambda args: session_commands.cmd_info(args, console),
     "rerun": lambda args: session_commands.cmd_rerun(args, console),
 }
+# Commands that open the app, given when the program started (for its timings).
+APP_COMMANDS = {"replay": cmd_replay}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -243,10 +277,13 @@ def main(argv: list[str] | None = None) -> int:
     launched = time.perf_counter()
     try:
         argv = sys.argv[1:] if argv is None else list(argv)
+        argv = _session_file_as_command(argv)
         full = "train" in argv or "-h" in argv or "--help" in argv
         args = build_parser(train=full).parse_args(argv)
         if args.command is None:
             return cmd_app(args, launched)
+        if args.command in APP_COMMANDS:
+            return APP_COMMANDS[args.command](args, launched)
         if getattr(args, "map", None) is None:
             args.map = args.app_map  # hfdlab --map FILE lab
         return COMMANDS[args.command](args)

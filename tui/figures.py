@@ -1,4 +1,5 @@
-"""The paper's figures as plotext text, for the command line."""
+"""The paper's figures as plotext plots: drawn on plotext itself for the command line,
+or on a textual-plotext widget's `plt` in the app (the same calls, the same figure)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,19 @@ from hfdlab.core import stats
 from hfdlab.core.experiment import ALGORITHMS, Results
 
 COLORS = {"q": "red", "haql": "orange", "hfdaql": "green"}
+# Fine braille lines in colour; without colour (NO_COLOR) HfDAQL's line is drawn in
+# half blocks, so that every algorithm has a marker of its own.
+MARKERS = {"q": "braille", "haql": "dot", "hfdaql": "braille"}
+NO_COLOR_MARKERS = {"q": "braille", "haql": "dot", "hfdaql": "hd"}
+
+
+def markers() -> dict[str, str]:
+    return NO_COLOR_MARKERS if os.environ.get("NO_COLOR") else MARKERS
+SPREADS = ("mean", "band", "sessions")  # Figure 3: the mean only, min–max, every session
+# A terminal plot is at most a few hundred dots wide: longer lines are thinned to this
+# many points, keeping each stretch's least and greatest value, so the plot looks the
+# same and draws in milliseconds.
+MAX_POINTS = 800
 
 
 def _start(title: str, width: int, height: int) -> None:
@@ -21,31 +35,105 @@ def _start(title: str, width: int, height: int) -> None:
         plt.theme("clear")
 
 
+def _episode_ticks(p, episodes: int) -> None:
+    """Whole episode numbers on the x axis: 1 and round numbers up to the last."""
+    step = max(1, int(10 ** np.floor(np.log10(max(episodes, 1)))))
+    if episodes / step < 3:
+        step = max(1, step // 2)
+    ticks = [1, *range(step, episodes + 1, step)] if episodes > 1 else [1]
+    p.xticks(sorted(set(ticks)))
+
+
+def thinned(y: np.ndarray, max_points: int = MAX_POINTS) -> tuple[list[float], list[float]]:
+    """(x, y) of a per-episode line (episodes from 1) with at most `max_points` points:
+    every stretch of episodes is drawn by its least and greatest value, in order."""
+    n = len(y)
+    x = np.arange(1, n + 1, dtype=np.float64)
+    if n <= max_points:
+        return x.tolist(), np.asarray(y, dtype=np.float64).tolist()
+    edges = np.linspace(0, n, max_points // 2 + 1).astype(np.int64)
+    xs, ys = [], []
+    for lo, hi in zip(edges[:-1], edges[1:], strict=True):
+        part = y[lo:hi]
+        first, last = int(np.argmin(part)), int(np.argmax(part))
+        for k in sorted((first, last)) if first != last else (first,):
+            xs.append(float(x[lo + k]))
+            ys.append(float(part[k]))
+    return xs, ys
+
+
+def plot_learning_curves(p, results: Results, spread: str = "mean") -> dict[str, np.ndarray]:
+    """Figure 3 on `p` (plotext or a PlotextPlot's plt): the mean steps per episode over
+    sessions, log y; with `spread` "band" also the least and the most steps over
+    sessions, with "sessions" every session. Returns the mean curves drawn."""
+    steps = results.field("steps")
+    curves = stats.mean_curve(results)
+    drawn = {}
+    for a, name in enumerate(results.experiment.algorithms):
+        style = {"color": COLORS[name], "marker": markers()[name]}
+        lines = []
+        if spread == "sessions":
+            lines = list(steps[a])
+        elif spread == "band":
+            lines = [steps[a].min(axis=0), steps[a].max(axis=0)]
+        for line in lines:
+            p.plot(*thinned(np.maximum(line, 1)), marker="dot", color=COLORS[name])
+        p.plot(*thinned(np.maximum(curves[a], 1)), label=ALGORITHMS[name], **style)
+        drawn[name] = curves[a]
+    p.yscale("log")
+    _log_ticks(p, [v for name in drawn for v in (drawn[name].min(), drawn[name].max())])
+    p.xlabel("episode")
+    _episode_ticks(p, curves.shape[1])
+    return drawn
+
+
+def _log_ticks(p, values: list[float]) -> None:
+    """1, 2, 5 × powers of ten on a log axis, within the range of `values`."""
+    lo, hi = max(min(values, default=1.0), 1.0), max(max(values, default=10.0), 1.0)
+    ticks = [m * 10**e for e in range(int(np.floor(np.log10(lo))), int(np.log10(hi)) + 1)
+             for m in (1, 2, 5) if lo <= m * 10**e <= hi]  # fmt: skip
+    if len(ticks) > 6:
+        ticks = [t for t in ticks if str(t)[0] == "1"]
+    if len(ticks) >= 2:
+        p.yticks(ticks, [f"{t:,}" for t in ticks])
+
+
+def plot_t_statistics(p, results: Results) -> tuple[dict[str, np.ndarray], float] | None:
+    """Figure 4 on `p`: the per-episode t of each algorithm against HfDAQL, with the
+    two-sided 5% critical value (and its negative). Returns the curves and the value,
+    or None when there is nothing to test (no HfDAQL, or one session)."""
+    curves = stats.t_curves(results)
+    if not curves:
+        return None
+    crit = stats.critical_t(results.experiment.sessions)
+    # NaN where both groups are constant and equal (drawn as 0); ±inf where they are
+    # constant and differ (drawn at the largest finite |t|).
+    finite = np.concatenate([t[np.isfinite(t)] for t in curves.values()])
+    cap = max(float(np.abs(finite).max()) if finite.size else 0.0, crit)
+    for name, t in curves.items():
+        y = np.nan_to_num(t, nan=0.0, posinf=cap, neginf=-cap)
+        p.plot(*thinned(y), label=f"{ALGORITHMS[name]} vs HfDAQL", color=COLORS[name],
+               marker=markers()[name])  # fmt: skip
+    p.hline(crit, "blue")
+    p.hline(-crit, "blue")
+    p.xlabel("episode")
+    _episode_ticks(p, results.experiment.episodes)
+    return curves, crit
+
+
 def learning_curves(results: Results, width: int = 100, height: int = 22) -> str:
     """Figure 3: mean steps per episode over sessions, log y."""
     _start("Figure 3 - mean steps per episode (log scale)", width, height)
-    curves = stats.mean_curve(results)
-    x = np.arange(1, curves.shape[1] + 1)
-    for a, name in enumerate(results.experiment.algorithms):
-        plt.plot(x.tolist(), np.maximum(curves[a], 1).tolist(), label=ALGORITHMS[name],
-                 color=COLORS[name])  # fmt: skip
-    plt.yscale("log")
-    plt.xlabel("episode")
+    plot_learning_curves(plt, results)
     return plt.build()
 
 
 def t_statistics(results: Results, width: int = 100, height: int = 18) -> str | None:
     """Figure 4: per-episode t of each algorithm against HfDAQL and the 5% line."""
-    curves = stats.t_curves(results)
-    if not curves:
+    if not stats.t_curves(results):
         return None
     crit = stats.critical_t(results.experiment.sessions)
     _start(f"Figure 4 - Student's t against HfDAQL (5% critical value {crit:.2f})", width,
            height)  # fmt: skip
-    x = np.arange(1, results.experiment.episodes + 1).tolist()
-    for name, t in curves.items():
-        plt.plot(x, np.nan_to_num(t, nan=0.0).tolist(), label=f"{ALGORITHMS[name]} vs HfDAQL",
-                 color=COLORS[name])  # fmt: skip
-    plt.hline(crit, "blue")
-    plt.xlabel("episode")
+    plot_t_statistics(plt, results)
     return plt.build()

@@ -54,6 +54,11 @@ HEAT_STYLES = tuple(
 )
 HEAT_LEVELS = len(HEAT_GLYPHS)
 
+# The greedy policy at one heading: FORWARD is the heading's arrow, the turns are
+# circle arrows (TURN_CW ↻, TURN_CCW ↺); drawn in the first half of the cell.
+POLICY_TURNS = {1: "↻", 2: "↺"}
+POLICY = Style(bold=True)
+
 
 def heat_bucket(value: float, eta: float) -> int:
     """The heat-map bucket of a heuristic value: -1 for none, 0 … HEAT_LEVELS-1."""

@@ -12,8 +12,12 @@ from textual.widgets import Static
 ABOUT = (
     "Drive the Pioneer to the goal (lower right) to record a demonstration; each key "
     "press is one action. HfDAQL spreads the demonstrated (state, action) pairs over "
-    "the map as the heuristic H; the heat map shows it."
+    "the map as the heuristic H; the heat map shows it. The walkthrough: the lab, "
+    "demonstrations (keys or t), the heuristic (o), then T or F5 for training, whose "
+    "results follow there."
 )
+FOOT = ("Click a free cell of the map to start a demonstration there. Esc, ? or F1 closes "
+        "this screen.")
 
 
 class HelpScreen(ModalScreen[None]):
@@ -23,9 +27,10 @@ class HelpScreen(ModalScreen[None]):
         Binding("escape,question_mark,f1,q", "dismiss", "close help"),
     ]
 
-    def __init__(self, rows: list[tuple[str, str]]):
+    def __init__(self, rows: list[tuple[str, str]], about: str = ABOUT, foot: str = FOOT):
         super().__init__()
         self.rows = rows
+        self.about, self.foot = about, foot
 
     def compose(self) -> ComposeResult:
         table = Table(box=None, padding=(0, 2), show_header=True, header_style="bold")
@@ -34,10 +39,9 @@ class HelpScreen(ModalScreen[None]):
         for keys, description in self.rows:
             table.add_row(keys, description)
         with VerticalScroll(id="help-body"):
-            yield Static(ABOUT, id="help-about")
+            yield Static(self.about, id="help-about")
             yield Static(table)
-            yield Static("Click a free cell of the map to start a demonstration there. "
-                         "Esc, ? or F1 closes this screen.", id="help-foot")
+            yield Static(self.foot, id="help-foot")
 
     def action_dismiss(self) -> None:  # type: ignore[override]
         self.dismiss(None)

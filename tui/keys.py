@@ -29,14 +29,20 @@ BINDINGS = [
     Binding("p", "trails", "trails", show=False),
     Binding("minus,underscore", "speed(-1)", "slower", show=False),
     Binding("plus,equals_sign", "speed(1)", "faster", show=False),
+    Binding("T,f5", "training", "train", key_display="T"),
     Binding("question_mark,f1", "help", "help", key_display="?"),
+    # after help: in an 80-column footer, help stays in view
+    Binding("ctrl+s,f2", "save_session", "save", key_display="^s"),
+    Binding("ctrl+o,f3", "open_session", "open", key_display="^o"),
     Binding("ctrl+q", "quit", "quit", key_display="^q"),
 ]
 
 KEY_NAMES = {"up": "↑", "left": "←", "right": "→", "down": "↓", "question_mark": "?",
              "plus": "+", "minus": "-", "equals_sign": "=", "underscore": "_", "comma": ",",
              "full_stop": ".", "less_than_sign": "<", "greater_than_sign": ">",
-             "delete": "Del", "escape": "Esc", "f1": "F1"}  # fmt: skip
+             "delete": "Del", "escape": "Esc", "f1": "F1", "f2": "F2", "f5": "F5", "f3": "F3",
+             "right_square_bracket": "]", "left_square_bracket": "[",
+             "backspace": "Backspace"}  # fmt: skip
 
 LONG = {
     "drive('forward')": "FORWARD: drive until the cell changes",
@@ -51,6 +57,9 @@ LONG = {
     "trails": "show / hide the recorded demonstrations' trails",
     "speed(-1)": "slower animation (0.5× … 32× robot time)",
     "speed(1)": "faster animation",
+    "save_session": "save the session (lab, demonstrations, results) to a .hfd file",
+    "open_session": "open a saved session (.hfd) and replay it",
+    "training": "training: Q-learning, HAQL and HfDAQL, their curves, t tests and policy",
     "help": "this screen",
     "quit": "quit",
 }

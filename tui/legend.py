@@ -10,7 +10,7 @@ from . import glyphs
 
 
 def _number(v: float) -> str:
-    return f"{v:.3g}"
+    return f"{v:,.0f}" if v >= 100 else f"{v:.3g}"
 
 
 class Legend(Static):
@@ -18,11 +18,12 @@ class Legend(Static):
 
     eta = reactive(10.0, layout=True)
     heat = reactive("", layout=True)  # what the heat map shows; "" when it is off
+    symbol = reactive("H", layout=True)  # the quantity the heat map shows: H, V, visits
 
     def render(self) -> Text:
         text = Text(no_wrap=False)
         if self.heat:
-            text.append("H ", style="bold")
+            text.append(f"{self.symbol} ", style="bold")
             for b in range(glyphs.HEAT_LEVELS - 1, -1, -1):
                 floor = glyphs.heat_floor(b, self.eta)
                 label = f"≥{_number(floor)}" if b else ">0"

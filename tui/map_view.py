@@ -2,7 +2,8 @@
 characters per cell; only the cells that change are re-rendered and refreshed.
 
 Layers, top first: the robot, sonar rays, the trail being recorded, recorded
-trails, the heat map of H, the room. The app sets them (attributes down); a click
+trails, marks (one glyph a cell: the greedy policy's arrows), the heat map (of H,
+of V or of visits), the room. The app sets them (attributes down); a click
 on a cell is posted up as :class:`LabMap.CellClicked`.
 """
 
@@ -67,6 +68,7 @@ class LabMap(ScrollView, can_focus=False):
         self._rays: dict[Cell, tuple[str, Style]] = {}
         self._trail: set[Cell] = set()
         self._trails: dict[Cell, int] = {}  # cell -> index of the latest trail through it
+        self._marks: dict[Cell, tuple[str, Style]] = {}
         self._heat: np.ndarray | None = None  # (ny, nx) bucket, -1 where H = 0
         self.heat_values: np.ndarray | None = None  # (ny, nx) the values shown
         self._strips: dict[int, Strip] = {}  # grid row j -> its rendered strip
@@ -74,6 +76,20 @@ class LabMap(ScrollView, can_focus=False):
         self.virtual_size = Size(self.nx * CELL_WIDTH, self.ny)
 
     # -- what the app sets ------------------------------------------------------------
+
+    def show_room(self, room: Map) -> None:
+        """Another room (a session opened on another map): every layer is cleared until
+        it is set again."""
+        self.room = room
+        self.nx, self.ny, self.cell = room.columns, room.rows, room.cell
+        self._kinds = room.cell_kinds()
+        self._free = self._reachable = None
+        self._robot, self._robot_cell = None, None
+        self._rays, self._trail, self._trails, self._marks = {}, set(), {}, {}
+        self._heat, self.heat_values = None, None
+        self.virtual_size = Size(self.nx * CELL_WIDTH, self.ny)
+        self._strips.clear()
+        self.refresh(layout=True)
 
     def show_lab(self, free: np.ndarray, reachable: np.ndarray) -> None:
         """The free cells (where the robot fits) and those from which the goal is reached."""
@@ -125,6 +141,14 @@ class LabMap(ScrollView, can_focus=False):
                 cells[c] = n
         old = self._trails
         self._trails = cells
+        self._touch({c for c in old.keys() | cells.keys() if old.get(c) != cells.get(c)})
+
+    def show_marks(self, marks: dict[Cell, tuple[str, Style]] | None) -> None:
+        """One glyph (and its style) in the first half of each of these cells, such as
+        the greedy policy's arrows; None hides them."""
+        cells = dict(marks or {})
+        old = self._marks
+        self._marks = cells
         self._touch({c for c in old.keys() | cells.keys() if old.get(c) != cells.get(c)})
 
     def show_heat(self, values: np.ndarray | None, eta: float) -> None:
@@ -183,6 +207,9 @@ class LabMap(ScrollView, can_focus=False):
             text, style = glyphs.HEAT_GLYPHS[b], glyphs.HEAT_STYLES[b]
             heat_style = style
         chars = [(text[0], style), (text[1], style)]
+        mark = self._marks.get((i, j))
+        if mark is not None:
+            chars[0] = (mark[0], _over(mark[1], heat_style))
         ray = self._rays.get((i, j))
         trail = None
         if (i, j) in self._trail:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -11,6 +12,7 @@ from textual.message import Message
 if TYPE_CHECKING:  # the lab needs numba; this module must stay light to import
     from hfdlab.core.demonstrations import Demonstration
     from hfdlab.core.params import Params
+    from hfdlab.saves.session import Session
     from hfdlab.sim.lab import Lab
     from hfdlab.sim.physics import PhysicsEngine
 
@@ -57,3 +59,30 @@ class DeleteDemonstration(Message):
     """The user asked to delete the recorded demonstration with this number."""
 
     number: int
+
+
+@dataclass
+class SessionSaved(Message):
+    """A session was written to `path` (`size` bytes) in `seconds`."""
+
+    path: Path
+    size: int
+    seconds: float
+    note: str = ""  # anything the user should know about what the file holds
+
+
+@dataclass
+class SessionOpened(Message):
+    """A session file was read and checked (in `seconds`); nothing has changed yet."""
+
+    session: Session
+    path: Path
+    seconds: float
+
+
+@dataclass
+class SessionFailed(Message):
+    """Saving or opening a session failed; `error` is one line naming the file."""
+
+    error: str
+    doing: str  # "save" | "open"

@@ -1,4 +1,5 @@
-"""`hfdlab info FILE` and `hfdlab rerun FILE`: saved sessions on the command line.
+"""`hfdlab info FILE`, `hfdlab rerun FILE` and `hfdlab replay FILE`: saved sessions on
+the command line (replay opens the app; see :func:`hfdlab.tui.cli.cmd_replay`).
 
 Registering the commands imports nothing heavy (the app's first frame waits for
 this module); the commands import what they need when they run."""
@@ -22,6 +23,12 @@ def add_commands(commands) -> None:
         "rerun", help="repeat a saved session's experiment and check it reproduces bit for bit"
     )
     again.add_argument("file", metavar="FILE")
+    replay = commands.add_parser(
+        "replay", help="open a saved session (.hfd) in the app, in replay mode",
+        description="Step through the session's demonstrations and first episodes, "
+        "re-animated by the physics engine, with its results; `hfdlab FILE.hfd` does the same.",
+    )  # fmt: skip
+    replay.add_argument("file", metavar="FILE")
 
 
 def describe(session: Session) -> Table:

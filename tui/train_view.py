@@ -39,23 +39,35 @@ def run_with_progress(console: Console, lab: Lab, exp: Experiment, quiet: bool =
     return results
 
 
+def summary_cells(results: Results) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
+    """The summary's column headers and rows, as text: what `hfdlab train` prints and
+    the app shows."""
+    exp = results.experiment
+    early, late = min(10, exp.episodes), min(50, exp.episodes)
+    headers = ("algorithm", "ep. 1", f"1-{early}", f"last {late}", "ep. 1 time", "truncated",
+               "coverage")  # fmt: skip
+    rows = [
+        (row.label, f"{row.first_steps:,.0f}", f"{row.early_steps:,.0f}",
+         f"{row.late_steps:,.0f}", stats.format_duration(row.first_seconds),
+         str(row.truncated), "" if row.coverage is None else f"{row.coverage:.0%}")
+        for row in stats.summary(results)
+    ]  # fmt: skip
+    return headers, rows
+
+
 def summary_table(results: Results) -> Table:
     exp = results.experiment
     table = Table(title=f"{exp.sessions} sessions × {exp.episodes} episodes, seed {exp.seed}",
                   title_justify="left")  # fmt: skip
     early, late = min(10, exp.episodes), min(50, exp.episodes)
-    for header in ("algorithm", "ep. 1", f"1-{early}", f"last {late}", "ep. 1 time",
-                   "truncated", "coverage"):  # fmt: skip
+    headers, rows = summary_cells(results)
+    for header in headers:
         table.add_column(header, justify="left" if header == "algorithm" else "right",
                          no_wrap=True)  # fmt: skip
     table.caption = (f"steps per episode (ep. 1, mean of 1-{early}, mean of the last {late}) "
                      "and robot time of episode 1, means over sessions")  # fmt: skip
-    for row in stats.summary(results):
-        table.add_row(
-            row.label, f"{row.first_steps:,.0f}", f"{row.early_steps:,.0f}",
-            f"{row.late_steps:,.0f}", stats.format_duration(row.first_seconds),
-            str(row.truncated), "" if row.coverage is None else f"{row.coverage:.0%}",
-        )  # fmt: skip
+    for row in rows:
+        table.add_row(*row)
     return table
 
 

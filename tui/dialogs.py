@@ -1,0 +1,62 @@
+"""Small modal dialogs: a file path to save to or open, and a yes/no question."""
+
+from __future__ import annotations
+
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Vertical
+from textual.screen import ModalScreen
+from textual.widgets import Input, Static
+
+
+class PathScreen(ModalScreen[str | None]):
+    """Asks for a file path; dismisses with the path typed, or None when cancelled."""
+
+    BINDINGS = [Binding("escape", "cancel", "cancel")]
+
+    def __init__(self, title: str, default: str, hint: str = ""):
+        super().__init__()
+        self.title_text = title
+        self.default = default
+        self.hint = hint
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="dialog-body"):
+            yield Static(self.title_text, id="dialog-title")
+            yield Input(value=self.default, id="dialog-input")
+            foot = "Enter: OK · Esc: cancel"
+            yield Static(f"{self.hint}\n{foot}" if self.hint else foot, id="dialog-foot")
+
+    def on_mount(self) -> None:
+        self.query_one(Input).focus()
+
+    def on_input_submitted(self, event: Input.Submitted) -> None:
+        event.stop()
+        path = event.value.strip()
+        if path:
+            self.dismiss(path)
+
+    def action_cancel(self) -> None:
+        self.dismiss(None)
+
+
+class ConfirmScreen(ModalScreen[bool]):
+    """A yes/no question: y is yes, n or Esc is no (Enter alone never says yes)."""
+
+    BINDINGS = [
+        Binding("y", "answer(True)", "yes"),
+        Binding("n,escape", "answer(False)", "no"),
+    ]
+
+    def __init__(self, question: str, yes: str = "yes", no: str = "no"):
+        super().__init__()
+        self.question = question
+        self.yes, self.no = yes, no
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="dialog-body"):
+            yield Static(self.question, id="dialog-title")
+            yield Static(f"y: {self.yes} · n / Esc: {self.no}", id="dialog-foot")
+
+    def action_answer(self, yes: bool) -> None:
+        self.dismiss(yes)

@@ -1,0 +1,305 @@
+"""The trained robot on the map: the greedy policy of one algorithm in one session at
+one heading (an arrow or a turn per cell), V = max Q as a heat map beneath, and the
+greedy robot running an episode on the physics engine.
+
+The host gives the results (`show_results`) and forwards the keys; the widget learns
+the Q table it needs in a worker (tui/policy.py), runs the greedy episode in another,
+animates it on the clock, and posts GreedyRan up with the episode's poses.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+import threading
+import time
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+from rich.text import Text
+from textual import work
+from textual.app import ComposeResult
+from textual.containers import Vertical
+from textual.message import Message
+from textual.widgets import Static
+
+from hfdlab.core.experiment import ALGORITHMS, Results
+from hfdlab.sim.lab import Lab
+from hfdlab.sim.rng import derive_seed
+
+from . import glyphs, policy
+from .legend import Legend
+from .map_view import LabMap, Robot
+
+if TYPE_CHECKING:
+    from hfdlab.sim.physics import PhysicsEngine
+
+MODES = ("policy and V", "policy", "V")
+GREEDY_SPEED = 8.0  # the greedy episode plays at 8 × robot time
+FPS = 30
+STREAM_GREEDY = 11  # derive_seed(seed, STREAM_GREEDY, n, part): the n-th greedy episode
+
+Key = tuple[int, int, int]  # (id of the results, algorithm, session)
+
+
+class PolicyView(Vertical):
+    """A map with the greedy policy and V of one (algorithm, session) of a Results."""
+
+    @dataclass
+    class GreedyRan(Message):
+        """The greedy episode just computed: its poses (n, 3: x, y, k), for the app."""
+
+        poses: np.ndarray
+
+    @dataclass
+    class Learned(Message, bubble=False):
+        key: Key
+        learned: policy.Learned
+
+    @dataclass
+    class GreedyReady(Message, bubble=False):
+        key: Key
+        learned: policy.Learned
+        run: policy.GreedyRun
+
+    def __init__(self, lab: Lab, **kwargs):
+        super().__init__(**kwargs)
+        self.lab = lab
+        self.results: Results | None = None
+        self.visible = False  # the host says when the tab is on view: Q is learned then
+        self.algorithm, self.session, self.heading, self.mode = 0, 0, 0, MODES[0]
+        self.learned: dict[Key, policy.Learned] = {}
+        self.actions: np.ndarray | None = None  # (ny, nx) the policy shown, -1: none
+        self.values: np.ndarray | None = None  # (ny, nx) V shown
+        self.greedy: policy.GreedyRun | None = None
+        self.greedy_runs = 0
+        self._physics: PhysicsEngine | None = None
+        self._physics_lock = threading.Lock()
+        self._play: tuple[float, list[float], list[float]] | None = None
+
+    def compose(self) -> ComposeResult:
+        yield LabMap(self.lab.map, id="policy-map")
+        yield Legend(id="policy-legend")
+        yield Static(id="policy-info")
+
+    def on_mount(self) -> None:
+        self.map.show_lab(self.lab.free, self.lab.reachable)
+        self.map.follow = True  # a small terminal scrolls the map to the greedy robot
+        self._timer = self.set_interval(1 / FPS, self._play_tick, pause=True)
+        self._draw()
+
+    @property
+    def map(self) -> LabMap:
+        return self.query_one(LabMap)
+
+    @property
+    def busy(self) -> bool:
+        """Learning a Q, computing or playing a greedy episode."""
+        return self._play is not None or any(w.is_running for w in self.workers
+                                             if w.node is self)  # fmt: skip
+
+    # -- what the host sets and forwards --------------------------------------------------
+
+    def show_results(self, results: Results | None) -> None:
+        if results is not self.results:
+            self.results = results
+            self.learned.clear()
+            self.stop_greedy()
+        self._draw()
+
+    def show_now(self, visible: bool) -> None:
+        self.visible = visible
+        self._draw()
+
+    def step_algorithm(self, step: int) -> None:
+        if self.results is not None:
+            self.algorithm = (self.algorithm + step) % len(self.results.experiment.algorithms)
+            self._draw()
+
+    def step_session(self, step: int) -> None:
+        if self.results is not None:
+            self.session = (self.session + step) % self.results.experiment.sessions
+            self._draw()
+
+    def step_heading(self, step: int) -> None:
+        self.heading = (self.heading + step) % 16
+        self._draw()
+
+    def next_mode(self) -> None:
+        self.mode = MODES[(MODES.index(self.mode) + 1) % len(MODES)]
+        self._draw()
+
+    def run_greedy(self, start: tuple[float, float, int] | None = None) -> None:
+        """The greedy robot from `start` (x, y, heading bin), else from a seeded random one."""
+        key = self._key()
+        if key is None:
+            return
+        self.greedy_runs += 1
+        seed = self.results.experiment.seed
+        if start is None:
+            start = policy.random_start(self.lab, derive_seed(seed, STREAM_GREEDY,
+                                                              self.greedy_runs, 0))  # fmt: skip
+        self.stop_greedy()
+        self._inform(Text(self._title() + " · the greedy robot sets off …", style="bold"))
+        self._greedy(key, self.results, self.learned.get(key), start,
+                     derive_seed(seed, STREAM_GREEDY, self.greedy_runs, 1))  # fmt: skip
+
+    def stop_greedy(self) -> None:
+        self._play = None
+        if self.is_mounted:
+            self._timer.pause()
+            self.map.show_robot(None)
+            self.map.show_trail([])
+        self.greedy = None
+
+    def on_lab_map_cell_clicked(self, message: LabMap.CellClicked) -> None:
+        message.stop()  # a click here starts the greedy robot, not a demonstration
+        i, j = message.i, message.j
+        if self.results is None:
+            return
+        if not self.lab.reachable[j, i] or self.lab.goal[j, i]:
+            self._inform(f"cell ({i}, {j}) is no start cell: the robot does not fit there, it "
+                         "is in the goal, or the goal cannot be reached from it")
+            return
+        self.run_greedy((*self.lab.centre(i, j), self.heading))
+
+    # -- drawing --------------------------------------------------------------------------
+
+    def _key(self) -> Key | None:
+        if self.results is None:
+            return None
+        exp = self.results.experiment
+        self.algorithm = min(self.algorithm, len(exp.algorithms) - 1)
+        self.session = min(self.session, exp.sessions - 1)
+        return (id(self.results), self.algorithm, self.session)
+
+    def _draw(self) -> None:
+        if not self.is_mounted:
+            return
+        key = self._key()
+        learned = self.learned.get(key) if key is not None else None
+        self._draw_policy(learned)
+        if key is None:
+            self._inform("train first: the policy needs results")
+        elif learned is None:
+            self._inform(Text(self._title() + " · learning its Q again …", style="bold"))
+            if self.visible:
+                self._learn(key, self.results)
+        else:
+            self._inform(self._text(learned))
+
+    def _draw_policy(self, learned: policy.Learned | None) -> None:
+        legend = self.query_one(Legend)
+        if learned is None:
+            self.actions = self.values = None
+            self.map.show_marks(None)
+            self.map.show_heat(None, 1.0)
+            legend.heat = ""
+            return
+        k = self.heading
+        self.actions = policy.policy_at(self.lab, learned, k)
+        self.values = policy.value_at(self.lab, learned, k)
+        marks = {}
+        if self.mode != "V":
+            forward = glyphs.arrow(k * math.pi / 8)
+            for (j, i), a in np.ndenumerate(self.actions):
+                if a >= 0:
+                    marks[(i, j)] = (glyphs.POLICY_TURNS.get(int(a), forward), glyphs.POLICY)
+        self.map.show_marks(marks)
+        if self.mode == "policy":
+            self.map.show_heat(None, 1.0)
+            legend.heat = ""
+            return
+        top = float(np.nanmax(self.values)) if np.isfinite(self.values).any() else 0.0
+        top = top if top > 0 else 1.0
+        self.map.show_heat(np.nan_to_num(self.values, nan=0.0), top)
+        legend.symbol, legend.eta = "V", top
+        legend.heat = f"max Q at θ {k * 22.5:g}°; blank: V ≤ 0"
+
+    def _title(self) -> str:
+        exp = self.results.experiment
+        name = ALGORITHMS[exp.algorithms[self.algorithm]]
+        return f"{name} · session {self.session + 1}/{exp.sessions}"
+
+    def _text(self, learned: policy.Learned) -> Text:
+        text = Text(self._title(), style="bold")
+        if learned.reproduced:
+            text.append(f" · Q re-learned from {learned.episodes} episodes, records "
+                        "identical\n")  # fmt: skip
+        else:
+            text.append(" · Q learned again, but NOT with the run's records: a bug\n",
+                        style="bold red")  # fmt: skip
+        text.append(f"θ {self.heading * 22.5:g}° (, .) · {self.mode} (v) · → forward ↻ cw ↺ ccw "
+                    f"= argmax Q + ξH · a, [ ]\n")  # fmt: skip
+        run = self.greedy
+        if run is None:
+            text.append("g: the greedy robot from a random start · click: from that cell",
+                        style="dim")  # fmt: skip
+        else:
+            end = ("reached the goal" if run.reached_goal else "looped: Q has not settled here"
+                   if run.looped else f"cut at {policy.GREEDY_CAP} actions")  # fmt: skip
+            text.append(f"greedy robot: {run.steps} actions, {run.seconds:.0f} s robot time, "
+                        f"{run.backoffs} back-offs, {end}")  # fmt: skip
+        return text
+
+    def _inform(self, text) -> None:
+        self.query_one("#policy-info", Static).update(text)
+
+    # -- workers --------------------------------------------------------------------------
+
+    @work(thread=True, exclusive=True, group="policy")
+    def _learn(self, key: Key, results: Results) -> None:
+        self.post_message(self.Learned(key, policy.rebuild_q(self.lab, results, key[1], key[2])))
+
+    def on_policy_view_learned(self, message: Learned) -> None:
+        self.learned[message.key] = message.learned
+        if message.key == self._key():
+            self._draw()
+
+    @work(thread=True, exclusive=True, group="greedy")
+    def _greedy(self, key: Key, results: Results, learned: policy.Learned | None,
+                start: tuple[float, float, int], seed: int) -> None:  # fmt: skip
+        from hfdlab.sim.physics import PhysicsEngine
+
+        if learned is None:
+            learned = policy.rebuild_q(self.lab, results, key[1], key[2])
+        with self._physics_lock:
+            if self._physics is None:
+                self._physics = PhysicsEngine(self.lab)
+            run = policy.greedy_episode(self.lab, self._physics, learned, start, seed,
+                                        GREEDY_SPEED / FPS)  # fmt: skip
+        self.post_message(self.GreedyReady(key, learned, run))
+
+    def on_policy_view_greedy_ready(self, message: GreedyReady) -> None:
+        self.learned[message.key] = message.learned
+        if message.key != self._key():
+            return
+        run = self.greedy = message.run
+        self.post_message(self.GreedyRan(run.poses))
+        self._draw()
+        times = [t for t, _ in run.frames]
+        ends = [t for t, frame in run.frames if frame.outcome is not None]
+        self._play = (time.perf_counter(), times, ends)
+        self._play_tick()
+        self._timer.resume()
+
+    # -- the animation ----------------------------------------------------------------------
+
+    def _play_tick(self) -> None:
+        run = self.greedy
+        if run is None or self._play is None or not run.frames:
+            self._play = None
+            self._timer.pause()
+            return
+        started, times, ends = self._play
+        robot_time = (time.perf_counter() - started) * GREEDY_SPEED
+        n = max(bisect.bisect_right(times, robot_time) - 1, 0)
+        t, frame = run.frames[n]
+        done = bisect.bisect_right(ends, t)  # actions finished by this frame
+        trail = [(float(x), float(y)) for x, y, _ in run.poses[: done + 1]] + [(frame.x, frame.y)]
+        self.map.show_robot(Robot(frame.x, frame.y, frame.theta, flash=frame.phase == "backoff"))
+        self.map.show_trail(trail)
+        if n >= len(times) - 1:
+            self._play = None
+            self._timer.pause()

@@ -1,0 +1,521 @@
+"""Replay mode: step through a saved session's demonstrations and recorded first
+episodes, re-animated by the physics engine from the recorded actions and checked
+against the recorded poses after each action; the session's curves, t-tests and
+tables from the file, without training again; and a re-run that says whether the
+experiment reproduces the saved results bit for bit.
+
+The re-animation itself (`hfdlab.saves.replay`) lives below the app; this screen
+plays it on the clock, at a chosen multiple of robot time, as the teleoperation
+does: each action's frames come from the physics engine and are shown when due.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from rich.text import Text
+from textual import work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Container, Vertical
+from textual.message import Message
+from textual.screen import Screen
+from textual.widgets import ContentSwitcher, Footer, Header, OptionList, Static
+from textual.widgets.option_list import Option
+
+from hfdlab.sim.robot import Action
+
+from .help import HelpScreen
+from .keys import KEY_NAMES
+from .legend import Legend
+from .map_view import LabMap, Robot
+from .teleop import FPS, Motion
+
+if TYPE_CHECKING:
+    from hfdlab.saves.replay import Check, Reanimation, Track
+    from hfdlab.saves.rerun import Reproduction
+    from hfdlab.saves.session import Session
+    from hfdlab.sim.physics import Frame
+
+SPEEDS = (0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0, 256.0, 512.0, 1024.0)
+DEFAULT_SPEED = 4.0
+JUMP = 100  # actions skipped by [ and ]
+TAIL = 40  # the re-animated trail shows this many latest actions
+# Each tick computes actions for at most this long (seconds of wall clock), so that a
+# high speed plays as fast as the physics engine allows and the screen stays live.
+TICK_BUDGET = 0.6 / FPS
+ACTION_NAMES = {int(a): a.name for a in Action}
+HELP_ABOUT = (
+    "Replay mode: the saved demonstrations and the first episode of each algorithm and "
+    "session, driven again by the physics engine from the recorded actions. After every "
+    "action the robot's pose is compared with the recorded one; a difference over 1 cm, "
+    "or another cell or heading, is shown as ⚠ DIFFERS. The results (v) are the file's, "
+    "not trained again; r re-runs the experiment from the file's seeds and says whether "
+    "it reproduces them bit for bit. Esc goes back to the lab with this session."
+)
+
+
+class ReplayScreen(Screen[None]):
+    """Replays a :class:`Session`'s tracks; Esc goes back to the lab."""
+
+    BINDINGS = [
+        Binding("space,p", "play", "play", key_display="space"),
+        Binding("right,l,full_stop", "step(1)", "+1", key_display="→"),
+        Binding("left,h,comma", "step(-1)", "-1", key_display="←"),
+        Binding("right_square_bracket", "step(100)", f"+{JUMP} actions", show=False),
+        Binding("left_square_bracket", "step(-100)", f"-{JUMP} actions", show=False),
+        Binding("0,backspace", "restart", "to the track's start", show=False),
+        Binding("minus,underscore", "speed(-1)", "slower", show=False),
+        Binding("plus,equals_sign", "speed(1)", "faster", show=False),
+        Binding("v", "view", "results"),
+        Binding("r", "rerun", "re-run"),
+        Binding("escape,q", "close", "lab", key_display="esc"),
+        Binding("question_mark,f1", "help", "help", key_display="?"),
+    ]
+
+    LONG = {
+        "play": "play / pause the track",
+        "step(1)": "one action forward (re-animated by the physics engine)",
+        "step(-1)": "one action back",
+        "step(100)": f"{JUMP} actions forward (each re-animated and checked)",
+        "step(-100)": f"{JUMP} actions back",
+        "restart": "back to the start of the track",
+        "speed(-1)": f"slower ({SPEEDS[0]:g}× … {SPEEDS[-1]:g}× robot time)",
+        "speed(1)": "faster (as fast as the physics engine allows at the top)",
+        "view": "switch between the replay and the saved results (curves, t, tables)",
+        "rerun": "re-run the experiment from the file's seeds: does it reproduce?",
+        "help": "this screen",
+        "close": "back to the lab, with this session's demonstrations and parameters",
+    }
+
+    @dataclass
+    class RerunProgress(Message):
+        """Episodes re-run so far, of `total`."""
+
+        done: int
+        total: int
+
+        def can_replace(self, message: Message) -> bool:
+            return isinstance(message, ReplayScreen.RerunProgress)
+
+    @dataclass
+    class RerunDone(Message):
+        """The re-run finished: what it found, and how long it took."""
+
+        reproduction: Reproduction
+        seconds: float
+
+    def __init__(self, session: Session, path: str | Path | None = None,
+                 speed: float = DEFAULT_SPEED):  # fmt: skip
+        from hfdlab.saves.replay import tracks
+        from hfdlab.sim.physics import PhysicsEngine
+
+        super().__init__()
+        self.session = session
+        self.path = Path(path) if path is not None else None
+        self.tracks: list[Track] = tracks(session)
+        # Its own engine: the lab's robot stays where the teacher left it.
+        self.physics = PhysicsEngine(session.lab)
+        self.speed = speed if speed in SPEEDS else DEFAULT_SPEED
+        self.index: int | None = None  # of the track being replayed
+        self.reanimation: Reanimation | None = None
+        self.playing = False
+        self.motion: Motion | None = None
+        self._motion_check: Check | None = None
+        self._frame: Frame | None = None
+        self._warned = False  # a disagreement was announced for this track
+        self.reproduction: Reproduction | None = None
+        self.rerun_state = "" if session.results is not None else "none"
+        self._rerun_progress = (0, 0)
+        self._rerun_seconds = 0.0
+        self._cancel = threading.Event()
+        name = self.path.name if self.path is not None else "session"
+        self.sub_title = f"replay: {name}"
+
+    # -- layout -------------------------------------------------------------------------
+
+    def compose(self) -> ComposeResult:
+        # The figures need scipy and the lab's compiled code: loaded when replay opens,
+        # not when the app starts.
+        from .results_view import ResultsView
+
+        yield Header(icon="◆")
+        with ContentSwitcher(initial="replay-pane", id="replay-switcher"):
+            with Container(id="replay-pane"):
+                with Vertical(id="left"):
+                    # the same look as the lab's map (the stylesheet's #map)
+                    yield LabMap(self.session.lab.map, id="map")
+                    yield Legend(id="legend")
+                with Vertical(id="replay-side"):
+                    options = [Option(self._track_line(t), id=str(n))
+                               for n, t in enumerate(self.tracks)]  # fmt: skip
+                    tracks = OptionList(*options, id="replay-tracks")
+                    tracks.border_title = "track · actions (↑↓ Enter)"
+                    yield tracks
+                    with Vertical(id="replay-info"):
+                        yield Static(id="replay-status")
+                        yield Static(id="replay-check")
+                        yield Static(id="replay-rerun")
+            with Container(id="replay-results"):
+                yield ResultsView(self.session.lab, id="replay-results-view")
+        yield Footer()
+
+    @staticmethod
+    def _track_line(track: Track, loaded: bool = False) -> str:
+        """A line of the list; the track being replayed is marked (not by colour alone)."""
+        return f"{'▸' if loaded else ' '}{track.short or track.label:<20}{len(track):>9,}"
+
+    def on_mount(self) -> None:
+        self._timer = self.set_interval(1 / FPS, self._on_tick, pause=True)
+        lab = self.session.lab
+        self.query_one("#map", LabMap).show_lab(lab.free, lab.reachable)
+        # The file's figures and tables, from its results: nothing is trained again.
+        self.query_one("#replay-results-view").show(self.session.results)
+        if self.tracks:
+            self.load_track(0)
+        self.query_one(OptionList).focus()
+        self._show()
+
+    def on_unmount(self) -> None:
+        self._cancel.set()  # a re-run still going stops at its next chunk of episodes
+
+    def on_resize(self) -> None:
+        self.call_after_refresh(self._show)  # the app decides compact or wide first
+
+    @property
+    def compact(self) -> bool:
+        return self.app.has_class("compact")
+
+    # -- tracks -------------------------------------------------------------------------
+
+    def load_track(self, index: int) -> None:
+        """Replay track `index` from its recorded start pose; it plays if a track was
+        playing (Enter then space, typed at once, plays the new track), else it waits."""
+        from hfdlab.saves.replay import Reanimation
+
+        self._stop_motion()
+        previous, self.index = self.index, index
+        track = self.tracks[index]
+        self.reanimation = Reanimation(self.physics, track)
+        self._warned = False
+        view = self.query_one("#map", LabMap)
+        view.show_trails([track.poses])
+        view.show_trail([])
+        options = self.query_one(OptionList)
+        for n in {index, index if previous is None else previous}:
+            options.replace_option_prompt_at_index(n, self._track_line(self.tracks[n], n == index))
+        if options.highlighted != index:
+            options.highlighted = index
+        if self.playing:
+            self._timer.resume()
+        self._show()
+
+    def on_option_list_option_selected(self, event: OptionList.OptionSelected) -> None:
+        event.stop()
+        self.load_track(int(event.option.id))
+
+    # -- playing ------------------------------------------------------------------------
+
+    def action_play(self) -> None:
+        r = self.reanimation
+        if r is None:
+            return
+        if self.playing:
+            self.playing = False
+        else:
+            if r.at_end and self.motion is None:
+                r.seek(0)
+                self.query_one("#map", LabMap).show_trail([])
+            self.playing = True
+            self._timer.resume()
+            self._on_tick()
+        self._show()
+
+    def action_step(self, count: int) -> None:
+        r = self.reanimation
+        if r is None:
+            return
+        self.playing = False
+        if count == 1 and self.motion is None and not r.at_end:
+            self._start_motion(time.perf_counter())
+            self._timer.resume()
+            self._on_tick()
+            return
+        self._stop_motion()
+        if count != 1:
+            before = len(r.disagreements)
+            r.seek(r.position + count)
+            if len(r.disagreements) > before:
+                self._announce(r.disagreements[before])
+        self._show()
+
+    def action_restart(self) -> None:
+        if self.reanimation is not None:
+            self.playing = False
+            self._stop_motion()
+            self.reanimation.seek(0)
+            self._show()
+
+    def action_speed(self, step: int) -> None:
+        index = SPEEDS.index(self.speed) + step
+        speed = SPEEDS[min(max(index, 0), len(SPEEDS) - 1)]
+        m, now = self.motion, time.perf_counter()
+        if m is not None:  # keep the action under way where it is
+            m.started = now - (now - m.started) * self.speed / speed
+        self.speed = speed
+        self._show()
+
+    def _start_motion(self, started: float) -> None:
+        """Run the next action on the physics engine; its frames are shown when due."""
+        frames, check = self.reanimation.advance(self.speed / FPS)
+        self.motion = Motion(self.reanimation.track.actions[check.action], frames,
+                             started - frames[0].seconds / self.speed)  # fmt: skip
+        self._motion_check = check
+
+    def _finish_motion(self) -> None:
+        check = self._motion_check
+        self.motion, self._motion_check, self._frame = None, None, None
+        if check is not None and not check.agrees:
+            self._announce(check)
+
+    def _stop_motion(self) -> None:
+        """End the action under way at once (its outcome is already known)."""
+        if self.motion is not None:
+            self._finish_motion()
+
+    def _on_tick(self) -> None:
+        r = self.reanimation
+        now = time.perf_counter()
+        deadline = now + TICK_BUDGET
+        if self.motion is None and self.playing and r is not None and not r.at_end:
+            self._start_motion(now)
+        while self.motion is not None:
+            m = self.motion
+            robot_time = (now - m.started) * self.speed
+            last = m.frames[-1]
+            if robot_time + 1e-9 < last.seconds:
+                due = m.shown
+                while due + 1 < len(m.frames) and m.frames[due + 1].seconds <= robot_time + 1e-9:
+                    due += 1
+                m.shown = max(due, 0)
+                self._frame = m.frames[m.shown]
+                break
+            ended = m.started + last.seconds / self.speed
+            self._finish_motion()
+            if self.playing and not r.at_end and time.perf_counter() < deadline:
+                # Next action from where this one ended on the clock, unless the engine
+                # has fallen behind: then from now (it plays as fast as it can).
+                self._start_motion(max(ended, now - 1 / FPS))
+        if r is not None and r.at_end and self.motion is None:
+            self.playing = False
+        if self.motion is None and not self.playing:
+            self._timer.pause()
+        self._show()
+
+    # -- checking -----------------------------------------------------------------------
+
+    def _announce(self, check: Check) -> None:
+        """A re-animated pose that disagrees with the recording: said once per track as
+        a notification; the check line keeps showing it."""
+        if self._warned:
+            return
+        self._warned = True
+        self.notify(f"the physics engine and the recording disagree at {check.describe()}",
+                    title="replay", severity="warning", timeout=8)  # fmt: skip
+
+    def check_text(self) -> Text:
+        """The verdict on the re-animation so far: agreement, or the first difference."""
+        r = self.reanimation
+        if r is None or not r.checks:
+            return Text("physics vs recording: nothing re-animated yet", style="dim")
+        bad = r.disagreements
+        if not bad and self.compact:
+            return Text(f"✓ physics agrees: {len(r.checks):,} checked, "
+                        f"max {r.worst * 1000:.3f} mm")  # fmt: skip
+        if not bad:
+            return Text(f"✓ physics = recording: {len(r.checks):,} actions checked, "
+                        f"largest difference {r.worst * 1000:.3f} mm")  # fmt: skip
+        first = bad[0]
+        text = Text(f"⚠ DIFFERS: {len(bad)} of {len(r.checks):,} actions; first at "
+                    f"{first.describe()}",
+                    style="bold")  # fmt: skip
+        return text
+
+    # -- re-running ---------------------------------------------------------------------
+
+    def action_rerun(self) -> None:
+        exp = self.session.experiment
+        self.rerun_state = "running"
+        self.reproduction = None
+        self._rerun_progress = (0, len(exp.algorithms) * exp.sessions * exp.episodes)
+        self.refresh_bindings()
+        self._rerun()
+        self._show()
+
+    @work(thread=True, exclusive=True, group="rerun")
+    def _rerun(self) -> None:
+        from hfdlab.saves.rerun import rerun
+
+        exp = self.session.experiment
+        total = len(exp.algorithms) * exp.sessions * exp.episodes
+        done: dict[tuple[str, int], int] = {}
+        lock = threading.Lock()
+
+        def progress(algorithm: str, session: int, episodes: int) -> None:
+            with lock:
+                done[(algorithm, session)] = episodes
+                count = sum(done.values())
+            self.post_message(self.RerunProgress(count, total))
+
+        started = time.perf_counter()
+        outcome = rerun(self.session, progress, self._cancel)
+        if not self._cancel.is_set():
+            self.post_message(self.RerunDone(outcome, time.perf_counter() - started))
+
+    def on_replay_screen_rerun_progress(self, message: RerunProgress) -> None:
+        if self.rerun_state == "running":
+            self._rerun_progress = (message.done, message.total)
+            self._show()
+
+    def on_replay_screen_rerun_done(self, message: RerunDone) -> None:
+        self.reproduction = message.reproduction
+        self.rerun_state = "reproduced" if message.reproduction.identical else "differs"
+        self._rerun_seconds = message.seconds
+        self.refresh_bindings()
+        self._show()
+
+    def rerun_text(self) -> Text:
+        exp = self.session.experiment
+        if self.rerun_state == "none":
+            return Text("no results in this file to re-run", style="dim")
+        if self.rerun_state == "running":
+            done, total = self._rerun_progress
+            return Text(f"re-running … {done:,} of {total:,} episodes")
+        if self.rerun_state == "reproduced" and self.compact:
+            return Text(f"✓ reproduced bit for bit ({self._rerun_seconds:.1f} s)", style="bold")
+        if self.rerun_state == "reproduced":
+            return Text(f"✓ reproduced: the re-run equals the saved results bit for bit "
+                        f"({self._rerun_seconds:.1f} s)", style="bold")  # fmt: skip
+        if self.rerun_state == "differs":
+            why = "; ".join(self.reproduction.differences)
+            return Text(f"✗ not reproduced: {why}", style="bold")
+        if self.compact:
+            return Text(f"r re-runs {len(exp.algorithms)} × {exp.sessions} × {exp.episodes} "
+                        "from the file's seeds", style="dim")  # fmt: skip
+        return Text(f"r: re-run {len(exp.algorithms)} × {exp.sessions} sessions × "
+                    f"{exp.episodes} episodes from the file's seeds", style="dim")  # fmt: skip
+
+    # -- showing ------------------------------------------------------------------------
+
+    def _pose(self) -> tuple[float, float, float] | None:
+        if self._frame is not None:
+            return self._frame.x, self._frame.y, self._frame.theta
+        r = self.reanimation
+        if r is None:
+            return None
+        x, y, k = r.pose()
+        return x, y, k * 2 * math.pi / 16
+
+    def _show(self) -> None:
+        if not self.is_mounted:
+            return
+        view = self.query_one("#map", LabMap)
+        pose = self._pose()
+        flash = self._frame is not None and self._frame.phase == "backoff"
+        view.show_robot(None if pose is None else Robot(*pose, flash=flash))
+        r = self.reanimation
+        if r is not None:
+            done = r.position - (self.motion is not None)
+            start = max(0, done - TAIL)
+            view.show_trail([p[:2] for p in r.replayed[start : done + 1]])
+        self.query_one("#replay-status", Static).update(self.status_text())
+        check = self.query_one("#replay-check", Static)
+        check.update(self.check_text())
+        check.set_class(r is not None and bool(r.disagreements), "-differs")
+        self.query_one("#replay-rerun", Static).update(self.rerun_text())
+
+    def status_text(self) -> Text:
+        r = self.reanimation
+        if r is None:
+            return Text("nothing to replay: the file holds no demonstrations or episodes")
+        track = r.track
+        moving = self.motion is not None
+        done = r.position - moving
+        if self.playing:
+            mode = "▶ playing"
+        elif done >= len(track):
+            mode = "■ at the end"
+        else:
+            mode = "❚❚ paused"
+        if moving:
+            doing = f"action {r.position:,} of {len(track):,}: " \
+                    f"{ACTION_NAMES[self.motion.action]}"
+        elif done:
+            doing = f"after action {done:,} of {len(track):,} " \
+                    f"({ACTION_NAMES[track.actions[done - 1]]})"
+        else:
+            doing = f"at the start, {len(track):,} actions"
+        x, y, theta = self._pose()
+        i, j = self.session.lab.cell_of(x, y)
+        k = round(math.degrees(theta) / 22.5) % 16
+        # Between actions the recorded pose there; during one, where it ended.
+        rx, ry, rk = track.poses[r.position]
+        recorded = "→ recorded" if moving else "recorded  "
+        seconds = r.seconds(done)
+        if self.compact:
+            return Text(f"{mode} {self.speed:g}× · {track.short or track.label}\n{doing}\n"
+                        f"x {x:.2f} y {y:.2f} θ {math.degrees(theta) % 360:.1f}° "
+                        f"({i},{j},{k}) · {seconds:,.1f} s")  # fmt: skip
+        return Text(
+            f"{mode} at {self.speed:g}× robot time\n{track.label}\n{doing}\n"
+            f"robot time {seconds:,.1f} s\n"
+            f"physics   x {x:.3f} y {y:.3f} θ {math.degrees(theta) % 360:.1f}°\n"
+            f"{recorded}x {rx:.3f} y {ry:.3f} θ {rk * 22.5:.1f}°\n"
+            f"state     i {i} j {j} k {k}"
+        )  # fmt: skip
+
+    # -- other keys ---------------------------------------------------------------------
+
+    def action_view(self) -> None:
+        switcher = self.query_one(ContentSwitcher)
+        if switcher.current == "replay-pane":
+            self.playing = False
+            self._stop_motion()
+            switcher.current = "replay-results"
+            # the figures' own keys (1-4, a, [ ]) and ← → between their tabs
+            self.query_one("#replay-results-view Tabs").focus()
+        else:
+            switcher.current = "replay-pane"
+            self.query_one(OptionList).focus()
+        self.refresh_bindings()
+        self._show()
+
+    def action_help(self) -> None:
+        rows = []
+        for binding in self.BINDINGS:
+            keys = " ".join(KEY_NAMES.get(k, k) for k in binding.key.split(","))
+            rows.append((keys, self.LONG.get(binding.action, binding.description)))
+        rows.append(("↑ ↓ Enter", "choose a demonstration or episode in the list and jump to it"))
+        rows.append(("ctrl+s / ctrl+o", "save the session / open another one"))
+        self.app.push_screen(HelpScreen(rows, about=HELP_ABOUT, foot="Esc, ? or F1 closes this "
+                                        "screen."))  # fmt: skip
+
+    def action_close(self) -> None:
+        self.dismiss(None)
+
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        replaying = self.is_mounted and self.query_one(ContentSwitcher).current == "replay-pane"
+        if action in ("play", "step", "restart", "speed") and not replaying:
+            return False  # the results are shown
+        if action in ("play", "step", "restart"):
+            return True if self.reanimation is not None else None
+        if action == "rerun":
+            if self.rerun_state == "none":
+                return False  # no results in the file
+            return True if self.rerun_state != "running" else None
+        return True

@@ -1,0 +1,547 @@
+"""Training in the terminal: choose the algorithms and parameters, train Q-learning,
+HAQL and HfDAQL side by side on the fast engine, watch the learning curves grow,
+then read the paper's figures, the greedy policy and a greedy episode.
+
+Training is core.experiment.run_experiment in a thread worker, with the worker's
+cancel event, so the screen stays live and a stop lands between chunks of 25
+episodes. run_experiment hands its records over only at the end, so the live view
+runs the experiment in stages of growing session counts (1, then all; for big runs
+1, 3, 9, ..., all): a run of the first k sessions gives exactly those sessions'
+results (sessions differ by seed only), each stage is drawn as it ends, and the
+last stage is the experiment itself.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
+
+from rich.text import Text
+from textual import events, work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.message import Message
+from textual.screen import Screen
+from textual.widgets import Footer, Header, Static, TabPane
+
+from hfdlab.core.experiment import ALGORITHMS, Experiment, Results, run_experiment
+from hfdlab.core.params import Params
+
+from .help import HelpScreen
+from .policy_view import PolicyView
+from .results_view import ResultsView, finished_part
+from .settings_panel import SettingsPanel, experiment_of
+
+if TYPE_CHECKING:
+    from hfdlab.core.demonstrations import Demonstration
+    from hfdlab.sim.lab import Lab
+
+REDRAW = 0.25  # seconds: the curves are redrawn at most 4 times a second
+PROGRESS_EVERY = 0.05  # seconds between progress messages from the worker
+# The app refuses runs whose records would not fit comfortably in memory.
+MAX_RECORD_BYTES = 1 << 30
+BIG_RUN = 50_000  # algorithm × session × episodes: more stages on the way (the paper: 15,000)
+FIGURE_KEYS = Binding.Group("figures", compact=True)
+
+ABOUT = (
+    "Train Q-learning, HAQL (ad hoc heuristic) and HfDAQL (heuristic spread from the "
+    "demonstrations recorded in the lab) side by side, as the paper does: the same start "
+    "poses for every algorithm of a session. The curves grow while it trains; afterwards "
+    "the tabs show the paper's Figures 3, 4 and 5, the summary of `hfdlab train`, and "
+    "the greedy policy learned in one session, which the robot can follow."
+)
+
+
+def stages(exp: Experiment) -> list[int]:
+    """How many sessions each stage runs: one session first (its curves show at once),
+    for a big run also 3, 9, ... (each under a third of the whole), then all of them.
+    A preview costs its sessions again; for the paper's protocol that is one in ten."""
+    if exp.sessions <= 3:
+        return [exp.sessions]
+    out, k = [1], 3
+    while len(exp.algorithms) * exp.sessions * exp.episodes > BIG_RUN and 3 * k < exp.sessions:
+        out.append(k)
+        k *= 3
+    return [*out, exp.sessions]
+
+
+def record_bytes(exp: Experiment) -> int:
+    return len(exp.algorithms) * exp.sessions * exp.episodes * 5 * 8
+
+
+class TrainingScreen(Screen[None]):
+    """Settings and progress on the left, the figures on the right."""
+
+    BINDINGS = [
+        Binding("f5,r", "start", "start", key_display="F5"),
+        Binding("f6,s", "stop", "stop", key_display="F6"),
+        Binding("1", "figure('curves')", "Fig. 3", group=FIGURE_KEYS),
+        Binding("2", "figure('t')", "Fig. 4", group=FIGURE_KEYS),
+        Binding("3", "figure('footprint')", "Fig. 5", group=FIGURE_KEYS),
+        Binding("4", "figure('summary')", "summary", group=FIGURE_KEYS),
+        Binding("5", "figure('policy')", "policy", group=FIGURE_KEYS),
+        Binding("b", "spread", "band", show=False),
+        Binding("a", "algorithm(1)", "algorithm", show=False),
+        Binding("left_square_bracket", "session(-1)", "previous session", show=False),
+        Binding("right_square_bracket", "session(1)", "next session", show=False),
+        Binding("comma,less_than_sign", "heading(-1)", "previous heading", show=False),
+        Binding("full_stop,greater_than_sign", "heading(1)", "next heading", show=False),
+        Binding("v", "mode", "policy / V", show=False),
+        Binding("g", "greedy", "greedy"),
+        Binding("e", "settings", "settings", show=False),
+        Binding("question_mark,f1", "help", "help", key_display="?"),
+        Binding("escape", "back", "lab", key_display="Esc"),
+    ]
+    LONG = {
+        "start": "start training with these settings",
+        "stop": "stop training (within a chunk of 25 episodes)",
+        "figure('curves')": "Figure 3: learning curves, mean steps per episode (log)",
+        "figure('t')": "Figure 4: Student's t of each algorithm against HfDAQL",
+        "figure('footprint')": "Figure 5: the footprint of each algorithm's first episode",
+        "figure('summary')": "the summary table of hfdlab train",
+        "figure('policy')": "the greedy policy and V = max Q learned in one session",
+        "spread": "Figure 3: the mean, the least and most over sessions, every session",
+        "algorithm(1)": "Figure 5 and the policy: the next algorithm",
+        "session(-1)": "Figure 5 and the policy: the previous session",
+        "session(1)": "Figure 5 and the policy: the next session",
+        "heading(-1)": "the policy: the previous heading",
+        "heading(1)": "the policy: the next heading",
+        "mode": "the policy: arrows and V, arrows only, V only",
+        "greedy": "the trained robot runs an episode from a random start (greedy)",
+        "settings": "show / hide the settings",
+        "help": "this screen",
+        "back": "back to the lab (training goes on)",
+    }
+
+    # -- messages: from the worker (not bubbling) and up to the app ---------------------
+
+    @dataclass
+    class Progress(Message, bubble=False):
+        """Episodes done per algorithm in the current stage."""
+
+        run: int
+        stage: int
+        sessions: int  # of this stage
+        done: dict[str, int]
+
+        def can_replace(self, message: Message) -> bool:
+            return isinstance(message, TrainingScreen.Progress) and message.run == self.run
+
+    @dataclass
+    class Stage(Message, bubble=False):
+        """A stage's results (the last stage's are the experiment's)."""
+
+        run: int
+        results: Results
+
+    @dataclass
+    class Trained(Message, bubble=False):
+        """The run ended: finished, or stopped (then `results` are partial or None)."""
+
+        run: int
+        results: Results | None
+        stopped: bool
+        seconds: float
+
+    @dataclass
+    class ResultsReady(Message):
+        """For the app: the results of a training that finished or was stopped."""
+
+        results: Results
+
+    # -- set up ---------------------------------------------------------------------------
+
+    def __init__(self, lab: Lab, params: Params | None = None, **kwargs):
+        super().__init__(**kwargs)
+        self.lab = lab
+        self.base = Experiment(params=params or Params())
+        self.experiment: Experiment | None = self.base  # None while a setting is bad
+        self.problem = ""
+        self.demonstrations: list[Demonstration] = []  # the lab's, set by the app
+        self.lab_params = self.base.params  # the lab's τ, η, radius last taken over
+        self.running = False
+        self.run = 0  # number of the latest training run
+        self.stage = (0, 0)  # (stage index, sessions) under way
+        self.done: dict[str, int] = {}
+        self.training: Experiment | None = None  # the experiment under way or last run
+        self.results: Results | None = None  # the last stage or run drawn
+        self.seconds: float | None = None
+        self.trained_from = ""  # where HfDAQL's demonstrations came from
+        self.stopped = False  # the last run was stopped
+        self.offered: Results | None = None  # results the app holds, shown when mounted
+        self._pending: Results | None = None
+        self._drawn_at = 0.0
+
+    def compose(self) -> ComposeResult:
+        yield Header(icon="◆")
+        with Horizontal(id="train-main"):
+            with Vertical(id="train-side"):
+                yield Static("Training settings", id="train-title")
+                yield SettingsPanel(self.base, id="settings")
+                yield Static(id="train-error")
+                yield Static(id="train-demos")
+                yield Static(id="train-progress")
+            with Vertical(id="train-right"):
+                yield Static(id="train-status")
+                policy_pane = TabPane("policy", PolicyView(self.lab, id="policy"),
+                                      id="results-policy")  # fmt: skip
+                yield ResultsView(self.lab, policy_pane, id="results")
+        yield Footer()
+
+    @property
+    def view(self) -> ResultsView:
+        return self.query_one(ResultsView)
+
+    @property
+    def policy_view(self) -> PolicyView:
+        return self.query_one(PolicyView)
+
+    def on_mount(self) -> None:
+        self.sub_title = f"training · {self.lab.map.name}"
+        self._redraw_timer = self.set_interval(REDRAW, self._redraw_pending, pause=True)
+        self.query_one(SettingsPanel).focus()
+        self._show_demos()
+        self._show_problem()
+        self._show_progress()
+        self._show_status()
+        self._take_offered()
+
+    def on_screen_resume(self) -> None:
+        self._show_demos()
+        self._show_status()
+
+    def take_lab(self, demonstrations: list[Demonstration], params: Params,
+                 results: Results | None = None) -> None:  # fmt: skip
+        """What the lab has now (attributes down): its demonstrations; τ, η and the radius
+        if the lab changed them since the last time; and its results, when they are not
+        this screen's own (a session opened from a file)."""
+        self.demonstrations = list(demonstrations)
+        lab_params = (params.tau, params.eta, params.radius)
+        if lab_params != (self.lab_params.tau, self.lab_params.eta, self.lab_params.radius):
+            self.lab_params = params
+            if self.is_mounted:
+                panel = self.query_one(SettingsPanel)
+                panel.set_values(panel.values | dict(zip(("tau", "eta", "radius"), lab_params,
+                                                         strict=True)))  # fmt: skip
+                self._settings_changed(panel.values, "")
+            else:
+                self.base = replace(self.base, params=replace(
+                    self.base.params, tau=params.tau, eta=params.eta, radius=params.radius))
+                self.experiment = self.base
+        if results is not None and results is not self.results and not self.running:
+            self.offered = results
+        if self.is_mounted:
+            self._take_offered()
+            self._show_demos()
+
+    def _take_offered(self) -> None:
+        if self.offered is None:
+            return
+        results, self.offered = self.offered, None
+        self.training, self.seconds, self.stopped = results.experiment, None, False
+        self.trained_from = "the opened session's demonstrations"
+        self._draw(results)
+        self._show_progress()
+
+    # -- settings -------------------------------------------------------------------------
+
+    def on_settings_panel_changed(self, message: SettingsPanel.Changed) -> None:
+        self._settings_changed(message.values, message.problem)
+
+    def _settings_changed(self, values: dict, problem: str) -> None:
+        self.problem = problem
+        exp = experiment_of(values, self.base)
+        if not problem:
+            try:
+                exp.check()
+            except ValueError as error:
+                self.problem = str(error)
+            else:
+                size = record_bytes(exp)
+                if size > MAX_RECORD_BYTES:
+                    self.problem = (f"{len(exp.algorithms)} × {exp.sessions:,} × "
+                                    f"{exp.episodes:,} episodes are too many for the app "
+                                    f"({size / 2**30:.1f} GiB of records)")  # fmt: skip
+        self.experiment = None if self.problem else exp
+        self._show_problem()
+        self._show_demos()
+        self.refresh_bindings()
+
+    def _show_problem(self) -> None:
+        error = self.query_one("#train-error", Static)
+        error.update(Text(f"! {self.problem}", style="bold red") if self.problem else "")
+        error.set_class(bool(self.problem), "-problem")
+
+    def _show_demos(self) -> None:
+        n = len(self.demonstrations)
+        exp = self.experiment or self.base
+        if "hfdaql" not in exp.algorithms:
+            text = "HfDAQL is off: no demonstrations needed"
+        elif n:
+            actions = sum(len(d) for d in self.demonstrations)
+            text = f"HfDAQL learns from the lab's {n} demonstrations ({actions} actions)"
+        else:
+            text = (f"no demonstrations recorded in the lab: HfDAQL uses the scripted "
+                    f"teacher's {exp.demos} (as hfdlab train does)")  # fmt: skip
+        self.query_one("#train-demos", Static).update(Text(text, style="italic"))
+
+    # -- training -------------------------------------------------------------------------
+
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        if action == "start":
+            return (not self.running and self.experiment is not None) or None
+        if action == "stop":
+            return self.running or None
+        if action in ("greedy", "heading", "mode"):
+            return self.results is not None or None
+        return True
+
+    def action_start(self) -> None:
+        exp = self.experiment
+        if exp is None or self.running:
+            return
+        self.run += 1
+        self.running = True
+        self.training = exp
+        self.done = {a: 0 for a in exp.algorithms}
+        self.stage = (0, stages(exp)[0])
+        self.seconds = None
+        self.stopped = False
+        self.policy_view.stop_greedy()
+        demos = list(self.demonstrations) if "hfdaql" in exp.algorithms else []
+        self.trained_from = (f"the lab's {len(demos)} demonstrations" if demos else
+                             f"the scripted teacher's {exp.demos} demonstrations")  # fmt: skip
+        if self.app.has_class("compact"):
+            self.query_one("#train-side").display = False
+        self._train(self.run, exp, demos or None)
+        self._redraw_timer.resume()
+        self._show_progress()
+        self._show_status()
+        self.refresh_bindings()
+
+    @work(thread=True, exclusive=True, group="training")
+    def _train(self, run: int, exp: Experiment, demonstrations: list | None) -> None:
+        from textual.worker import get_current_worker
+
+        worker = get_current_worker()
+        started = time.perf_counter()
+        best: Results | None = None
+        results: Results | None = None
+        plan = stages(exp)
+        for n, sessions in enumerate(plan):
+            stage = replace(exp, sessions=sessions)
+            progress = _Progress(self, run, n, stage)
+            results = run_experiment(self.lab, stage, demonstrations, progress=progress,
+                                     cancel=worker.cancelled_event)  # fmt: skip
+            demonstrations = results.demonstrations  # the teacher's, once drawn
+            progress.flush()
+            if worker.is_cancelled:
+                break
+            best = results
+            self.post_message(self.Stage(run, results))
+        stopped = worker.is_cancelled
+        if stopped and results is not None and finished_part(results)[0] is None:
+            results = best  # nothing to show in the stage that was stopped: keep the last
+        self.post_message(self.Trained(run, results, stopped, time.perf_counter() - started))
+
+    def on_training_screen_progress(self, message: Progress) -> None:
+        if message.run != self.run or not self.running:
+            return
+        self.stage = (message.stage, message.sessions)
+        self.done = message.done
+        self._show_progress()
+
+    def on_training_screen_stage(self, message: Stage) -> None:
+        if message.run == self.run and self.running:
+            self._pending = message.results
+            if time.perf_counter() - self._drawn_at >= REDRAW:
+                self._redraw_pending()
+
+    def _redraw_pending(self) -> None:
+        if self._pending is not None:
+            results, self._pending = self._pending, None
+            self._draw(results)
+
+    def _draw(self, results: Results | None) -> None:
+        self._drawn_at = time.perf_counter()
+        self.results = results
+        self.view.show(results)
+        self.policy_view.show_results(results)
+        self._show_status()
+
+    def on_training_screen_trained(self, message: Trained) -> None:
+        if message.run != self.run:
+            return  # an older run, replaced by this one
+        self.running = False
+        self.seconds = message.seconds
+        self._pending = None
+        self._redraw_timer.pause()
+        self._draw(message.results)
+        if message.results is not None:
+            self.post_message(self.ResultsReady(message.results))
+        self.stopped = message.stopped
+        self._show_progress()
+        self._show_status()
+        self.refresh_bindings()
+
+    def action_stop(self) -> None:
+        if self.running:
+            self.workers.cancel_group(self, "training")
+            self._show_status("stopping …")
+
+    def _show_progress(self) -> None:
+        exp = self.training
+        widget = self.query_one("#train-progress", Static)
+        if exp is None:
+            widget.update(Text("F5 or r starts training", style="dim"))
+            return
+        index, sessions = self.stage
+        plan = stages(exp)
+        text = Text()
+        if self.running and len(plan) > 1:
+            what = "all" if sessions == exp.sessions else "a preview of"
+            text.append(f"stage {index + 1} of {len(plan)}: {what} {sessions} "
+                        f"session{'s' if sessions != 1 else ''}\n")  # fmt: skip
+        total = sessions * exp.episodes
+        width = 14
+        for a in exp.algorithms:
+            done = self.done.get(a, 0) if self.running else total
+            filled = round(width * done / total) if total else 0
+            text.append(f"{ALGORITHMS[a]:<14}", style="bold")
+            text.append("█" * filled + "░" * (width - filled))
+            text.append(f" {100 * done / total:3.0f}%\n" if self.running else " done\n")
+        if not self.running and self.seconds is not None:
+            text.append(f"{'stopped after' if self.stopped else 'trained in'} "
+                        f"{self.seconds:.1f} s", style="italic")  # fmt: skip
+        widget.update(text)
+
+    def _show_status(self, override: str | None = None) -> None:
+        status = self.query_one("#train-status", Static)
+        exp = self.training
+        if override is not None:
+            status.update(Text(override, style="bold"))
+        elif exp is None:
+            status.update(Text("choose the algorithms and parameters, then F5 (or r) to "
+                               "train", style="italic"))  # fmt: skip
+        else:
+            shape = f"{len(exp.algorithms)} × {exp.sessions} sessions × {exp.episodes} episodes"
+            if self.running:
+                done = sum(self.done.values())
+                state = f"training {shape} …  {done:,} episodes of this stage · F6 stops"
+            elif self.stopped:
+                state = f"stopped: {shape} · {self.view.note or 'the last stage'}"
+            elif self.seconds is None:
+                state = f"results of {shape}"
+            else:
+                state = f"trained {shape} in {self.seconds:.1f} s"
+            status.update(Text(f"{state} · HfDAQL from {self.trained_from}"
+                               if "hfdaql" in exp.algorithms else state))  # fmt: skip
+
+    # -- the figures' keys (the results view has them too, when it has focus) ---------------
+
+    def action_figure(self, name: str) -> None:
+        self.view.action_figure(name)
+
+    def action_spread(self) -> None:
+        self.view.action_spread()
+
+    def action_algorithm(self, step: int) -> None:
+        if self.view.figure == "policy":
+            self.policy_view.step_algorithm(step)
+        else:
+            self.view.action_algorithm(step)
+
+    def action_session(self, step: int) -> None:
+        if self.view.figure == "policy":
+            self.policy_view.step_session(step)
+        else:
+            self.view.action_session(step)
+
+    def on_tabbed_content_tab_activated(self, event) -> None:
+        self.policy_view.show_now(event.pane.id == "results-policy")
+
+    def action_heading(self, step: int) -> None:
+        self.view.action_figure("policy")
+        self.policy_view.step_heading(step)
+
+    def action_mode(self) -> None:
+        self.view.action_figure("policy")
+        self.policy_view.next_mode()
+
+    def action_greedy(self) -> None:
+        self.view.action_figure("policy")
+        self.policy_view.run_greedy()
+
+    # -- other keys ---------------------------------------------------------------------------
+
+    def action_settings(self) -> None:
+        side = self.query_one("#train-side")
+        side.display = not side.display
+        if side.display:
+            self.query_one(SettingsPanel).focus()
+
+    def action_help(self) -> None:
+        rows = []
+        names = {"f5": "F5", "f6": "F6", "f1": "F1", "f2": "F2", "question_mark": "?",
+                 "escape": "Esc", "comma": ",", "full_stop": ".", "less_than_sign": "<",
+                 "greater_than_sign": ">", "left_square_bracket": "[",
+                 "right_square_bracket": "]"}  # fmt: skip
+        for binding in SettingsPanel.BINDINGS:
+            rows.append((" ".join({"up": "↑", "down": "↓", "left": "←", "right": "→",
+                                   "minus": "-", "underscore": "_", "plus": "+",
+                                   "equals_sign": "="}.get(k, k)
+                                  for k in binding.key.split(",")),
+                         f"settings: {binding.description}"))  # fmt: skip
+        for binding in self.BINDINGS:
+            keys = " ".join(names.get(k, k) for k in binding.key.split(","))
+            rows.append((keys, self.LONG.get(binding.action, binding.description)))
+        rows.append(("click", "the policy map: the greedy robot starts from that cell"))
+        self.app.push_screen(HelpScreen(rows, ABOUT, "Esc, ? or F1 closes this screen."))
+
+    def action_back(self) -> None:
+        if self.query_one(SettingsPanel).cancel_edit():
+            return
+        self.app.pop_screen()
+
+    def on_key(self, event: events.Key) -> None:
+        # Escape while typing a value cancels the typing, not the screen.
+        if event.key == "escape" and self.query_one(SettingsPanel).editing:
+            event.stop()
+            self.query_one(SettingsPanel).cancel_edit()
+
+    @property
+    def settled(self) -> bool:
+        """No training, no Q being learned, no greedy episode computing or playing."""
+        return not self.running and not self.policy_view.busy and not any(
+            w.is_running for w in self.workers if w.node is self
+        )
+
+
+class _Progress:
+    """run_experiment's progress callback: counts episodes per algorithm (it is called
+    from the session threads) and posts at most every PROGRESS_EVERY seconds."""
+
+    def __init__(self, screen: TrainingScreen, run: int, stage: int, exp: Experiment):
+        self.screen, self.run, self.stage, self.exp = screen, run, stage, exp
+        self.lock = threading.Lock()
+        self.by_job: dict[tuple[str, int], int] = {}
+        self.posted = 0.0
+
+    def __call__(self, algorithm: str, session: int, episodes: int) -> None:
+        with self.lock:
+            self.by_job[(algorithm, session)] = episodes
+            now = time.perf_counter()
+            if now - self.posted < PROGRESS_EVERY:
+                return
+            self.posted = now
+        self.flush()
+
+    def flush(self) -> None:
+        with self.lock:
+            done = {a: sum(n for (b, _), n in self.by_job.items() if b == a)
+                    for a in self.exp.algorithms}  # fmt: skip
+        self.screen.post_message(TrainingScreen.Progress(self.run, self.stage,
+                                                         self.exp.sessions, done))  # fmt: skip
