@@ -12,11 +12,10 @@ import pytest
 from textual import events
 from textual.worker import WorkerCancelled
 
-from hfdlab.core import stats
+from hfdlab.core import policy, stats
 from hfdlab.core.demonstrations import teacher_demonstrations
 from hfdlab.core.experiment import Experiment, run_experiment
 from hfdlab.core.params import Params
-from hfdlab.tui import policy
 from hfdlab.tui.app import HfdLabApp
 from hfdlab.tui.map_view import LabMap
 from hfdlab.tui.policy_view import PolicyView

@@ -24,11 +24,12 @@ from textual.containers import Vertical
 from textual.message import Message
 from textual.widgets import Static
 
+from hfdlab.core import policy
 from hfdlab.core.experiment import ALGORITHMS, Results
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.rng import derive_seed
 
-from . import glyphs, policy
+from . import glyphs
 from .legend import Legend
 from .map_view import LabMap, Robot
 
