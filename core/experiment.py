@@ -33,6 +33,8 @@ STREAM_STARTS, STREAM_EXPLORE, STREAM_TEACHER = 1, 2, 3
 # second (2.5 million actions at over 10 million a second).
 CHUNK = 25
 CHUNK_ACTIONS = 2_500_000
+# The per-episode records of one run are held in memory: at most this many bytes.
+MAX_RECORD_BYTES = 1 << 30
 
 
 @dataclass(frozen=True)
@@ -66,6 +68,10 @@ class Experiment:
                 raise ValueError(f"{name} = {v} must be between {lo:,} and {hi:,}")
         if not 0 <= self.seed < 2**63:
             raise ValueError(f"seed = {self.seed} must be between 0 and 2**63 - 1")
+        size = len(self.algorithms) * self.sessions * self.episodes * len(RECORD_FIELDS) * 8
+        if size > MAX_RECORD_BYTES:
+            raise ValueError(f"{len(self.algorithms)} × {self.sessions:,} × {self.episodes:,} "
+                             f"episodes are too many ({size / 2**30:.1f} GiB of records)")
         self.params.check()
 
 

@@ -224,6 +224,7 @@ def test_hfdaql_needs_fewer_steps_than_q_learning_early(lab):
     {"episodes": 0}, {"sessions": -1}, {"algorithms": ("q", "sarsa")}, {"engine": "warp"},
     {"params": Params(alpha=0.0)}, {"params": Params(gamma=1.0)}, {"params": Params(tau=2.0)},
     {"params": Params(eta=float("nan"))}, {"params": Params(max_steps=0)},
+    {"episodes": 1_000_000, "sessions": 1_000},  # 112 GiB of records
 ])  # fmt: skip
 def test_out_of_range_settings_are_refused(bad):
     with pytest.raises(ValueError):

@@ -41,8 +41,6 @@ if TYPE_CHECKING:
 
 REDRAW = 0.25  # seconds: the curves are redrawn at most 4 times a second
 PROGRESS_EVERY = 0.05  # seconds between progress messages from the worker
-# The app refuses runs whose records would not fit comfortably in memory.
-MAX_RECORD_BYTES = 1 << 30
 BIG_RUN = 50_000  # algorithm × session × episodes: more stages on the way (the paper: 15,000)
 FIGURE_KEYS = Binding.Group("figures", compact=True)
 
@@ -66,10 +64,6 @@ def stages(exp: Experiment) -> list[int]:
         out.append(k)
         k *= 3
     return [*out, exp.sessions]
-
-
-def record_bytes(exp: Experiment) -> int:
-    return len(exp.algorithms) * exp.sessions * exp.episodes * 5 * 8
 
 
 class TrainingScreen(Screen[None]):
@@ -259,12 +253,6 @@ class TrainingScreen(Screen[None]):
                 exp.check()
             except ValueError as error:
                 self.problem = str(error)
-            else:
-                size = record_bytes(exp)
-                if size > MAX_RECORD_BYTES:
-                    self.problem = (f"{len(exp.algorithms)} × {exp.sessions:,} × "
-                                    f"{exp.episodes:,} episodes are too many for the app "
-                                    f"({size / 2**30:.1f} GiB of records)")  # fmt: skip
         self.experiment = None if self.problem else exp
         self._show_problem()
         self._show_demos()
