@@ -43,25 +43,26 @@ import numpy as np
 import pymunk
 
 from . import robot
+from .engine import (
+    CONTACT_GAP,
+    EPS,
+    HEADINGS,
+    REWARD_BACKOFF,
+    REWARD_GOAL,
+    REWARD_STEP,
+    TURN_SECONDS,
+)
 from .lab import Lab
 from .robot import Action
 
-HEADINGS = 16
 BIN = 2.0 * math.pi / HEADINGS
 TICK = 0.01  # robot seconds per physics step (3 mm of forward motion)
-TURN_SECONDS = BIN / robot.TURN_SPEED
-
-REWARD_STEP = -1.0
-REWARD_BACKOFF = -50.0
-REWARD_GOAL = 1000.0
 
 # A motion ends this far past the point where its stopping rule first holds, so
 # that the new cell (or the cleared sonar) is unambiguous, as in the fast engine;
 # except that a forward stops at a threshold itself.
-PAST = 1e-6
+PAST = EPS
 AT_THE_POINT = frozenset({"trigger"})
-# The body stops this far short of touching anything in its way.
-CONTACT_GAP = 1e-3
 # Sums of ticks drift from the frame times by rounding; a frame is due this early.
 CLOCK_SLACK = 1e-9
 # Bisection stops when the event is bracketed this tightly (metres).
