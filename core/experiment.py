@@ -53,10 +53,8 @@ class Experiment:
         """Raise ValueError naming the first setting out of range."""
         unknown = [a for a in self.algorithms if a not in ALGORITHMS]
         if unknown or not self.algorithms:
-            raise ValueError(
-                f"unknown algorithm {unknown[0]!r}" if unknown else "no algorithm chosen"
-                f" (choose from {', '.join(ALGORITHMS)})"
-            )
+            problem = f"unknown algorithm {unknown[0]!r}" if unknown else "no algorithm chosen"
+            raise ValueError(f"{problem} (choose from {', '.join(ALGORITHMS)})")
         if len(set(self.algorithms)) != len(self.algorithms):
             raise ValueError("an algorithm is named twice")
         if self.engine not in ENGINES:
