@@ -12,7 +12,7 @@ import os
 import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -21,11 +21,9 @@ from hfdlab.sim.rng import SplitMix64, derive_seed, seed_state
 
 from . import heuristics
 from .demonstrations import Demonstration, teacher_demonstrations
-from .learning import RECORD_FIELDS, run_episodes, run_episodes_reference
-from .params import Params
+from .learning import run_episodes, run_episodes_reference
+from .params import RECORD_FIELDS, Experiment, Params
 
-ALGORITHMS = {"q": "Q-learning", "haql": "HAQL (ad hoc)", "hfdaql": "HfDAQL"}
-ENGINES = ("fast", "reference", "physics")
 # Streams of random numbers, each seeded from (seed, session, stream).
 STREAM_STARTS, STREAM_EXPLORE, STREAM_TEACHER = 1, 2, 3
 # Episodes per compiled call: progress and cancellation are checked between calls.
@@ -33,44 +31,6 @@ STREAM_STARTS, STREAM_EXPLORE, STREAM_TEACHER = 1, 2, 3
 # second (2.5 million actions at over 10 million a second).
 CHUNK = 25
 CHUNK_ACTIONS = 2_500_000
-# The per-episode records of one run are held in memory: at most this many bytes.
-MAX_RECORD_BYTES = 1 << 30
-
-
-@dataclass(frozen=True)
-class Experiment:
-    """What to run. The defaults are the paper's protocol."""
-
-    algorithms: tuple[str, ...] = ("q", "haql", "hfdaql")
-    episodes: int = 500
-    sessions: int = 10
-    demos: int = 5  # scripted teacher demonstrations, when none are given
-    seed: int = 0
-    engine: str = "fast"
-    params: Params = field(default_factory=Params)
-
-    def check(self) -> None:
-        """Raise ValueError naming the first setting out of range."""
-        unknown = [a for a in self.algorithms if a not in ALGORITHMS]
-        if unknown or not self.algorithms:
-            problem = f"unknown algorithm {unknown[0]!r}" if unknown else "no algorithm chosen"
-            raise ValueError(f"{problem} (choose from {', '.join(ALGORITHMS)})")
-        if len(set(self.algorithms)) != len(self.algorithms):
-            raise ValueError("an algorithm is named twice")
-        if self.engine not in ENGINES:
-            raise ValueError(f"unknown engine {self.engine!r} (choose from {', '.join(ENGINES)})")
-        for name, lo, hi in (("episodes", 1, 1_000_000), ("sessions", 1, 10_000),
-                             ("demos", 0, 10_000)):  # fmt: skip
-            v = getattr(self, name)
-            if not lo <= v <= hi:
-                raise ValueError(f"{name} = {v} must be between {lo:,} and {hi:,}")
-        if not 0 <= self.seed < 2**63:
-            raise ValueError(f"seed = {self.seed} must be between 0 and 2**63 - 1")
-        size = len(self.algorithms) * self.sessions * self.episodes * len(RECORD_FIELDS) * 8
-        if size > MAX_RECORD_BYTES:
-            raise ValueError(f"{len(self.algorithms)} × {self.sessions:,} × {self.episodes:,} "
-                             f"episodes are too many ({size / 2**30:.1f} GiB of records)")
-        self.params.check()
 
 
 @dataclass

@@ -15,9 +15,8 @@ from hfdlab.sim import engine
 from hfdlab.sim.engine import N_ACTIONS, hot_loop
 from hfdlab.sim.rng import SplitMix64, below, uniform
 
-# Columns of the per-episode record.
+# Columns of the per-episode record (RECORD_FIELDS).
 STEPS, RETURN, BACKOFFS, SECONDS, TRUNCATED = range(5)
-RECORD_FIELDS = ("steps", "return", "backoffs", "robot_seconds", "truncated")
 
 
 @njit(cache=True, nogil=True, inline="always")

@@ -17,7 +17,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hfdlab.core.experiment import STREAM_EXPLORE, STREAM_STARTS, Results, heuristic_for
-from hfdlab.core.learning import RECORD_FIELDS, run_episodes
+from hfdlab.core.learning import run_episodes
+from hfdlab.core.params import RECORD_FIELDS
 from hfdlab.sim.engine import HEADINGS, N_ACTIONS
 from hfdlab.sim.rng import SplitMix64, derive_seed, seed_state
 

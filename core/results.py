@@ -8,9 +8,10 @@ import os
 import tempfile
 from collections.abc import Callable
 from pathlib import Path
-from typing import BinaryIO
+from typing import TYPE_CHECKING, BinaryIO
 
-from .experiment import Results
+if TYPE_CHECKING:
+    from .experiment import Results
 
 COLUMNS = ("algorithm", "session", "episode", "steps", "return", "backoffs", "robot_seconds",
            "truncated")  # fmt: skip

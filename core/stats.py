@@ -8,7 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import stats
 
-from .experiment import ALGORITHMS, Results
+from .experiment import Results
+from .params import ALGORITHMS
 
 SIGNIFICANCE = 0.05
 EARLY_EPISODES = 10

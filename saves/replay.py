@@ -18,8 +18,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from hfdlab.core.experiment import ALGORITHMS
 from hfdlab.core.learning import path_actions
+from hfdlab.core.params import ALGORITHMS
 
 if TYPE_CHECKING:
     from hfdlab.sim.physics import Frame, PhysicsEngine

@@ -17,10 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from hfdlab.core.demonstrations import Demonstration
-from hfdlab.core.experiment import ALGORITHMS, ENGINES, Experiment, Results
+from hfdlab.core.experiment import Experiment, Results
 from hfdlab.core.heuristics import coverage
-from hfdlab.core.learning import RECORD_FIELDS
-from hfdlab.core.params import Params
+from hfdlab.core.params import ALGORITHMS, ENGINES, RECORD_FIELDS, Params
 from hfdlab.sim.engine import HEADINGS
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.maps import MapError, parse_map

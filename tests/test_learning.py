@@ -6,8 +6,8 @@ import pytest
 from hfdlab.core import heuristics, stats
 from hfdlab.core.demonstrations import goal_distances, teacher_demonstrations
 from hfdlab.core.experiment import Experiment, run_experiment
-from hfdlab.core.learning import RECORD_FIELDS, run_episodes, run_episodes_reference
-from hfdlab.core.params import Params
+from hfdlab.core.learning import run_episodes, run_episodes_reference
+from hfdlab.core.params import RECORD_FIELDS, Params
 from hfdlab.core.results import COLUMNS, to_csv
 from hfdlab.sim.reference import ReferenceEngine
 from hfdlab.sim.rng import SplitMix64, seed_state

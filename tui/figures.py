@@ -9,7 +9,8 @@ import numpy as np
 import plotext as plt
 
 from hfdlab.core import stats
-from hfdlab.core.experiment import ALGORITHMS, Results
+from hfdlab.core.experiment import Results
+from hfdlab.core.params import ALGORITHMS
 
 COLORS = {"q": "red", "haql": "orange", "hfdaql": "green"}
 # Fine braille lines in colour; without colour (NO_COLOR) HfDAQL's line is drawn in

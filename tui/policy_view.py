@@ -25,7 +25,8 @@ from textual.message import Message
 from textual.widgets import Static
 
 from hfdlab.core import policy
-from hfdlab.core.experiment import ALGORITHMS, Results
+from hfdlab.core.experiment import Results
+from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.rng import derive_seed
 

@@ -27,7 +27,8 @@ from textual.widgets import Static, TabbedContent, TabPane
 from textual_plotext import PlotextPlot
 
 from hfdlab.core import stats
-from hfdlab.core.experiment import ALGORITHMS, Results
+from hfdlab.core.experiment import Results
+from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
 
 from . import figures

@@ -15,8 +15,8 @@ from textual.containers import Vertical
 from textual.message import Message
 from textual.widgets import Input, Static
 
-from hfdlab.core.experiment import ALGORITHMS, Experiment
-from hfdlab.core.params import Params
+from hfdlab.core.experiment import Experiment
+from hfdlab.core.params import ALGORITHMS, Params
 
 # Episodes step along 1, 2, 5, 10, 20, 50, ... rather than by a fixed amount.
 LADDER = tuple(m * 10**e for e in range(7) for m in (1, 2, 5))

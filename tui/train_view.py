@@ -11,7 +11,8 @@ from rich.table import Table
 from rich.text import Text
 
 from hfdlab.core import stats
-from hfdlab.core.experiment import ALGORITHMS, Experiment, Results, run_experiment
+from hfdlab.core.experiment import Experiment, Results, run_experiment
+from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
 
 from .figures import learning_curves, t_statistics

@@ -27,8 +27,8 @@ from textual.message import Message
 from textual.screen import Screen
 from textual.widgets import Footer, Header, Static, TabPane
 
-from hfdlab.core.experiment import ALGORITHMS, Experiment, Results, run_experiment
-from hfdlab.core.params import Params
+from hfdlab.core.experiment import Experiment, Results, run_experiment
+from hfdlab.core.params import ALGORITHMS, Params
 
 from .help import HelpScreen
 from .policy_view import PolicyView

@@ -1,38 +1,39 @@
-"""`hfdlab info FILE`, `hfdlab rerun FILE` and `hfdlab replay FILE`: saved sessions on
-the command line (replay opens the app; see :func:`hfdlab.tui.cli.cmd_replay`).
-
-Registering the commands imports nothing heavy (the app's first frame waits for
-this module); the commands import what they need when they run."""
+"""``hfdlab info FILE``, ``hfdlab rerun FILE`` and ``hfdlab replay FILE``: saved sessions
+on the command line (replay opens the app, see :mod:`.app`)."""
 
 from __future__ import annotations
 
 import argparse
 from typing import TYPE_CHECKING
 
-from rich.console import Console
 from rich.table import Table
+
+from . import app, console
 
 if TYPE_CHECKING:
     from hfdlab.saves.session import Session
 
 
-def add_commands(commands) -> None:
+def add(commands) -> None:
     info = commands.add_parser("info", help="describe a saved session (.hfd)")
     info.add_argument("file", metavar="FILE")
+    info.set_defaults(run=run_info)
     again = commands.add_parser(
         "rerun", help="repeat a saved session's experiment and check it reproduces bit for bit"
     )
     again.add_argument("file", metavar="FILE")
+    again.set_defaults(run=run_rerun)
     replay = commands.add_parser(
         "replay", help="open a saved session (.hfd) in the app, in replay mode",
         description="Step through the session's demonstrations and first episodes, "
         "re-animated by the physics engine, with its results; `hfdlab FILE.hfd` does the same.",
     )  # fmt: skip
     replay.add_argument("file", metavar="FILE")
+    replay.set_defaults(run=app.run_replay)
 
 
 def describe(session: Session) -> Table:
-    from hfdlab.core.experiment import ALGORITHMS
+    from hfdlab.core.params import ALGORITHMS
 
     lab, exp = session.lab, session.experiment
     p = exp.params
@@ -60,12 +61,12 @@ def describe(session: Session) -> Table:
     return table
 
 
-def cmd_info(args: argparse.Namespace, console: Console) -> int:
+def run_info(args: argparse.Namespace) -> int:
     from hfdlab.core import stats
-    from hfdlab.core.experiment import ALGORITHMS
+    from hfdlab.core.params import ALGORITHMS
     from hfdlab.saves.session import load_session
 
-    from .train_view import summary_table
+    from ..train_view import summary_table
 
     session = load_session(args.file)
     console.print(describe(session))
@@ -79,7 +80,7 @@ def cmd_info(args: argparse.Namespace, console: Console) -> int:
     return 0
 
 
-def cmd_rerun(args: argparse.Namespace, console: Console) -> int:
+def run_rerun(args: argparse.Namespace) -> int:
     from hfdlab.saves.rerun import rerun
     from hfdlab.saves.session import load_session
 

@@ -1,0 +1,43 @@
+"""``hfdlab [--map FILE] [--seed N]`` and ``hfdlab replay FILE``: the Textual app.
+
+The file is read and checked before the app starts, so that a bad one is one line
+before the screen changes."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_flags(parser: argparse.ArgumentParser) -> None:
+    """The app's own flags, on the top-level parser (no command opens the app)."""
+    parser.add_argument("--map", dest="app_map", metavar="FILE",
+                        help="the app's TOML map file (default: the FEI lab)")
+    parser.add_argument("--seed", dest="app_seed", type=int, default=0,
+                        help="the app's seed for start poses and the teacher (default 0)")
+    parser.set_defaults(run=run_app)
+
+
+def run_app(args: argparse.Namespace) -> int:
+    """The lab; the rest of it is prepared in the app."""
+    from hfdlab.sim.maps import MapError, load_map
+
+    from ..app import HfdLabApp
+
+    app = HfdLabApp(load_map(args.app_map), seed=args.app_seed, launched=args.launched)
+    app.run()
+    if app.error:
+        raise MapError(app.error)
+    return app.return_code or 0
+
+
+def run_replay(args: argparse.Namespace) -> int:
+    """The app in replay mode on a saved session."""
+    from hfdlab.saves.session import load_session
+
+    from ..app import HfdLabApp
+
+    session = load_session(args.file)
+    app = HfdLabApp(lab=session.lab, seed=session.experiment.seed, launched=args.launched,
+                    session=session, session_path=args.file)  # fmt: skip
+    app.run()
+    return app.return_code or 0

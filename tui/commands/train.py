@@ -1,0 +1,87 @@
+"""``hfdlab train``: the paper's experiment, headless."""
+
+from __future__ import annotations
+
+import argparse
+
+from hfdlab.core.params import ALGORITHMS, ENGINES, Experiment, Params
+
+from . import UsageError, add_map, console
+
+
+def add(commands) -> None:
+    exp, p = Experiment(), Params()
+    train = commands.add_parser(
+        "train", help="run the paper's experiment headless",
+        description="Train Q-learning, HAQL and HfDAQL side by side (the paper's protocol by "
+        "default) and print the summary, the learning curves and the t statistics.",
+    )  # fmt: skip
+    add_map(train)
+    train.add_argument("--algorithms", default=",".join(exp.algorithms),
+                       help=f"comma-separated, from {', '.join(ALGORITHMS)} (default: all)")
+    train.add_argument("--episodes", type=int, default=exp.episodes)
+    train.add_argument("--sessions", type=int, default=exp.sessions)
+    train.add_argument("--demos", type=int, default=exp.demos,
+                       help="scripted teacher demonstrations for HfDAQL")
+    train.add_argument("--seed", type=int, default=exp.seed)
+    for name, help_text in (("tau", "similarity factor τ of the spreading"),
+                            ("eta", "heuristic η of a demonstrated pair"),
+                            ("xi", "weight ξ of the heuristic"), ("alpha", "learning rate α"),
+                            ("gamma", "discount factor γ"), ("epsilon", "exploration rate ε")):
+        train.add_argument(f"--{name}", type=float, default=getattr(p, name),
+                           help=f"{help_text} (default {getattr(p, name)})")
+    train.add_argument("--radius", type=int, default=p.radius,
+                       help=f"spreading radius in cells (default {p.radius})")
+    train.add_argument("--max-steps", type=int, default=p.max_steps,
+                       help="actions after which an episode is truncated")
+    train.add_argument("--csv", metavar="FILE", help="write the tidy per-episode results here")
+    train.add_argument("--save", metavar="FILE", help="save the session (.hfd) here")
+    train.add_argument("--engine", choices=ENGINES, default=exp.engine)
+    train.add_argument("--no-plots", action="store_true", help="print the table only")
+    train.add_argument("--quiet", action="store_true", help="no progress bars")
+    train.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from hfdlab.sim.lab import Lab
+
+    from ..train_view import print_results, run_with_progress
+
+    params = Params(alpha=args.alpha, gamma=args.gamma, epsilon=args.epsilon, xi=args.xi,
+                    eta=args.eta, tau=args.tau, radius=args.radius,
+                    max_steps=args.max_steps)  # fmt: skip
+    exp = Experiment(
+        algorithms=tuple(a.strip() for a in args.algorithms.split(",") if a.strip()),
+        episodes=args.episodes, sessions=args.sessions, demos=args.demos, seed=args.seed,
+        engine=args.engine, params=params,
+    )  # fmt: skip
+    try:
+        exp.check()
+    except ValueError as exc:
+        raise UsageError(f"hfdlab train: {exc}") from None
+    for flag, target in (("--csv", args.csv), ("--save", args.save)):
+        if target and not Path(target).parent.is_dir():
+            raise UsageError(f"hfdlab train: {flag} {target}: no such folder "
+                             f"{Path(target).parent}")  # fmt: skip
+    lab = Lab.load(args.map)
+    results = run_with_progress(console, lab, exp, quiet=args.quiet)
+    print_results(console, lab, results, plots=not args.no_plots)
+    if args.csv:
+        from hfdlab.core.results import write_csv
+
+        try:
+            write_csv(results, args.csv)
+        except OSError as exc:
+            raise UsageError(f"hfdlab train: --csv {args.csv}: {exc.strerror}") from None
+        console.print(f"wrote {args.csv}")
+    if args.save:
+        from hfdlab.saves.session import Session, save_session
+
+        try:
+            save_session(args.save, Session.from_results(lab, results))
+        except OSError as exc:
+            raise UsageError(f"hfdlab train: --save {args.save}: {exc.strerror}") from None
+        console.print(f"saved the session to {args.save}")
+    return 0
