@@ -2,6 +2,11 @@
 
 A demonstration is the sequence of (state, action) pairs from a start pose to
 the goal, with the continuous pose before and after every action for replay.
+
+The teacher is compiled (:func:`teacher_demonstration`, about 0.1 ms a
+demonstration, so that thousands can be drawn to find sets of a given coverage);
+:func:`teacher_demonstration_reference` is the same teacher in plain Python, and the
+tests hold the two to the same demonstrations.
 """
 
 from __future__ import annotations
@@ -12,11 +17,12 @@ from collections import defaultdict
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from hfdlab.sim import engine
 from hfdlab.sim.engine import HEADINGS
 from hfdlab.sim.lab import Lab
-from hfdlab.sim.rng import SplitMix64, derive_seed, seed_state
+from hfdlab.sim.rng import SplitMix64, below, derive_seed, seed_state
 from hfdlab.sim.robot import Action
 
 TEACHER_MAX_ACTIONS = 5_000
@@ -144,7 +150,8 @@ def teacher_action(lab: Lab, dist: np.ndarray, x: float, y: float, k: int) -> in
     return int(Action.TURN_CCW if turn <= HEADINGS // 2 else Action.TURN_CW)
 
 
-def teacher_demonstration(lab: Lab, seed: int, dist: np.ndarray | None = None) -> Demonstration:
+def teacher_demonstration_reference(lab: Lab, seed: int,
+                                    dist: np.ndarray | None = None) -> Demonstration:  # fmt: skip
     """One scripted demonstration from a seeded random start pose to the goal."""
     dist = goal_distances(lab) if dist is None else dist
     x, y, k = engine.random_start(lab.world, seed_state(seed))
@@ -164,6 +171,84 @@ def teacher_demonstration(lab: Lab, seed: int, dist: np.ndarray | None = None) -
         if terminal:
             return rec.finish("teacher")
     raise RuntimeError(f"the scripted teacher did not reach the goal from seed {seed}")
+
+
+def teacher_demonstration(lab: Lab, seed: int, dist: np.ndarray | None = None) -> Demonstration:
+    """One scripted demonstration from a seeded random start pose to the goal
+    (compiled; the same as :func:`teacher_demonstration_reference`)."""
+    dist = goal_distances(lab) if dist is None else dist
+    g = lab.map.goal
+    states = np.zeros(TEACHER_MAX_ACTIONS, dtype=np.int64)
+    actions = np.zeros(TEACHER_MAX_ACTIONS, dtype=np.int64)
+    poses = np.zeros((TEACHER_MAX_ACTIONS + 1, 3))
+    n = _teach(lab.world, dist, (g.x0 + g.x1) / 2, (g.y0 + g.y1) / 2, seed_state(seed),
+               seed_state(seed), states, actions, poses)  # fmt: skip
+    if n < 0:
+        raise RuntimeError(f"the scripted teacher did not reach the goal from seed {seed}")
+    return Demonstration(states[:n].copy(), actions[:n].copy(), poses[: n + 1].copy(), "teacher")
+
+
+@njit(cache=True, nogil=True)
+def _teach(world, dist, gx, gy, start_rng, loop_rng, states, actions, poses):
+    """The teacher's loop of teacher_demonstration_reference, compiled; the number of
+    actions, or -1 if it did not reach the goal within the arrays' length."""
+    ny, nx = dist.shape
+    seen = np.zeros(nx * ny * HEADINGS * 3, dtype=np.int64)
+    x, y, k = engine.random_start(world, start_rng)
+    poses[0, 0], poses[0, 1], poses[0, 2] = x, y, k
+    for t in range(states.shape[0]):
+        c = engine.cell_of(world, x, y)
+        i, j = c % nx, c // nx
+        ti, tj = _nearest_on_path_compiled(dist, i, j)
+        steps = LOOKAHEAD if (ti == i and tj == j) else 1
+        for _ in range(steps):
+            ti, tj = _downhill_compiled(dist, ti, tj)
+        tx, ty = (ti + 0.5) * world.cell, (tj + 0.5) * world.cell
+        if ti == i and tj == j:
+            tx, ty = gx, gy
+        want = int(np.rint(math.atan2(ty - y, tx - x) / (2 * math.pi / HEADINGS))) % HEADINGS
+        turn = (want - k) % HEADINGS
+        if turn == 0:
+            action = 0
+        elif turn <= HEADINGS // 2:
+            action = 2  # TURN_CCW
+        else:
+            action = 1  # TURN_CW
+        s = engine.state_index(world, x, y, k)
+        seen[s * 3 + action] += 1
+        if seen[s * 3 + action] > 2:
+            action = below(loop_rng, 3)
+        states[t], actions[t] = s, action
+        x, y, k, _, _, _, terminal = engine.step(world, x, y, k, action)
+        poses[t + 1, 0], poses[t + 1, 1], poses[t + 1, 2] = x, y, k
+        if terminal:
+            return t + 1
+    return -1
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _downhill_compiled(dist, i, j):
+    ny, nx = dist.shape
+    best, bi, bj = dist[j, i], i, j
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            ni, nj = i + di, j + dj
+            if 0 <= ni < nx and 0 <= nj < ny and dist[nj, ni] < best:
+                best, bi, bj = dist[nj, ni], ni, nj
+    return bi, bj
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _nearest_on_path_compiled(dist, i, j):
+    if np.isfinite(dist[j, i]):
+        return i, j
+    ny, nx = dist.shape
+    best, bi, bj = np.inf, i, j
+    for nj in range(max(0, j - 4), min(ny, j + 4 + 1)):
+        for ni in range(max(0, i - 4), min(nx, i + 4 + 1)):
+            if np.isfinite(dist[nj, ni]) and math.hypot(ni - i, nj - j) < best:
+                best, bi, bj = math.hypot(ni - i, nj - j), ni, nj
+    return bi, bj
 
 
 def teacher_demonstrations(lab: Lab, count: int, seed: int) -> list[Demonstration]:

@@ -1,9 +1,12 @@
-"""The paper's experiment (SPEC §7): algorithms × sessions × episodes.
+"""The paper's experiment (SPEC §7): algorithms × demonstration sets × sessions × episodes.
 
 Sessions differ by seed only. In one session every algorithm meets the same
 sequence of start poses (one generator, seeded by the session) and the same
 exploration stream; the heuristic of HfDAQL comes from the same demonstrations
-in every session. Sessions run in threads: the compiled loop releases the GIL.
+in every session of a demonstration set. With several sets the protocol runs once
+per set, each with sessions of its own: run g is session g % sessions of set
+g // sessions, seeded by g, so that the first set's sessions are those of a run
+with one set. Sessions run in threads: the compiled loop releases the GIL.
 """
 
 from __future__ import annotations
@@ -20,12 +23,14 @@ from hfdlab.sim.lab import Lab
 from hfdlab.sim.rng import SplitMix64, derive_seed, seed_state
 
 from . import heuristics
-from .demonstrations import Demonstration, teacher_demonstrations
-from .learning import run_episodes, run_episodes_reference
+from .demo_sets import DemoSet, make_set, teacher_sets
+from .demonstrations import Demonstration
+from .learning import run_episodes, run_episodes_reference, run_greedy, run_greedy_reference
 from .params import RECORD_FIELDS, Experiment, Params
 
-# Streams of random numbers, each seeded from (seed, session, stream).
-STREAM_STARTS, STREAM_EXPLORE, STREAM_TEACHER = 1, 2, 3
+# Streams of random numbers, each seeded from (seed, run, stream); the teacher's is
+# STREAM_TEACHER (see demo_sets), the greedy evaluation's starts and tie-breaks 4, 5.
+STREAM_STARTS, STREAM_EXPLORE, STREAM_EVAL, STREAM_EVAL_TIES = 1, 2, 4, 5
 # Episodes per compiled call: progress and cancellation are checked between calls.
 # Fewer when episodes may be long, so that a stop takes effect within about a
 # second (2.5 million actions at over 10 million a second).
@@ -35,20 +40,39 @@ CHUNK_ACTIONS = 2_500_000
 
 @dataclass
 class Results:
-    """What a run produced. records[a, s, e] holds RECORD_FIELDS of episode e of
-    session s of algorithm a; paths[(a, s)] the poses (x, y, k) of its first episode."""
+    """What a run produced. records[a, g, e] holds RECORD_FIELDS of episode e of run g
+    (session g % sessions of demonstration set g // sessions) of algorithm a;
+    paths[(a, g)] the poses (x, y, k) of its first episode, for the first set's
+    sessions; evaluation[a, g, c, n] the records of greedy episode n at checkpoint c."""
 
     experiment: Experiment
-    records: np.ndarray  # (algorithms, sessions, episodes, 5) float64
-    done: np.ndarray  # (algorithms, sessions) int: episodes completed
+    records: np.ndarray  # (algorithms, runs, episodes, 5) float64
+    done: np.ndarray  # (algorithms, runs) int: episodes completed
     paths: dict[tuple[int, int], np.ndarray]
-    demonstrations: list[Demonstration]
-    heuristic: np.ndarray | None  # HfDAQL's H, if HfDAQL ran
-    coverage: float | None
+    sets: list[DemoSet]  # one per demonstration set
+    evaluation: np.ndarray | None = None  # (algorithms, runs, checkpoints, eval episodes, 5)
 
     @property
     def complete(self) -> bool:
         return bool((self.done == self.experiment.episodes).all())
+
+    @property
+    def demonstrations(self) -> list[Demonstration]:
+        """Every set's demonstrations, set after set (one set: its demonstrations)."""
+        return [d for s in self.sets for d in s.demonstrations]
+
+    @property
+    def heuristic(self) -> np.ndarray | None:
+        """HfDAQL's H of the first set, if HfDAQL ran."""
+        return self.sets[0].heuristic if self.sets else None
+
+    @property
+    def coverage(self) -> float | None:
+        return self.sets[0].coverage if self.sets else None
+
+    def demo_set(self) -> np.ndarray:
+        """(runs,) the demonstration set of each run."""
+        return np.arange(self.experiment.runs) // self.experiment.sessions
 
     def field(self, name: str) -> np.ndarray:
         """(algorithms, sessions, episodes) of one record field."""
@@ -61,9 +85,8 @@ def heuristic_for(lab: Lab, algorithm: str, params: Params,
     if algorithm == "q":
         return heuristics.zero(lab)
     if algorithm == "haql":
-        return heuristics.ad_hoc(lab, params.adhoc)
-    pairs = [p for d in demonstrations for p in d.pairs()]
-    return heuristics.spread(lab, pairs, params.eta, params.tau, params.radius)
+        return heuristics.ad_hoc(lab, params.adhoc, params.adhoc_headings)
+    return heuristics.from_params(lab, [p for d in demonstrations for p in d.pairs()], params)
 
 
 class _PhysicsStepper:
@@ -93,6 +116,26 @@ def _interpreted_engine(lab: Lab, name: str):
 Progress = Callable[[str, int, int], None]  # (algorithm, session, episodes done)
 
 
+def demonstration_sets(lab: Lab, exp: Experiment,
+                       demonstrations: Sequence[Demonstration] | None = None,
+                       sets: Sequence[DemoSet] | None = None) -> list[DemoSet]:  # fmt: skip
+    """What HfDAQL learns from: `sets`, or the given demonstrations as one set, or the
+    teacher's sets at the target coverage (see :mod:`.demo_sets`)."""
+    hfdaql = "hfdaql" in exp.algorithms
+    if sets is not None:
+        if len(sets) != exp.demo_sets:
+            raise ValueError(f"{len(sets)} demonstration sets given for demo_sets = "
+                             f"{exp.demo_sets}")  # fmt: skip
+        return list(sets)
+    if demonstrations is not None:
+        if exp.demo_sets != 1:
+            raise ValueError("given demonstrations make one set: demo_sets must be 1")
+        return [make_set(lab, exp.params, demonstrations, None, "given", hfdaql)]
+    if hfdaql:
+        return teacher_sets(lab, exp)
+    return [DemoSet([], None) for _ in range(exp.demo_sets)]
+
+
 def run_experiment(
     lab: Lab,
     exp: Experiment,
@@ -100,56 +143,66 @@ def run_experiment(
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
     workers: int | None = None,
+    sets: Sequence[DemoSet] | None = None,
 ) -> Results:
-    """Run every (algorithm, session) of `exp`; a set `cancel` stops between chunks
-    of episodes and the results say how far each got."""
+    """Run every (algorithm, run) of `exp`; a set `cancel` stops between chunks of
+    episodes and the results say how far each got. `progress` gets the run g."""
     exp.check()
-    if demonstrations is None:
-        demonstrations = (
-            teacher_demonstrations(lab, exp.demos, derive_seed(exp.seed, STREAM_TEACHER))
-            if "hfdaql" in exp.algorithms else []
-        )  # fmt: skip
-    demonstrations = list(demonstrations)
-    hs = {a: heuristic_for(lab, a, exp.params, demonstrations) for a in exp.algorithms}
+    sets = demonstration_sets(lab, exp, demonstrations, sets)
+    shared = {a: heuristic_for(lab, a, exp.params, []) for a in exp.algorithms if a != "hfdaql"}
     n_alg = len(exp.algorithms)
-    records = np.zeros((n_alg, exp.sessions, exp.episodes, len(RECORD_FIELDS)))
-    done = np.zeros((n_alg, exp.sessions), dtype=np.int64)
+    records = np.zeros((n_alg, exp.runs, exp.episodes, len(RECORD_FIELDS)))
+    done = np.zeros((n_alg, exp.runs), dtype=np.int64)
+    checkpoints = exp.checkpoints
+    evaluation = (np.zeros((n_alg, exp.runs, len(checkpoints), exp.eval_episodes,
+                            len(RECORD_FIELDS))) if checkpoints else None)  # fmt: skip
     paths: dict[tuple[int, int], np.ndarray] = {}
     cancel = cancel or threading.Event()
 
-    def job(a: int, session: int) -> None:
+    def job(a: int, g: int) -> None:
         name = exp.algorithms[a]
         p = exp.params
-        q = np.zeros((lab.n_states, 3))
-        start_seed = derive_seed(exp.seed, session, STREAM_STARTS)
-        explore_seed = derive_seed(exp.seed, session, STREAM_EXPLORE)
-        path = np.zeros((p.max_steps + 1, 3))
+        h = sets[g // exp.sessions].heuristic if name == "hfdaql" else shared[name]
+        q = np.full((lab.n_states, 3), p.q0)
+        start_seed = derive_seed(exp.seed, g, STREAM_STARTS)
+        explore_seed = derive_seed(exp.seed, g, STREAM_EXPLORE)
+        # The first episode's path is kept for the first set's sessions.
+        path = np.zeros((p.max_steps + 1, 3) if g < exp.sessions else (0, 3))
         path_len = np.zeros(1, dtype=np.int64)
         no_path = np.zeros((0, 3))
         if exp.engine == "fast":
             starts, explore = seed_state(start_seed), seed_state(explore_seed)
-            run, world = run_episodes, lab.world
+            run, greedy, world, rng = run_episodes, run_greedy, lab.world, seed_state
         else:
             starts, explore = SplitMix64(start_seed), SplitMix64(explore_seed)
-            run, world = run_episodes_reference, _interpreted_engine(lab, exp.engine)
+            run, greedy, rng = run_episodes_reference, run_greedy_reference, SplitMix64
+            world = _interpreted_engine(lab, exp.engine)
         chunk = max(1, min(CHUNK, CHUNK_ACTIONS // p.max_steps))
-        for first in range(0, exp.episodes, chunk):
+        first = 0
+        while first < exp.episodes:
             if cancel.is_set():
                 break
-            n = min(chunk, exp.episodes - first)
-            run(world, q, hs[name], p.xi, p.alpha, p.gamma, p.epsilon, p.max_steps, n,
-                starts, explore, records[a, session, first:first + n],
+            # Chunks end at the checkpoints of the greedy evaluation.
+            upcoming = [c for c in checkpoints if c > first]
+            n = min(chunk, exp.episodes - first, (upcoming[0] - first) if upcoming else chunk)
+            run(world, q, h, p.xi, p.alpha, p.gamma, p.epsilon, p.max_steps, n,
+                starts, explore, records[a, g, first:first + n],
                 path if first == 0 else no_path, path_len)  # fmt: skip
-            done[a, session] = first + n
-            if first == 0:
-                paths[(a, session)] = path[: path_len[0]].copy()
+            done[a, g] = first + n
+            if first == 0 and g < exp.sessions:
+                paths[(a, g)] = path[: path_len[0]].copy()
+            if first + n in checkpoints:
+                c = checkpoints.index(first + n)
+                # The same fixed starts at every checkpoint, for every algorithm.
+                greedy(world, q, h, p.xi, exp.eval_max_steps, exp.eval_episodes,
+                       rng(derive_seed(exp.seed, g, STREAM_EVAL)),
+                       rng(derive_seed(exp.seed, g, STREAM_EVAL_TIES)), evaluation[a, g, c])
+            first += n
             if progress is not None:
-                progress(name, session, first + n)
+                progress(name, g, first)
 
-    jobs = [(a, s) for s in range(exp.sessions) for a in range(n_alg)]
+    jobs = [(a, g) for g in range(exp.runs) for a in range(n_alg)]
     with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
-        for future in [pool.submit(job, a, s) for a, s in jobs]:
+        for future in [pool.submit(job, a, g) for a, g in jobs]:
             future.result()
-    h = hs.get("hfdaql")
-    coverage = heuristics.coverage(lab, h) if h is not None else None
-    return Results(exp, records, done, paths, demonstrations, h, coverage)
+    return Results(exp, records, done, paths, sets, evaluation)

@@ -98,6 +98,56 @@ def run_episodes(
     return n_episodes
 
 
+@hot_loop
+def run_greedy(world, q, h, xi, max_steps, n_episodes, start_rng, tie_rng, records):
+    """Evaluate the policy apart from training: `n_episodes` episodes of eq. (4) with
+    ε = 0 (argmax Q + ξH, ties broken uniformly at random by `tie_rng`), from starts
+    drawn from `start_rng`, each cut after `max_steps` actions. Nothing is learned: Q
+    is only read. records[e] as run_episodes fills it."""
+    for e in range(n_episodes):
+        x, y, k = engine.random_start(world, start_rng)
+        s = engine.state_index(world, x, y, k)
+        steps = 0
+        total = 0.0
+        backoffs = 0
+        seconds = 0.0
+        terminal = False
+        while not terminal and steps < max_steps:
+            a = _choose(q, h, xi, s, 0.0, tie_rng)
+            x, y, k, r, backed, dt, terminal = engine.step(world, x, y, k, a)
+            s = engine.state_index(world, x, y, k)
+            steps += 1
+            total += r
+            backoffs += backed
+            seconds += dt
+        records[e, STEPS] = steps
+        records[e, RETURN] = total
+        records[e, BACKOFFS] = backoffs
+        records[e, SECONDS] = seconds
+        records[e, TRUNCATED] = 0.0 if terminal else 1.0
+    return n_episodes
+
+
+def run_greedy_reference(ref, q, h, xi, max_steps, n_episodes, start_rng: SplitMix64,
+                         tie_rng: SplitMix64, records):  # fmt: skip
+    """:func:`run_greedy` in plain Python on a :class:`ReferenceEngine`."""
+    lab = ref.lab
+    for e in range(n_episodes):
+        x, y, k = ref.random_start(start_rng)
+        s = lab.state(*lab.cell_of(x, y), k)
+        steps, total, backoffs, seconds, terminal = 0, 0.0, 0, 0.0, False
+        while not terminal and steps < max_steps:
+            a = _choose_reference(q, h, xi, s, 0.0, tie_rng)
+            x, y, k, r, backed, dt, terminal = ref.step(x, y, k, a)
+            s = lab.state(*lab.cell_of(x, y), k)
+            steps += 1
+            total += r
+            backoffs += backed
+            seconds += dt
+        records[e] = steps, total, backoffs, seconds, 0.0 if terminal else 1.0
+    return n_episodes
+
+
 def path_actions(path) -> list[int]:
     """The actions of a recorded path, read back from its poses' headings."""
     turns = {1: 2, engine.HEADINGS - 1: 1}  # +1 bin: TURN_CCW, -1 bin: TURN_CW

@@ -13,6 +13,18 @@ RECORD_FIELDS = ("steps", "return", "backoffs", "robot_seconds", "truncated")
 # The per-episode records of one run are held in memory: at most this many bytes.
 MAX_RECORD_BYTES = 1 << 30
 
+# The open choices (SPEC §5): what the paper leaves open, each an option of Params.
+# "east or south-east" for HAQL's ad hoc heuristic, as heading bins (k·22.5°):
+ADHOC_READINGS = {
+    "arc": (14, 15, 0),  # the arc from south-east to east, both ends included (default)
+    "points": (14, 0),  # exactly the two compass points
+    "wide": (13, 14, 15, 0, 1),  # every bin within 22.5° of either point
+}
+# Which action a demonstrated pair's spread value goes to at the other headings:
+SPREAD_RULES = ("same_action", "turn_back")
+# What coverage counts: any H > 0 (default), ξ·H ≥ 1, or the cells demonstrated in.
+COVERAGE_RULES = ("any", "strong", "visited")
+
 
 @dataclass(frozen=True)
 class Params:
@@ -27,6 +39,22 @@ class Params:
     radius: int = 4  # spreading radius, in cells through free floor (see README)
     adhoc: float = 5.0  # HAQL's ad hoc heuristic for FORWARD towards east / south-east
     max_steps: int = 100_000  # an episode is cut (truncated) after this many actions
+    # -- open choices: the paper leaves them open; the default is SPEC §5's reading --
+    # Q₀: every Q(s, a) starts here ("Initialize Q(s, a) arbitrarily"; SPEC: 0).
+    q0: float = 0.0
+    # Which bins "going to east or southeast" means for HAQL: a key of ADHOC_READINGS,
+    # "arc" = 14, 15, 0 (SPEC), "points" = 14, 0, "wide" = 13, 14, 15, 0, 1.
+    adhoc_reading: str = "arc"
+    # Which action heading k′ ≠ k of a demonstrated (k, a) gets: "same_action" (a, as
+    # the paper's σ(s, a, x, u) with u = a reads; SPEC) or "turn_back" (the turn back
+    # towards k, so that argmax H is the teacher's own choice).
+    spread_rule: str = "same_action"
+    # Whether a pair demonstrated in a cell that is not free (the robot fits there only
+    # at some headings) spreads into the free cells next to it; False: it keeps its own H.
+    spread_blocked: bool = False
+    # What coverage counts, of the free cells: "any" heading and action with H > 0
+    # (SPEC), "strong" ξ·H ≥ 1 (worth one action's reward), "visited" a demonstrated pair.
+    coverage_rule: str = "any"
 
     def check(self) -> None:
         """Raise ValueError naming the first parameter out of its range."""
@@ -49,6 +77,20 @@ class Params:
             raise ValueError(f"radius = {self.radius} must be between 0 and 100 cells")
         if not 1 <= self.max_steps <= 100_000_000:
             raise ValueError(f"max_steps = {self.max_steps} must be between 1 and 100,000,000")
+        if not abs(self.q0) <= 1e6:
+            raise ValueError(f"q0 = {self.q0} must be a number between -1e6 and 1e6")
+        for name, choices in (("adhoc_reading", ADHOC_READINGS), ("spread_rule", SPREAD_RULES),
+                              ("coverage_rule", COVERAGE_RULES)):  # fmt: skip
+            if getattr(self, name) not in choices:
+                raise ValueError(f"{name} = {getattr(self, name)!r} is not one of "
+                                 f"{', '.join(choices)}")  # fmt: skip
+        if not isinstance(self.spread_blocked, bool):
+            raise ValueError("spread_blocked must be true or false")
+
+    @property
+    def adhoc_headings(self) -> tuple[int, ...]:
+        """The heading bins of the ad hoc heuristic (``adhoc_reading``)."""
+        return ADHOC_READINGS[self.adhoc_reading]
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -64,11 +106,38 @@ class Experiment:
 
     algorithms: tuple[str, ...] = ("q", "haql", "hfdaql")
     episodes: int = 500
-    sessions: int = 10
-    demos: int = 5  # scripted teacher demonstrations, when none are given
+    sessions: int = 10  # training sessions per demonstration set
+    demos: int = 5  # scripted teacher demonstrations in a set, when none are given
     seed: int = 0
     engine: str = "fast"
     params: Params = field(default_factory=Params)
+    # Demonstration sets: the protocol runs once per set, each set with its own
+    # sessions (seeds), so that no single draw of demonstrations decides the numbers.
+    demo_sets: int = 1
+    # Teacher sets are taken from the teacher stream in order, skipping those whose
+    # coverage lies outside target ± tolerance (the paper's 5 demonstrations covered
+    # 64 %); None takes every set as it comes.
+    target_coverage: float | None = 0.64
+    coverage_tolerance: float = 0.02
+    # Greedy evaluation apart from training: every `eval_every` episodes (0: never) the
+    # policy runs with ε = 0 and no learning from `eval_episodes` fixed seeded starts,
+    # each cut after `eval_max_steps` actions.
+    eval_every: int = 0
+    eval_episodes: int = 10
+    eval_max_steps: int = 1_000
+
+    @property
+    def runs(self) -> int:
+        """Training sessions over all demonstration sets: run g is session g % sessions
+        of set g // sessions."""
+        return self.demo_sets * self.sessions
+
+    @property
+    def checkpoints(self) -> tuple[int, ...]:
+        """The episodes after which the greedy policy is evaluated."""
+        if not self.eval_every:
+            return ()
+        return tuple(range(self.eval_every, self.episodes + 1, self.eval_every))
 
     def check(self) -> None:
         """Raise ValueError naming the first setting out of range."""
@@ -81,14 +150,22 @@ class Experiment:
         if self.engine not in ENGINES:
             raise ValueError(f"unknown engine {self.engine!r} (choose from {', '.join(ENGINES)})")
         for name, lo, hi in (("episodes", 1, 1_000_000), ("sessions", 1, 10_000),
-                             ("demos", 0, 10_000)):  # fmt: skip
+                             ("demos", 0, 10_000), ("demo_sets", 1, 1_000),
+                             ("eval_every", 0, self.episodes), ("eval_episodes", 1, 10_000),
+                             ("eval_max_steps", 1, 100_000_000)):  # fmt: skip
             v = getattr(self, name)
             if not lo <= v <= hi:
                 raise ValueError(f"{name} = {v} must be between {lo:,} and {hi:,}")
         if not 0 <= self.seed < 2**63:
             raise ValueError(f"seed = {self.seed} must be between 0 and 2**63 - 1")
-        size = len(self.algorithms) * self.sessions * self.episodes * len(RECORD_FIELDS) * 8
+        if self.target_coverage is not None and not 0.0 < self.target_coverage <= 1.0:
+            raise ValueError(f"target_coverage = {self.target_coverage} must lie in (0, 1]")
+        if not 0.0 <= self.coverage_tolerance <= 1.0:
+            raise ValueError(f"coverage_tolerance = {self.coverage_tolerance} must lie in [0, 1]")
+        size = len(self.algorithms) * self.runs * self.episodes * len(RECORD_FIELDS) * 8
+        size += (len(self.algorithms) * self.runs * len(self.checkpoints) * self.eval_episodes
+                 * len(RECORD_FIELDS) * 8)  # fmt: skip
         if size > MAX_RECORD_BYTES:
-            raise ValueError(f"{len(self.algorithms)} × {self.sessions:,} × {self.episodes:,} "
+            raise ValueError(f"{len(self.algorithms)} × {self.runs:,} × {self.episodes:,} "
                              f"episodes are too many ({size / 2**30:.1f} GiB of records)")
         self.params.check()

@@ -46,16 +46,17 @@ class Learned:
 
 
 def rebuild_q(lab: Lab, results: Results, algorithm: int, session: int) -> Learned:
-    """Learn session `session` of `algorithm` again, as run_experiment did (its seeds,
+    """Learn run `session` of `algorithm` again, as run_experiment did (its seeds,
     parameters, heuristic and number of episodes), and return the Q it ends with."""
     exp = results.experiment
     name, p = exp.algorithms[algorithm], exp.params
-    if name == "hfdaql" and results.heuristic is not None:
-        h = results.heuristic
+    demo_set = results.sets[session // exp.sessions]
+    if name == "hfdaql" and demo_set.heuristic is not None:
+        h = demo_set.heuristic
     else:
-        h = heuristic_for(lab, name, p, results.demonstrations)
+        h = heuristic_for(lab, name, p, demo_set.demonstrations)
     n = int(results.done[algorithm, session])
-    q = np.zeros((lab.n_states, N_ACTIONS))
+    q = np.full((lab.n_states, N_ACTIONS), p.q0)
     records = np.zeros((n, len(RECORD_FIELDS)))
     starts = seed_state(derive_seed(exp.seed, session, STREAM_STARTS))
     explore = seed_state(derive_seed(exp.seed, session, STREAM_EXPLORE))

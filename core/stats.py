@@ -1,8 +1,28 @@
-"""Statistics of an experiment (SPEC §7): learning curves and Student's t tests."""
+"""Statistics of an experiment (SPEC §7), all from scipy.
+
+The design is paired: in a session every algorithm meets the same start poses, so the
+per-episode tests default to the paired t (``scipy.stats.ttest_rel``) over the runs
+(sessions of every demonstration set); Welch's t (``ttest_ind(equal_var=False)``: the
+variances differ by an order of magnitude) and the paper's Student's t (pooled
+variance) are options. A t is positive when HfDAQL needs fewer steps. Over the
+episodes of a comparison the false discovery rate is controlled by Benjamini–Hochberg
+(``scipy.stats.false_discovery_control``), and both counts are given.
+
+Aggregates follow rliable (Agarwal et al., 2021): each run (a session of a
+demonstration set) gives one score, e.g. its mean steps over the first 10 episodes;
+the IQM is the 25 % trimmed mean of all runs' scores (``scipy.stats.trim_mean``),
+beside the mean, and their 95 % confidence intervals are percentile intervals of a
+stratified bootstrap (``scipy.stats.bootstrap``): the sessions of each demonstration
+set are resampled within their set, the sets being the strata (rliable's tasks).
+``resample="sets"`` resamples whole demonstration sets instead (a cluster bootstrap,
+rliable's ``task_bootstrap``): the interval then also covers which sets were drawn.
+"""
 
 from __future__ import annotations
 
+import math
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -13,10 +33,31 @@ from .params import ALGORITHMS
 
 SIGNIFICANCE = 0.05
 EARLY_EPISODES = 10
+LATE_EPISODES = 50
+TESTS = {"paired": "paired t", "welch": "Welch's t", "student": "Student's t"}
+DEFAULT_TEST = "paired"
+RESAMPLING = ("sessions", "sets")
+CONFIDENCE = 0.95
+RESAMPLES = 9_999  # scipy's default; a percentile interval needs thousands
+BOOTSTRAP_SEED = 20_110_401  # fixed: the same results give the same intervals
+# What one run's score can be: steps of episode 1, the mean over the first 10, over
+# every episode, over the last 50; the robot seconds of episode 1.
+MEASURES = {
+    "first": "steps of episode 1",
+    "early": f"mean steps of episodes 1-{EARLY_EPISODES}",
+    "all": "mean steps over all episodes",
+    "late": f"mean steps of the last {LATE_EPISODES} episodes",
+    "first_seconds": "robot time of episode 1",
+}
+
+
+def _check_test(test: str) -> None:
+    if test not in TESTS:
+        raise ValueError(f"unknown test {test!r} (choose from {', '.join(TESTS)})")
 
 
 def mean_curve(results: Results, field: str = "steps") -> np.ndarray:
-    """(algorithms, episodes): the mean over sessions, the paper's Figure 3."""
+    """(algorithms, episodes): the mean over runs, the paper's Figure 3."""
     return results.field(field).mean(axis=1)
 
 
@@ -25,83 +66,386 @@ def critical_t(sessions: int, alpha: float = SIGNIFICANCE) -> float:
     return float(stats.t.ppf(1.0 - alpha / 2.0, 2 * sessions - 2))
 
 
-def _ttest(other: np.ndarray, hfdaql: np.ndarray, axis: int = 0):
-    """Student's t (equal variances) of `other` against HfDAQL: positive when
-    HfDAQL needs fewer steps. NaN where both groups are constant and equal."""
+def ttest(other: np.ndarray, hfdaql: np.ndarray, test: str = DEFAULT_TEST, axis: int = 0):
+    """The t test `test` of `other` against HfDAQL along `axis` (the runs): positive when
+    HfDAQL needs fewer steps. A scipy result with statistic, pvalue and df; NaN where
+    both groups are constant and equal."""
+    _check_test(test)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
-        return stats.ttest_ind(other, hfdaql, axis=axis, equal_var=True)
+        if test == "paired":
+            return stats.ttest_rel(other, hfdaql, axis=axis)
+        return stats.ttest_ind(other, hfdaql, axis=axis, equal_var=test == "student")
 
 
-def t_curves(results: Results) -> dict[str, np.ndarray]:
-    """Per-episode t of each other algorithm against HfDAQL (the paper's Figure 4)."""
+def _bh(p: np.ndarray) -> np.ndarray:
+    """Benjamini–Hochberg adjusted p-values; a NaN p (no difference at all) stays NaN
+    and counts as a hypothesis that was not rejected."""
+    adjusted = np.full_like(p, np.nan)
+    ok = np.isfinite(p)
+    if ok.any():
+        adjusted[ok] = stats.false_discovery_control(p[ok], method="bh")
+    return adjusted
+
+
+@dataclass(frozen=True)
+class EpisodeTests:
+    """Per-episode tests of one algorithm against HfDAQL over the runs."""
+
+    algorithm: str
+    test: str
+    t: np.ndarray  # (episodes,)
+    p: np.ndarray  # two-sided
+    p_fdr: np.ndarray  # Benjamini–Hochberg adjusted over the episodes
+    critical: np.ndarray  # two-sided 5 % critical value of t at each episode's df
+
+
+def _compared(results: Results) -> list[tuple[int, str]]:
     algs = results.experiment.algorithms
-    if "hfdaql" not in algs or results.experiment.sessions < 2:
-        return {}
+    if "hfdaql" not in algs or results.experiment.runs < 2:
+        return []
+    return [(n, a) for n, a in enumerate(algs) if a != "hfdaql"]
+
+
+def episode_tests(results: Results, test: str = DEFAULT_TEST,
+                  alpha: float = SIGNIFICANCE) -> dict[str, EpisodeTests]:  # fmt: skip
+    """Each other algorithm against HfDAQL, episode by episode (the paper's Figure 4)."""
+    _check_test(test)
     steps = results.field("steps")
-    ref = steps[algs.index("hfdaql")]
-    return {a: np.asarray(_ttest(steps[n], ref).statistic) for n, a in enumerate(algs)
-            if a != "hfdaql"}  # fmt: skip
+    ref = steps[results.experiment.algorithms.index("hfdaql")] if _compared(results) else None
+    out = {}
+    for n, a in _compared(results):
+        r = ttest(steps[n], ref, test)
+        t, p = np.asarray(r.statistic, float), np.asarray(r.pvalue, float)
+        df = np.broadcast_to(np.asarray(r.df, float), t.shape)
+        with np.errstate(invalid="ignore"):
+            critical = np.where(np.isfinite(df), stats.t.ppf(1.0 - alpha / 2.0, df), np.nan)
+        out[a] = EpisodeTests(a, test, t, p, _bh(p), critical)
+    return out
+
+
+def t_curves(results: Results, test: str = DEFAULT_TEST) -> dict[str, np.ndarray]:
+    """Per-episode t of each other algorithm against HfDAQL (the paper's Figure 4)."""
+    return {a: e.t for a, e in episode_tests(results, test).items()}
+
+
+def critical_values(results: Results, test: str = DEFAULT_TEST,
+                    alpha: float = SIGNIFICANCE) -> dict[str, np.ndarray]:  # fmt: skip
+    """The two-sided critical t of every episode (constant but for Welch's, whose
+    degrees of freedom change from episode to episode)."""
+    return {a: e.critical for a, e in episode_tests(results, test, alpha).items()}
+
+
+@dataclass(frozen=True)
+class SignificantCounts:
+    """Episodes where HfDAQL needs significantly fewer (better) or more (worse) steps,
+    raw (p < α) and with the false discovery rate controlled (BH-adjusted p < α)."""
+
+    algorithm: str
+    test: str
+    episodes: int  # how many episodes were counted
+    better: int
+    better_fdr: int
+    worse: int
+    worse_fdr: int
+
+
+def significant_counts(results: Results, test: str = DEFAULT_TEST, alpha: float = SIGNIFICANCE,
+                       first: int | None = None) -> dict[str, SignificantCounts]:  # fmt: skip
+    """Counts over all episodes, or the `first` ones (BH still adjusts over all)."""
+    out = {}
+    for a, e in episode_tests(results, test, alpha).items():
+        n = len(e.t) if first is None else min(first, len(e.t))
+        t, p, q = e.t[:n], e.p[:n], e.p_fdr[:n]
+        with np.errstate(invalid="ignore"):
+            out[a] = SignificantCounts(
+                a, test, n, int(((p < alpha) & (t > 0)).sum()), int(((q < alpha) & (t > 0)).sum()),
+                int(((p < alpha) & (t < 0)).sum()), int(((q < alpha) & (t < 0)).sum()),
+            )  # fmt: skip
+    return out
+
+
+# -- one score per run, and intervals over runs ------------------------------------------------
+
+
+def run_scores(results: Results, measure: str = "early") -> np.ndarray:
+    """(algorithms, runs): one score per run (see MEASURES)."""
+    if measure not in MEASURES:
+        raise ValueError(f"unknown measure {measure!r} (choose from {', '.join(MEASURES)})")
+    if measure == "first_seconds":
+        return results.field("robot_seconds")[:, :, 0].copy()
+    steps = results.field("steps")
+    n = steps.shape[2]
+    window = {"first": slice(0, 1), "early": slice(0, min(EARLY_EPISODES, n)),
+              "all": slice(0, n), "late": slice(max(0, n - LATE_EPISODES), n)}[measure]
+    return steps[:, :, window].mean(axis=2)
+
+
+def iqm(values: np.ndarray, axis: int | None = -1) -> np.ndarray:
+    """The interquartile mean: the mean of the middle 50 % (rliable's IQM)."""
+    return stats.trim_mean(values, 0.25, axis=axis)
+
+
+STATISTICS: dict[str, Callable] = {"iqm": iqm, "mean": np.mean, "median": np.median}
+
+
+@dataclass(frozen=True)
+class Interval:
+    """An estimate and its confidence interval (NaN where it cannot be had)."""
+
+    estimate: float
+    low: float
+    high: float
+
+    def format(self, spec: str = ",.0f", unit: str = "") -> str:
+        """E.g. "1,234 [1,100, 1,400]"."""
+        if not math.isfinite(self.low):
+            return f"{self.estimate:{spec}}{unit}"
+        return f"{self.estimate:{spec}}{unit} [{self.low:{spec}}, {self.high:{spec}}]"
+
+    def __contains__(self, value: float) -> bool:
+        return self.low <= value <= self.high
+
+
+def _groups(strata: np.ndarray) -> list[np.ndarray]:
+    return [np.flatnonzero(strata == s) for s in np.unique(strata)]
+
+
+def bootstrap_interval(statistic: Callable[[np.ndarray], np.ndarray], strata: np.ndarray,
+                       resample: str = "sessions", confidence: float = CONFIDENCE,
+                       resamples: int = RESAMPLES) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """The percentile interval of `statistic` over the runs, resampled by the stratified
+    bootstrap (runs within their stratum) or by strata (whole strata). `statistic` takes
+    an integer array of run indices (..., n) and returns its statistics along the last
+    axis, shape (k, ...); `strata` gives each run's stratum (its demonstration set).
+    Returns (low, high), each of shape (k,); NaN where too few runs to resample."""
+    if resample not in RESAMPLING:
+        raise ValueError(f"unknown resampling {resample!r} (choose from {', '.join(RESAMPLING)})")
+    groups = _groups(np.asarray(strata))
+    k = np.atleast_1d(statistic(np.concatenate(groups)[None, :])).shape[0]
+    if resample == "sets":
+        if len(groups) < 2 or len({len(g) for g in groups}) != 1:
+            return np.full(k, np.nan), np.full(k, np.nan)
+        table = np.stack(groups)  # (sets, sessions) of run indices
+
+        def func(chosen, axis=-1):
+            picked = table[chosen]  # (..., sets, sessions)
+            return statistic(picked.reshape(*picked.shape[:-2], -1))
+
+        data: tuple = (np.arange(len(groups)),)
+    else:
+        if any(len(g) < 2 for g in groups):
+            return np.full(k, np.nan), np.full(k, np.nan)
+        data = tuple(groups)
+
+        def func(*chosen, axis=-1):
+            return statistic(np.concatenate(chosen, axis=-1))
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # a degenerate distribution gives a point interval
+        result = stats.bootstrap(data, func, n_resamples=resamples, vectorized=True,
+                                 method="percentile", confidence_level=confidence,
+                                 rng=np.random.default_rng(BOOTSTRAP_SEED),
+                                 batch=1_000)  # fmt: skip
+    ci = result.confidence_interval
+    return np.atleast_1d(ci.low).astype(float), np.atleast_1d(ci.high).astype(float)
+
+
+def _interval(estimate, low, high) -> Interval:
+    return Interval(float(estimate), float(low), float(high))
+
+
+def interval(values: np.ndarray, strata: np.ndarray, statistic: str = "iqm",
+             resample: str = "sessions") -> Interval:  # fmt: skip
+    """`statistic` ("iqm", "mean" or "median") of one score per run, with its interval."""
+    values = np.asarray(values, dtype=np.float64)
+    func = STATISTICS[statistic]
+    low, high = bootstrap_interval(lambda idx: func(values[idx], axis=-1)[None], strata,
+                                   resample)  # fmt: skip
+    return Interval(float(func(values, axis=None)), float(low[0]), float(high[0]))
+
+
+@dataclass(frozen=True)
+class Aggregate:
+    """One algorithm's scores over the runs: IQM and mean with their intervals, the
+    median and the range."""
+
+    algorithm: str
+    measure: str
+    iqm: Interval
+    mean: Interval
+    median: float
+    least: float
+    most: float
+
+
+def aggregates(results: Results, measure: str = "early", resample: str = "sessions",
+               intervals: bool = True) -> dict[str, Aggregate]:  # fmt: skip
+    """Every algorithm's aggregate of `measure` over the runs; without `intervals` the
+    IQM and the mean come without confidence intervals (NaN)."""
+    scores = run_scores(results, measure)  # (algorithms, runs)
+    n_alg = scores.shape[0]
+    if intervals:
+        def both(idx):
+            x = scores[:, idx]  # (algorithms, ..., n)
+            return np.concatenate([iqm(x, axis=-1), x.mean(axis=-1)])
+
+        low, high = bootstrap_interval(both, results.demo_set(), resample)
+    else:
+        low = high = np.full(2 * n_alg, np.nan)
+    out = {}
+    for a, name in enumerate(results.experiment.algorithms):
+        v = scores[a]
+        out[name] = Aggregate(
+            name, measure, _interval(iqm(v, axis=None), low[a], high[a]),
+            _interval(v.mean(), low[n_alg + a], high[n_alg + a]),
+            float(np.median(v)), float(v.min()), float(v.max()),
+        )  # fmt: skip
+    return out
+
+
+# -- the early-episode claim, tested once ---------------------------------------------------------
+
+
+def _effect(x: np.ndarray, y: np.ndarray, test: str) -> np.ndarray:
+    """Standardised difference of x over y along the last axis: Cohen's d_z for the
+    paired test (mean difference ÷ its standard deviation), else Cohen's d with the
+    pooled (Student) or the averaged (Welch) variance."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        if test == "paired":
+            diff = x - y
+            return diff.mean(axis=-1) / diff.std(axis=-1, ddof=1)
+        vx, vy = x.var(axis=-1, ddof=1), y.var(axis=-1, ddof=1)
+        if test == "student":
+            nx, ny = x.shape[-1], y.shape[-1]
+            scale = np.sqrt(((nx - 1) * vx + (ny - 1) * vy) / (nx + ny - 2))
+        else:
+            scale = np.sqrt((vx + vy) / 2.0)
+        return (x.mean(axis=-1) - y.mean(axis=-1)) / scale
 
 
 @dataclass(frozen=True)
 class EarlyTest:
-    """The early-episode claim tested once: per-session mean steps over the first
-    `episodes` episodes of an algorithm against HfDAQL."""
+    """The early-episode claim tested once: one score per run (the mean steps over the
+    first `episodes` episodes) of an algorithm against HfDAQL's in the same runs."""
 
     algorithm: str
     episodes: int
+    test: str
     t: float
     p: float
+    ratio: Interval  # the other's mean score ÷ HfDAQL's: how many times the steps
+    effect: Interval  # standardised effect size (see _effect)
 
     @property
     def significant(self) -> bool:
         return bool(self.p < SIGNIFICANCE)
 
+    @property
+    def effect_name(self) -> str:
+        return "d_z" if self.test == "paired" else "d"
 
-def early_tests(results: Results, episodes: int = EARLY_EPISODES) -> list[EarlyTest]:
-    algs = results.experiment.algorithms
-    if "hfdaql" not in algs or results.experiment.sessions < 2:
+
+def early_tests(results: Results, episodes: int = EARLY_EPISODES, test: str = DEFAULT_TEST,
+                resample: str = "sessions") -> list[EarlyTest]:  # fmt: skip
+    _check_test(test)
+    compared = _compared(results)
+    if not compared:
         return []
     k = min(episodes, results.experiment.episodes)
     means = results.field("steps")[:, :, :k].mean(axis=2)
-    ref = means[algs.index("hfdaql")]
+    ref = means[results.experiment.algorithms.index("hfdaql")]
+    others = means[[n for n, _ in compared]]  # (compared, runs)
+
+    def ratio_and_effect(idx):
+        x, y = others[:, idx], ref[idx]
+        return np.concatenate([x.mean(axis=-1) / y.mean(axis=-1), _effect(x, y, test)])
+
+    low, high = bootstrap_interval(ratio_and_effect, results.demo_set(), resample)
+    point = ratio_and_effect(np.arange(means.shape[1]))
+    m = len(compared)
     out = []
-    for n, a in enumerate(algs):
-        if a != "hfdaql":
-            test = _ttest(means[n], ref)
-            out.append(EarlyTest(a, k, float(test.statistic), float(test.pvalue)))
+    for c, (n, a) in enumerate(compared):
+        r = ttest(means[n], ref, test)
+        out.append(EarlyTest(a, k, test, float(r.statistic), float(r.pvalue),
+                             _interval(point[c], low[c], high[c]),
+                             _interval(point[m + c], low[m + c], high[m + c])))  # fmt: skip
     return out
+
+
+# -- the summary table --------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
 class SummaryRow:
     algorithm: str
     label: str
-    first_steps: float  # episode 1, mean over sessions
+    first_steps: float  # episode 1, mean over runs
     early_steps: float  # mean over the first 10 episodes
     late_steps: float  # mean over the last 50 episodes
-    first_seconds: float  # robot time of episode 1, mean over sessions
-    truncated: int  # truncated episodes, all sessions
-    coverage: float | None  # HfDAQL: share of free cells its heuristic covers
+    first_seconds: float  # robot time of episode 1, mean over runs
+    truncated: int  # truncated episodes, all runs
+    coverage: float | None  # HfDAQL: share of free cells its heuristic covers (first set)
+    first: Aggregate | None = None  # episode 1's steps: median and range
+    early: Aggregate | None = None  # mean steps of episodes 1-10: IQM, mean and CIs
+    late: Aggregate | None = None  # mean steps of the last 50 episodes
+    seconds: Aggregate | None = None  # robot time of episode 1
 
 
-def summary(results: Results) -> list[SummaryRow]:
+def summary(results: Results, resample: str = "sessions") -> list[SummaryRow]:
     steps = results.field("steps")
     secs = results.field("robot_seconds")
     trunc = results.field("truncated")
     n = results.experiment.episodes
+    # Intervals for the early and the late episodes; medians and ranges for episode 1.
+    early, late = (aggregates(results, m, resample) for m in ("early", "late"))
+    first, seconds = (aggregates(results, m, intervals=False) for m in ("first", "first_seconds"))
     rows = []
     for a, name in enumerate(results.experiment.algorithms):
         rows.append(SummaryRow(
             name, ALGORITHMS[name],
             float(steps[a, :, 0].mean()),
-            float(steps[a, :, : min(10, n)].mean()),
-            float(steps[a, :, max(0, n - 50):].mean()),
+            float(steps[a, :, : min(EARLY_EPISODES, n)].mean()),
+            float(steps[a, :, max(0, n - LATE_EPISODES):].mean()),
             float(secs[a, :, 0].mean()),
             int(trunc[a].sum()),
             results.coverage if name == "hfdaql" else None,
+            first[name], early[name], late[name], seconds[name],
         ))  # fmt: skip
+    return rows
+
+
+# -- the greedy evaluation ----------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class GreedyRow:
+    """The greedy policy of one algorithm at one checkpoint, over the runs."""
+
+    algorithm: str
+    checkpoint: int  # after this many training episodes
+    success: Interval  # share of the evaluation episodes that reached the goal
+    steps: Interval  # IQM over runs of each run's mean greedy steps (cut ones count the cap)
+
+
+def greedy_summary(results: Results, resample: str = "sessions") -> list[GreedyRow]:
+    """Per algorithm and checkpoint, over the runs that reached the checkpoint."""
+    exp, ev = results.experiment, results.evaluation
+    if ev is None:
+        return []
+    from .params import RECORD_FIELDS
+
+    strata = results.demo_set()
+    rows = []
+    for c, checkpoint in enumerate(exp.checkpoints):
+        for a, name in enumerate(exp.algorithms):
+            runs = np.flatnonzero(results.done[a] >= checkpoint)
+            if len(runs) == 0:
+                continue
+            reached = 1.0 - ev[a, runs, c, :, RECORD_FIELDS.index("truncated")].mean(axis=1)
+            steps = ev[a, runs, c, :, RECORD_FIELDS.index("steps")].mean(axis=1)
+            rows.append(GreedyRow(name, checkpoint, interval(reached, strata[runs], "mean", resample),
+                                  interval(steps, strata[runs], "iqm", resample)))  # fmt: skip
     return rows
 
 

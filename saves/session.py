@@ -3,9 +3,13 @@ re-run it, in one ``.hfd`` file.
 
 The file is a zip archive (see :mod:`.container`) of ``manifest.json`` — format,
 schema, app version, the map as TOML text, the experiment and its parameters,
-the demonstrations' sources — and arrays: each demonstration's states, actions
-and poses, HfDAQL's heuristic, the per-episode records, and the poses of each
-first episode and of the greedy run. Loading checks every field and runs no code.
+the demonstrations' sources and how they form demonstration sets — and arrays:
+each demonstration's states, actions and poses, HfDAQL's heuristic of each set,
+the per-episode records, the greedy evaluation's, and the poses of each first
+episode and of the greedy run. Loading checks every field and runs no code.
+
+Schema 2 added the open choices (Params), demonstration sets and the greedy
+evaluation; a schema-1 file loads with their defaults (one set, no evaluation).
 """
 
 from __future__ import annotations
@@ -16,9 +20,10 @@ from pathlib import Path
 
 import numpy as np
 
+from hfdlab.core.demo_sets import DemoSet
 from hfdlab.core.demonstrations import Demonstration
 from hfdlab.core.experiment import Experiment, Results
-from hfdlab.core.heuristics import coverage
+from hfdlab.core.heuristics import coverage_from_params
 from hfdlab.core.params import ALGORITHMS, ENGINES, RECORD_FIELDS, Params
 from hfdlab.sim.engine import HEADINGS
 from hfdlab.sim.lab import Lab
@@ -27,7 +32,7 @@ from hfdlab.sim.maps import MapError, parse_map
 from .container import Archive, SessionError, write_archive
 
 FORMAT = "hfdlab-session"
-SCHEMA = 1
+SCHEMA = 2
 SUFFIX = ".hfd"
 MAX_DEMONSTRATIONS = 1_000
 
@@ -55,6 +60,14 @@ class Session:
     def from_results(cls, lab: Lab, results: Results) -> Session:
         return cls(lab, results.experiment, list(results.demonstrations), results)
 
+    @property
+    def sets(self) -> list[DemoSet]:
+        """The demonstration sets: the results' or, without results, all the
+        demonstrations as one set."""
+        if self.results is not None:
+            return self.results.sets
+        return [DemoSet(list(self.demonstrations), None, origin="the saved demonstrations")]
+
 
 def save_session(path: str | Path, session: Session) -> None:
     """Write `session` atomically to `path`."""
@@ -72,10 +85,16 @@ def save_session(path: str | Path, session: Session) -> None:
         "experiment": {
             "algorithms": list(exp.algorithms), "episodes": exp.episodes,
             "sessions": exp.sessions, "demos": exp.demos, "seed": exp.seed,
-            "engine": exp.engine,
+            "engine": exp.engine, "demo_sets": exp.demo_sets,
+            "target_coverage": exp.target_coverage, "coverage_tolerance": exp.coverage_tolerance,
+            "eval_every": exp.eval_every, "eval_episodes": exp.eval_episodes,
+            "eval_max_steps": exp.eval_max_steps,
         },  # fmt: skip
         "params": exp.params.to_dict(),
         "demonstrations": [d.source for d in session.demonstrations],
+        # Each set takes the next `demonstrations` of the list above.
+        "demo_sets": [{"index": d.index, "origin": d.origin,
+                       "demonstrations": len(d.demonstrations)} for d in session.sets],
         "results": None,
         "greedy": session.greedy is not None,
     }
@@ -87,8 +106,13 @@ def save_session(path: str | Path, session: Session) -> None:
             arrays[f"results/paths/{a}/{s}.npy"] = path_poses.astype(np.float64)
         if r.heuristic is not None:
             arrays["results/heuristic.npy"] = r.heuristic.astype(np.float64)
+            for d, demo_set in enumerate(r.sets[1:], 1):
+                arrays[f"results/heuristics/{d}.npy"] = demo_set.heuristic.astype(np.float64)
+        if r.evaluation is not None:
+            arrays["results/evaluation.npy"] = r.evaluation.astype(np.float64)
         manifest["results"] = {"paths": [[a, s] for a, s in sorted(r.paths)],
-                               "heuristic": r.heuristic is not None}  # fmt: skip
+                               "heuristic": r.heuristic is not None,
+                               "evaluation": r.evaluation is not None}  # fmt: skip
     if session.greedy is not None:
         arrays["greedy.npy"] = session.greedy.astype(np.float64)
     write_archive(Path(path), manifest, arrays)
@@ -123,10 +147,11 @@ def _read(archive: Archive) -> Session:
     if len(sources) > MAX_DEMONSTRATIONS or not all(isinstance(s, str) for s in sources):
         raise fail("the demonstrations' sources must be a list of names")
     demos = [_demonstration(archive, lab, n, source) for n, source in enumerate(sources)]
+    sets = _sets(m, demos, exp, fail)
 
     results = None
     if m.get("results") is not None:
-        results = _results(archive, lab, exp, demos, _typed(m, "results", dict, fail))
+        results = _results(archive, lab, exp, sets, _typed(m, "results", dict, fail))
     greedy = None
     if _typed(m, "greedy", bool, fail):
         greedy = _poses(archive, lab, "greedy.npy")
@@ -134,10 +159,39 @@ def _read(archive: Archive) -> Session:
 
 
 def _migrate(manifest: dict, schema: int, fail) -> dict:
-    """Bring an older manifest up to SCHEMA (schema 1 is the first; none are older)."""
+    """Bring an older manifest up to SCHEMA. Schema 1 lacks the open choices, the
+    demonstration sets and the evaluation: every missing key takes its default."""
     if schema < 1:
         raise fail(f"schema {schema} is not a schema hfdlab ever wrote")
     return manifest
+
+
+def _sets(m: dict, demos: list[Demonstration], exp: Experiment, fail) -> list[DemoSet]:
+    """The demonstration sets, without their heuristics yet (schema 1: one set)."""
+    listed = m.get("demo_sets")
+    if listed is None:
+        return [DemoSet(demos, None, origin="the saved demonstrations")]
+    # With results, one set per block of sessions; without, the lab's demonstrations.
+    wanted = exp.demo_sets if m.get("results") is not None else 1
+    if not isinstance(listed, list) or len(listed) != wanted:
+        raise fail(f"'demo_sets' must list {wanted} demonstration set{'s' * (wanted != 1)}")
+    sets, taken = [], 0
+    for item in listed:
+        if not isinstance(item, dict):
+            raise fail("a demonstration set must be a table")
+        index, origin = item.get("index"), _typed(item, "origin", str, fail)
+        count = _typed(item, "demonstrations", int, fail)
+        if index is not None and (not isinstance(index, int) or isinstance(index, bool)
+                                  or index < 0):  # fmt: skip
+            raise fail("a demonstration set's index must be a whole number ≥ 0 or null")
+        if count < 0 or taken + count > len(demos):
+            raise fail("the demonstration sets hold more demonstrations than the file")
+        origin = "".join(c for c in origin if c.isprintable())[:200]  # it will be printed
+        sets.append(DemoSet(demos[taken:taken + count], index, origin=origin))
+        taken += count
+    if taken != len(demos):
+        raise fail("the demonstration sets do not account for every demonstration")
+    return sets
 
 
 def _typed(table: dict, key: str, kind: type, fail):
@@ -155,12 +209,12 @@ def _experiment(m: dict, fail) -> Experiment:
         raise fail(f"unknown parameter {unknown[0]!r}")
     values = {}
     for name in Params.names():
-        default = getattr(Params(), name)
-        kind = int if isinstance(default, int) else float
+        default = getattr(Params(), name)  # a key the file lacks (an older one) takes it
+        kind = type(default)
         v = p.get(name, default)
         if kind is float and isinstance(v, int) and not isinstance(v, bool):
             v = float(v)
-        if not isinstance(v, kind) or isinstance(v, bool):
+        if not isinstance(v, kind) or (kind is not bool and isinstance(v, bool)):
             raise fail(f"parameter {name!r} must be a {kind.__name__}")
         values[name] = v
     algorithms = _typed(e, "algorithms", list, fail)
@@ -169,9 +223,26 @@ def _experiment(m: dict, fail) -> Experiment:
     engine = _typed(e, "engine", str, fail)
     if engine not in ENGINES:
         raise fail(f"unknown engine {engine!r}")
+    optional = {}
+    for name in ("demo_sets", "coverage_tolerance", "eval_every", "eval_episodes",
+                 "eval_max_steps", "target_coverage"):  # fmt: skip
+        default = getattr(Experiment(), name)
+        if name not in e:
+            continue
+        v = e[name]
+        if name == "target_coverage" and v is None:
+            optional[name] = None
+            continue
+        kind = float if isinstance(default, float) else int
+        if kind is float and isinstance(v, int) and not isinstance(v, bool):
+            v = float(v)
+        if not isinstance(v, kind) or isinstance(v, bool):
+            raise fail(f"experiment {name!r} must be a {kind.__name__}")
+        optional[name] = v
     exp = Experiment(
         tuple(algorithms), _typed(e, "episodes", int, fail), _typed(e, "sessions", int, fail),
         _typed(e, "demos", int, fail), _typed(e, "seed", int, fail), engine, Params(**values),
+        **optional,
     )  # fmt: skip
     try:
         exp.check()
@@ -207,13 +278,13 @@ def _demonstration(archive: Archive, lab: Lab, n: int, source: str) -> Demonstra
     return Demonstration(states, actions, poses, source)
 
 
-def _results(archive: Archive, lab: Lab, exp: Experiment, demos: list[Demonstration],
+def _results(archive: Archive, lab: Lab, exp: Experiment, sets: list[DemoSet],
              table: dict) -> Results:  # fmt: skip
     fail = archive.error
     n_alg = len(exp.algorithms)
     records = archive.array("results/records.npy", "float64",
-                            (n_alg, exp.sessions, exp.episodes, len(RECORD_FIELDS)))  # fmt: skip
-    done = archive.array("results/done.npy", "int64", (n_alg, exp.sessions))
+                            (n_alg, exp.runs, exp.episodes, len(RECORD_FIELDS)))  # fmt: skip
+    done = archive.array("results/done.npy", "int64", (n_alg, exp.runs))
     if ((done < 0) | (done > exp.episodes)).any():
         raise fail("results/done.npy counts more episodes than the experiment has")
     steps = records[..., RECORD_FIELDS.index("steps")]
@@ -227,14 +298,28 @@ def _results(archive: Archive, lab: Lab, exp: Experiment, demos: list[Demonstrat
     for item in listed:
         ok = (isinstance(item, list) and len(item) == 2
               and all(isinstance(v, int) and not isinstance(v, bool) for v in item))  # fmt: skip
-        if not ok or not (0 <= item[0] < n_alg and 0 <= item[1] < exp.sessions):
+        if not ok or not (0 <= item[0] < n_alg and 0 <= item[1] < exp.runs):
             raise fail(f"results: {item!r} names no (algorithm, session) of this experiment")
         a, s = item
         paths[(a, s)] = _poses(archive, lab, f"results/paths/{a}/{s}.npy")
-    heuristic = None
     if _typed(table, "heuristic", bool, fail):
-        heuristic = archive.array("results/heuristic.npy", "float64", (lab.n_states, 3))
-        if (heuristic < 0).any():
-            raise fail("results/heuristic.npy holds a negative heuristic")
-    cov = coverage(lab, heuristic) if heuristic is not None else None
-    return Results(exp, records, done, paths, demos, heuristic, cov)
+        names = ["results/heuristic.npy"] + [f"results/heuristics/{d}.npy"
+                                             for d in range(1, len(sets))]  # fmt: skip
+        filled = []
+        for name, demo_set in zip(names, sets, strict=True):
+            h = archive.array(name, "float64", (lab.n_states, 3))
+            if (h < 0).any():
+                raise fail(f"{name} holds a negative heuristic")
+            pairs = [p for d in demo_set.demonstrations for p in d.pairs()]
+            filled.append(DemoSet(demo_set.demonstrations, demo_set.index, h,
+                                  coverage_from_params(lab, h, exp.params, pairs),
+                                  demo_set.origin))  # fmt: skip
+        sets = filled
+    evaluation = None
+    if table.get("evaluation", False) is not False:
+        if not _typed(table, "evaluation", bool, fail) or not exp.checkpoints:
+            raise fail("results: an evaluation without checkpoints")
+        evaluation = archive.array("results/evaluation.npy", "float64",
+                                   (n_alg, exp.runs, len(exp.checkpoints), exp.eval_episodes,
+                                    len(RECORD_FIELDS)))  # fmt: skip
+    return Results(exp, records, done, paths, sets, evaluation)

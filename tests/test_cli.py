@@ -29,8 +29,8 @@ def test_train_prints_the_summary_and_writes_tidy_csv(capsys, tmp_path):
     assert "Figure 3" in out and "Figure 4" in out
     rows = list(csv.DictReader(target.open()))
     assert len(rows) == 3 * 2 * 4
-    assert set(rows[0]) == {"algorithm", "session", "episode", "steps", "return", "backoffs",
-                            "robot_seconds", "truncated"}
+    assert set(rows[0]) == {"algorithm", "demo_set", "session", "episode", "steps", "return",
+                            "backoffs", "robot_seconds", "truncated"}
 
 
 @pytest.mark.parametrize("argv, words", [

@@ -193,8 +193,9 @@ def test_csv_is_tidy(lab):
     lines = to_csv(r).splitlines()
     assert lines[0] == ",".join(COLUMNS)
     assert len(lines) == 1 + 3 * SMALL.sessions * SMALL.episodes
-    algorithm, session, episode, steps, ret, backoffs, seconds, truncated = lines[1].split(",")
-    assert (algorithm, session, episode) == ("q", "1", "1")
+    algorithm, demo_set, session, episode, steps, ret, backoffs, seconds, truncated = (
+        lines[1].split(","))  # fmt: skip
+    assert (algorithm, demo_set, session, episode) == ("q", "1", "1", "1")
     assert int(steps) == r.field("steps")[0, 0, 0]
     assert float(seconds) == r.field("robot_seconds")[0, 0, 0]
     assert truncated in ("true", "false")

@@ -12,9 +12,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+from hfdlab.core.demo_sets import DemoSet
 from hfdlab.core.demonstrations import Demonstration
 from hfdlab.core.experiment import Experiment, Results, run_experiment
-from hfdlab.core.params import Params
+from hfdlab.core.params import ADHOC_READINGS, COVERAGE_RULES, SPREAD_RULES, Params
 from hfdlab.saves import container
 from hfdlab.saves.container import SessionError
 from hfdlab.saves.rerun import rerun
@@ -54,9 +55,16 @@ def assert_same(a: Session, b: Session):
         assert np.array_equal(ra.records, rb.records) and np.array_equal(ra.done, rb.done)
         assert ra.paths.keys() == rb.paths.keys()
         assert all(np.array_equal(ra.paths[k], rb.paths[k]) for k in ra.paths)
-        assert (ra.heuristic is None) == (rb.heuristic is None)
-        if ra.heuristic is not None:
-            assert np.array_equal(ra.heuristic, rb.heuristic)
+        assert len(ra.sets) == len(rb.sets)
+        for x, y in zip(ra.sets, rb.sets, strict=True):
+            assert (x.index, x.origin, len(x.demonstrations)) == (
+                y.index, y.origin, len(y.demonstrations))  # fmt: skip
+            assert (x.heuristic is None) == (y.heuristic is None)
+            if x.heuristic is not None:
+                assert np.array_equal(x.heuristic, y.heuristic)
+        assert (ra.evaluation is None) == (rb.evaluation is None)
+        if ra.evaluation is not None:
+            assert np.array_equal(ra.evaluation, rb.evaluation)
     assert (a.greedy is None) == (b.greedy is None)
     if a.greedy is not None:
         assert np.array_equal(a.greedy, b.greedy)
@@ -81,9 +89,10 @@ finite = st.floats(-1e6, 1e6, allow_nan=False)
 
 @st.composite
 def sessions(draw, lab):
-    n_demos = draw(st.integers(0, 3))
+    n_sets = draw(st.integers(1, 2))
+    per_set = draw(st.integers(0, 3))
     demos = []
-    for _ in range(n_demos):
+    for _ in range(n_sets * per_set):
         n = draw(st.integers(0, 6))
         states = draw(hnp.arrays(np.int64, n, elements=st.integers(0, lab.n_states - 1)))
         actions = draw(hnp.arrays(np.int64, n, elements=st.integers(0, 2)))
@@ -94,12 +103,21 @@ def sessions(draw, lab):
     algorithms = tuple(draw(st.lists(st.sampled_from(["q", "haql", "hfdaql"]), min_size=1,
                                      max_size=3, unique=True)))  # fmt: skip
     params = Params(alpha=draw(st.floats(0.01, 1.0)), tau=draw(st.floats(0.0, 1.0)),
-                    radius=draw(st.integers(0, 9)), max_steps=1000)  # fmt: skip
-    exp = Experiment(algorithms, draw(st.integers(1, 4)), draw(st.integers(1, 3)), n_demos,
-                     draw(st.integers(0, 2**63 - 1)), "fast", params)  # fmt: skip
+                    radius=draw(st.integers(0, 9)), max_steps=1000,
+                    q0=draw(st.floats(-100, 100)),
+                    adhoc_reading=draw(st.sampled_from(list(ADHOC_READINGS))),
+                    spread_rule=draw(st.sampled_from(SPREAD_RULES)),
+                    spread_blocked=draw(st.booleans()),
+                    coverage_rule=draw(st.sampled_from(COVERAGE_RULES)))  # fmt: skip
+    episodes = draw(st.integers(1, 4))
+    exp = Experiment(algorithms, episodes, draw(st.integers(1, 3)), per_set,
+                     draw(st.integers(0, 2**63 - 1)), "fast", params, demo_sets=n_sets,
+                     target_coverage=draw(st.sampled_from([None, 0.64, 0.5])),
+                     eval_every=draw(st.integers(0, episodes)),
+                     eval_episodes=draw(st.integers(1, 3)))  # fmt: skip
     results = None
     if draw(st.booleans()):
-        shape = (len(algorithms), exp.sessions, exp.episodes)
+        shape = (len(algorithms), exp.runs, exp.episodes)
         steps = draw(hnp.arrays(np.float64, shape, elements=st.integers(0, 1000).map(float)))
         rest = draw(hnp.arrays(np.float64, shape + (3,), elements=finite))
         flags = draw(hnp.arrays(np.float64, shape, elements=st.sampled_from([0.0, 1.0])))
@@ -107,13 +125,25 @@ def sessions(draw, lab):
         done = np.full(shape[:2], exp.episodes, dtype=np.int64)
         paths = {(a, s): np.array([[1.0, 1.0, float(s)]] * (a + 1))
                  for a in range(len(algorithms)) for s in range(exp.sessions)}  # fmt: skip
-        h = None
-        if "hfdaql" in algorithms:
-            h = draw(hnp.arrays(np.float64, (lab.n_states, 3), elements=st.floats(0, 10)))
-        results = Results(exp, records, done, paths, demos, h, None)
+        sets = []
+        for d in range(n_sets):
+            h = None
+            if "hfdaql" in algorithms:
+                h = draw(hnp.arrays(np.float64, (lab.n_states, 3), elements=st.floats(0, 10)))
+            index = draw(st.one_of(st.none(), st.integers(0, 10**6)))
+            sets.append(DemoSet(demos[d * per_set:(d + 1) * per_set], index, h, None,
+                                draw(st.sampled_from(["teacher", "given", "a.hfd"]))))
+        evaluation = None
+        if exp.checkpoints:
+            evaluation = draw(hnp.arrays(np.float64, (len(algorithms), exp.runs,
+                                                      len(exp.checkpoints), exp.eval_episodes,
+                                                      5), elements=finite))  # fmt: skip
+        results = Results(exp, records, done, paths, sets, evaluation)
     greedy = None
     if draw(st.booleans()):
         greedy = np.array([[2.0, 2.0, 3.0], [2.25, 2.0, 3.0]])
+    if results is None:
+        exp = Experiment(**{**exp.__dict__, "demo_sets": 1})
     return Session(lab, exp, demos, results, greedy)
 
 

@@ -99,14 +99,19 @@ def _log_ticks(p, values: list[float]) -> None:
         p.yticks(ticks, [f"{t:,}" for t in ticks])
 
 
-def plot_t_statistics(p, results: Results) -> tuple[dict[str, np.ndarray], float] | None:
-    """Figure 4 on `p`: the per-episode t of each algorithm against HfDAQL, with the
-    two-sided 5% critical value (and its negative). Returns the curves and the value,
-    or None when there is nothing to test (no HfDAQL, or one session)."""
-    curves = stats.t_curves(results)
-    if not curves:
+def plot_t_statistics(p, results: Results,
+                      test: str = stats.DEFAULT_TEST) -> tuple[dict[str, np.ndarray], float] | None:
+    """Figure 4 on `p`: the per-episode t (`test`, see core.stats) of each algorithm
+    against HfDAQL, with the two-sided 5% critical value (and its negative; Welch's
+    changes with its degrees of freedom from episode to episode, so it is drawn as a
+    line). Returns the curves and the (median) critical value, or None when there is
+    nothing to test (no HfDAQL, or one session)."""
+    tests = stats.episode_tests(results, test)
+    if not tests:
         return None
-    crit = stats.critical_t(results.experiment.sessions)
+    curves = {a: e.t for a, e in tests.items()}
+    critical = next(iter(tests.values())).critical
+    crit = float(np.nanmedian(critical)) if np.isfinite(critical).any() else 0.0
     # NaN where both groups are constant and equal (drawn as 0); ±inf where they are
     # constant and differ (drawn at the largest finite |t|).
     finite = np.concatenate([t[np.isfinite(t)] for t in curves.values()])
@@ -115,8 +120,13 @@ def plot_t_statistics(p, results: Results) -> tuple[dict[str, np.ndarray], float
         y = np.nan_to_num(t, nan=0.0, posinf=cap, neginf=-cap)
         p.plot(*thinned(y), label=f"{ALGORITHMS[name]} vs HfDAQL", color=COLORS[name],
                marker=markers()[name])  # fmt: skip
-    p.hline(crit, "blue")
-    p.hline(-crit, "blue")
+    if np.nanmax(critical) - np.nanmin(critical) < 1e-9:
+        p.hline(crit, "blue")
+        p.hline(-crit, "blue")
+    else:
+        line = np.nan_to_num(critical, nan=crit)
+        p.plot(*thinned(line), color="blue", marker="dot")
+        p.plot(*thinned(-line), color="blue", marker="dot")
     p.xlabel("episode")
     _episode_ticks(p, results.experiment.episodes)
     return curves, crit
@@ -129,12 +139,15 @@ def learning_curves(results: Results, width: int = 100, height: int = 22) -> str
     return plt.build()
 
 
-def t_statistics(results: Results, width: int = 100, height: int = 18) -> str | None:
+def t_statistics(results: Results, width: int = 100, height: int = 18,
+                 test: str = stats.DEFAULT_TEST) -> str | None:  # fmt: skip
     """Figure 4: per-episode t of each algorithm against HfDAQL and the 5% line."""
-    if not stats.t_curves(results):
+    tests = stats.episode_tests(results, test)
+    if not tests:
         return None
-    crit = stats.critical_t(results.experiment.sessions)
-    _start(f"Figure 4 - Student's t against HfDAQL (5% critical value {crit:.2f})", width,
-           height)  # fmt: skip
-    plot_t_statistics(plt, results)
+    critical = next(iter(tests.values())).critical
+    value = f"{np.nanmedian(critical):.2f}" + (" (median)" if test == "welch" else "")
+    _start(f"Figure 4 - {stats.TESTS[test]} against HfDAQL over {results.experiment.runs} "
+           f"sessions (5% critical value {value})", width, height)  # fmt: skip
+    plot_t_statistics(plt, results, test)
     return plt.build()

@@ -1,9 +1,10 @@
 """`hfdlab train`'s output: rich progress bars while it runs, then the summary
-table and the paper's figures."""
+table, the statistics and the paper's figures."""
 
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
@@ -11,6 +12,7 @@ from rich.table import Table
 from rich.text import Text
 
 from hfdlab.core import stats
+from hfdlab.core.demo_sets import DemoSet, describe_sets
 from hfdlab.core.experiment import Experiment, Results, run_experiment
 from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
@@ -18,13 +20,14 @@ from hfdlab.sim.lab import Lab
 from .figures import learning_curves, t_statistics
 
 
-def run_with_progress(console: Console, lab: Lab, exp: Experiment, quiet: bool = False) -> Results:
+def run_with_progress(console: Console, lab: Lab, exp: Experiment, quiet: bool = False,
+                      sets: Sequence[DemoSet] | None = None) -> Results:  # fmt: skip
     if quiet:
-        return run_experiment(lab, exp)
+        return run_experiment(lab, exp, sets=sets)
     columns = (TextColumn("{task.description:<14}"), BarColumn(), MofNCompleteColumn(),
                TextColumn("episodes"), TimeElapsedColumn())  # fmt: skip
     with Progress(*columns, console=console, transient=False) as bars:
-        tasks = {a: bars.add_task(ALGORITHMS[a], total=exp.sessions * exp.episodes)
+        tasks = {a: bars.add_task(ALGORITHMS[a], total=exp.runs * exp.episodes)
                  for a in exp.algorithms}  # fmt: skip
         done: dict[tuple[str, int], int] = {}
 
@@ -34,59 +37,124 @@ def run_with_progress(console: Console, lab: Lab, exp: Experiment, quiet: bool =
             bars.update(tasks[algorithm], completed=total)
 
         start = time.perf_counter()
-        results = run_experiment(lab, exp, progress=progress)
-    console.print(f"[dim]{exp.sessions} sessions × {exp.episodes} episodes in "
+        results = run_experiment(lab, exp, progress=progress, sets=sets)
+    sets_text = f"{exp.demo_sets} demonstration sets × " if exp.demo_sets > 1 else ""
+    console.print(f"[dim]{sets_text}{exp.sessions} sessions × {exp.episodes} episodes in "
                   f"{time.perf_counter() - start:.1f} s on the {exp.engine} engine[/]")
     return results
 
 
-def summary_cells(results: Results) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
+def _steps(x: float) -> str:
+    return f"{x:,.0f}"
+
+
+def summary_cells(results: Results, resample: str = "sessions"
+                  ) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:  # fmt: skip
     """The summary's column headers and rows, as text: what `hfdlab train` prints and
-    the app shows."""
+    the app shows. One column per algorithm, one row per figure: episode 1's median
+    [least, most] over the runs; the early and the late episodes' IQM and mean over
+    the runs with 95 % bootstrap intervals."""
     exp = results.experiment
-    early, late = min(10, exp.episodes), min(50, exp.episodes)
-    headers = ("algorithm", "ep. 1", f"1-{early}", f"last {late}", "ep. 1 time", "truncated",
-               "coverage")  # fmt: skip
+    early, late = min(stats.EARLY_EPISODES, exp.episodes), min(stats.LATE_EPISODES, exp.episodes)
+    summary = stats.summary(results, resample)
+    headers = ("steps per episode", *(row.label for row in summary))
+
+    def spread(a: stats.Aggregate, fmt) -> str:
+        return f"{fmt(a.median)} [{fmt(a.least)}, {fmt(a.most)}]"
+
     rows = [
-        (row.label, f"{row.first_steps:,.0f}", f"{row.early_steps:,.0f}",
-         f"{row.late_steps:,.0f}", stats.format_duration(row.first_seconds),
-         str(row.truncated), "" if row.coverage is None else f"{row.coverage:.0%}")
-        for row in stats.summary(results)
+        ("ep. 1: median [range]", *(spread(r.first, _steps) for r in summary)),
+        (f"ep. 1-{early}: IQM [95% CI]", *(r.early.iqm.format() for r in summary)),
+        (f"ep. 1-{early}: mean [95% CI]", *(r.early.mean.format() for r in summary)),
+        (f"last {late}: IQM [95% CI]", *(r.late.iqm.format() for r in summary)),
+        (f"last {late}: mean [95% CI]", *(r.late.mean.format() for r in summary)),
+        ("ep. 1 robot time: median [range]",
+         *(spread(r.seconds, stats.format_duration) for r in summary)),
+        ("truncated episodes", *(str(r.truncated) for r in summary)),
     ]  # fmt: skip
+    if any(r.coverage is not None for r in summary):
+        rows.append(("coverage of the free area",
+                     *("" if r.coverage is None else f"{r.coverage:.1%}" for r in summary)))
     return headers, rows
 
 
-def summary_table(results: Results) -> Table:
+def summary_table(results: Results, resample: str = "sessions") -> Table:
     exp = results.experiment
-    table = Table(title=f"{exp.sessions} sessions × {exp.episodes} episodes, seed {exp.seed}",
-                  title_justify="left")  # fmt: skip
-    early, late = min(10, exp.episodes), min(50, exp.episodes)
-    headers, rows = summary_cells(results)
-    for header in headers:
-        table.add_column(header, justify="left" if header == "algorithm" else "right",
-                         no_wrap=True)  # fmt: skip
-    table.caption = (f"steps per episode (ep. 1, mean of 1-{early}, mean of the last {late}) "
-                     "and robot time of episode 1, means over sessions")  # fmt: skip
+    sets = f"{exp.demo_sets} demonstration sets × " if exp.demo_sets > 1 else ""
+    table = Table(title=f"{sets}{exp.sessions} sessions × {exp.episodes} episodes, seed "
+                  f"{exp.seed}", title_justify="left")  # fmt: skip
+    headers, rows = summary_cells(results, resample)
+    for n, header in enumerate(headers):
+        table.add_column(header, justify="right" if n else "left")
+    how = ("sessions resampled within their demonstration set (stratified)"
+           if resample == "sessions" else "whole demonstration sets resampled")
+    table.caption = (f"over {exp.runs} sessions; IQM: the mean of the middle 50 %; 95 % "
+                     f"percentile bootstrap intervals, {how}")  # fmt: skip
     for row in rows:
         table.add_row(*row)
     return table
 
 
-def print_results(console: Console, lab: Lab, results: Results, plots: bool = True) -> None:
-    console.print(summary_table(results))
-    if results.demonstrations:
-        lengths = [len(d) for d in results.demonstrations]
-        console.print(f"HfDAQL's heuristic: {len(lengths)} teacher demonstrations of "
-                      f"{', '.join(map(str, lengths))} actions")  # fmt: skip
-    for test in stats.early_tests(results):
-        verdict = "significant" if test.significant else "not significant"
-        console.print(
-            f"first {test.episodes} episodes, {ALGORITHMS[test.algorithm]} vs HfDAQL: "
-            f"t = {test.t:.2f}, p = {test.p:.3g} ({verdict} at 5%)"
-        )
+def statistics_lines(results: Results, test: str = stats.DEFAULT_TEST,
+                     resample: str = "sessions") -> list[str]:  # fmt: skip
+    """The early-episode tests and the per-episode counts, as plain lines."""
+    exp = results.experiment
+    name = stats.TESTS[test]
+    lines = []
+    for e in stats.early_tests(results, test=test, resample=resample):
+        lines.append(
+            f"episodes 1-{e.episodes}, {ALGORITHMS[e.algorithm]} against HfDAQL: "
+            f"{e.ratio.format('.1f', '×')} HfDAQL's steps; {name} = {e.t:.2f} over {exp.runs} "
+            f"sessions, p = {e.p:.2g} ({'' if e.significant else 'not '}significant at 5%); "
+            f"effect {e.effect_name} = {e.effect.format('.2f')}"
+        )  # fmt: skip
+    for a, c in stats.significant_counts(results, test).items():
+        lines.append(
+            f"episodes where HfDAQL needs significantly fewer steps than {ALGORITHMS[a]} "
+            f"({name}, 5%): {c.better} of {c.episodes}, {c.better_fdr} after "
+            f"Benjamini-Hochberg; significantly more: {c.worse}, {c.worse_fdr} after BH"
+        )  # fmt: skip
+    return lines
+
+
+def greedy_table(results: Results, resample: str = "sessions") -> Table | None:
+    """The greedy evaluation at each checkpoint (ε = 0, no learning)."""
+    rows = stats.greedy_summary(results, resample)
+    if not rows:
+        return None
+    exp = results.experiment
+    table = Table(title=f"Greedy evaluation (ε = 0, no learning): {exp.eval_episodes} fixed "
+                  f"starts per session, at most {exp.eval_max_steps:,} actions",
+                  title_justify="left")  # fmt: skip
+    table.add_column("after episode", justify="right")
+    for a in exp.algorithms:
+        table.add_column(f"{ALGORITHMS[a]}: reached goal", justify="right")
+        table.add_column("steps IQM", justify="right")
+    by = {(r.checkpoint, r.algorithm): r for r in rows}
+    for checkpoint in exp.checkpoints:
+        cells = [str(checkpoint)]
+        for a in exp.algorithms:
+            r = by.get((checkpoint, a))
+            cells += ["", ""] if r is None else [r.success.format(".0%"), r.steps.format()]
+        table.add_row(*cells)
+    table.caption = "95 % bootstrap intervals over the sessions"
+    return table
+
+
+def print_results(console: Console, lab: Lab, results: Results, plots: bool = True,
+                  test: str = stats.DEFAULT_TEST, resample: str = "sessions") -> None:  # fmt: skip
+    console.print(summary_table(results, resample))
+    if "hfdaql" in results.experiment.algorithms:
+        console.print(Text(f"HfDAQL's demonstrations: "
+                           f"{describe_sets(results.sets, results.experiment)}"))
+    for line in statistics_lines(results, test, resample):
+        console.print(Text(line))
+    greedy = greedy_table(results, resample)
+    if greedy is not None:
+        console.print(greedy)
     if plots:
         width = max(60, min(console.width, 120))
         console.print(Text.from_ansi(learning_curves(results, width)))
-        figure = t_statistics(results, width)
+        figure = t_statistics(results, width, test=test)
         if figure:
             console.print(Text.from_ansi(figure))

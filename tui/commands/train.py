@@ -4,37 +4,34 @@ from __future__ import annotations
 
 import argparse
 
-from hfdlab.core.params import ALGORITHMS, ENGINES, Experiment, Params
+from hfdlab.core.params import ALGORITHMS, ENGINES, Experiment
 
-from . import UsageError, add_map, console
+from . import UsageError, add_map, console, options
 
 
 def add(commands) -> None:
-    exp, p = Experiment(), Params()
+    exp = Experiment()
     train = commands.add_parser(
         "train", help="run the paper's experiment headless",
         description="Train Q-learning, HAQL and HfDAQL side by side (the paper's protocol by "
-        "default) and print the summary, the learning curves and the t statistics.",
+        "default) and print the summary with confidence intervals, the tests against HfDAQL "
+        "(raw and with the false discovery rate controlled), the learning curves and the t "
+        "statistics.",
     )  # fmt: skip
     add_map(train)
     train.add_argument("--algorithms", default=",".join(exp.algorithms),
                        help=f"comma-separated, from {', '.join(ALGORITHMS)} (default: all)")
     train.add_argument("--episodes", type=int, default=exp.episodes)
-    train.add_argument("--sessions", type=int, default=exp.sessions)
-    train.add_argument("--demos", type=int, default=exp.demos,
-                       help="scripted teacher demonstrations for HfDAQL")
+    train.add_argument("--sessions", type=int, default=exp.sessions,
+                       help="training sessions (per demonstration set)")
     train.add_argument("--seed", type=int, default=exp.seed)
-    for name, help_text in (("tau", "similarity factor τ of the spreading"),
-                            ("eta", "heuristic η of a demonstrated pair"),
-                            ("xi", "weight ξ of the heuristic"), ("alpha", "learning rate α"),
-                            ("gamma", "discount factor γ"), ("epsilon", "exploration rate ε")):
-        train.add_argument(f"--{name}", type=float, default=getattr(p, name),
-                           help=f"{help_text} (default {getattr(p, name)})")
-    train.add_argument("--radius", type=int, default=p.radius,
-                       help=f"spreading radius in cells (default {p.radius})")
-    train.add_argument("--max-steps", type=int, default=p.max_steps,
-                       help="actions after which an episode is truncated")
+    options.add_params(train)
+    options.add_demonstrations(train)
+    options.add_evaluation(train)
+    options.add_statistics(train)
     train.add_argument("--csv", metavar="FILE", help="write the tidy per-episode results here")
+    train.add_argument("--eval-csv", metavar="FILE",
+                       help="write the greedy evaluation's episodes here (with --eval-every)")
     train.add_argument("--save", metavar="FILE", help="save the session (.hfd) here")
     train.add_argument("--engine", choices=ENGINES, default=exp.engine)
     train.add_argument("--no-plots", action="store_true", help="print the table only")
@@ -49,33 +46,30 @@ def run(args: argparse.Namespace) -> int:
 
     from ..train_view import print_results, run_with_progress
 
-    params = Params(alpha=args.alpha, gamma=args.gamma, epsilon=args.epsilon, xi=args.xi,
-                    eta=args.eta, tau=args.tau, radius=args.radius,
-                    max_steps=args.max_steps)  # fmt: skip
-    exp = Experiment(
-        algorithms=tuple(a.strip() for a in args.algorithms.split(",") if a.strip()),
-        episodes=args.episodes, sessions=args.sessions, demos=args.demos, seed=args.seed,
-        engine=args.engine, params=params,
-    )  # fmt: skip
-    try:
-        exp.check()
-    except ValueError as exc:
-        raise UsageError(f"hfdlab train: {exc}") from None
-    for flag, target in (("--csv", args.csv), ("--save", args.save)):
+    exp = options.experiment_from(args, "train")
+    if args.eval_csv and not exp.checkpoints:
+        raise UsageError("hfdlab train: --eval-csv needs --eval-every N")
+    for flag, target in (("--csv", args.csv), ("--eval-csv", args.eval_csv),
+                         ("--save", args.save)):  # fmt: skip
         if target and not Path(target).parent.is_dir():
             raise UsageError(f"hfdlab train: {flag} {target}: no such folder "
                              f"{Path(target).parent}")  # fmt: skip
     lab = Lab.load(args.map)
-    results = run_with_progress(console, lab, exp, quiet=args.quiet)
-    print_results(console, lab, results, plots=not args.no_plots)
-    if args.csv:
-        from hfdlab.core.results import write_csv
+    sets = options.demonstration_sets(args, lab, exp, "train")
+    results = run_with_progress(console, lab, exp, quiet=args.quiet, sets=sets)
+    print_results(console, lab, results, plots=not args.no_plots, test=args.test,
+                  resample=args.resample)  # fmt: skip
+    from hfdlab.core.results import write_csv
 
+    for flag, target, evaluation in (("--csv", args.csv, False),
+                                     ("--eval-csv", args.eval_csv, True)):  # fmt: skip
+        if not target:
+            continue
         try:
-            write_csv(results, args.csv)
+            write_csv(results, target, evaluation)
         except OSError as exc:
-            raise UsageError(f"hfdlab train: --csv {args.csv}: {exc.strerror}") from None
-        console.print(f"wrote {args.csv}")
+            raise UsageError(f"hfdlab train: {flag} {target}: {exc.strerror}") from None
+        console.print(f"wrote {target}", markup=False, highlight=False)
     if args.save:
         from hfdlab.saves.session import Session, save_session
 
@@ -83,5 +77,5 @@ def run(args: argparse.Namespace) -> int:
             save_session(args.save, Session.from_results(lab, results))
         except OSError as exc:
             raise UsageError(f"hfdlab train: --save {args.save}: {exc.strerror}") from None
-        console.print(f"saved the session to {args.save}")
+        console.print(f"saved the session to {args.save}", markup=False, highlight=False)
     return 0
