@@ -4,49 +4,68 @@ from __future__ import annotations
 
 import argparse
 
+from rich.text import Text
+
 from . import UsageError, add_map, console
 
 
 def add(commands) -> None:
     study = commands.add_parser(
         "study", help="the demonstration study: quantity against quality (coverage)",
-        description="For 1..N scripted demonstrations and several teacher seeds, train "
-        "HfDAQL for a few episodes and set its early steps beside the number of "
-        "demonstrations and their coverage.",
+        description="For 1..N teacher demonstrations, many independent sets of each size "
+        "(sets of different sizes share nothing), HfDAQL trains for a few episodes in "
+        "sessions of each set's own; partial rank correlations separate the coverage "
+        "from the count, with cluster-bootstrap intervals over the sets, and a verdict "
+        "on the paper's 'quality matters more than quantity'.",
     )  # fmt: skip
     add_map(study)
     study.add_argument("--max-demos", type=int, default=10)
-    study.add_argument("--teacher-seeds", type=int, default=5)
-    study.add_argument("--sessions", type=int, default=5)
-    study.add_argument("--episodes", type=int, default=10)
+    study.add_argument("--sets", "--teacher-seeds", dest="sets", type=int, default=20,
+                       help="independent demonstration sets per number of demonstrations "
+                       "(default 20)")
+    study.add_argument("--sessions", type=int, default=5, help="sessions per set (default 5)")
+    study.add_argument("--episodes", type=int, default=10,
+                       help="the early episodes measured (default 10)")
     study.add_argument("--seed", type=int, default=0)
     study.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    import time
+
     from rich.table import Table
 
     from hfdlab.core.study import demonstration_study
     from hfdlab.sim.lab import Lab
 
-    for flag, value, hi in (("--max-demos", args.max_demos, 100),
-                            ("--teacher-seeds", args.teacher_seeds, 1000),
-                            ("--sessions", args.sessions, 1000),
-                            ("--episodes", args.episodes, 10_000)):  # fmt: skip
-        if not 1 <= value <= hi:
-            raise UsageError(f"hfdlab study: {flag} {value} must be between 1 and {hi:,}")
+    for flag, value, lo, hi in (("--max-demos", args.max_demos, 2, 100),
+                                ("--sets", args.sets, 2, 1000),
+                                ("--sessions", args.sessions, 1, 1000),
+                                ("--episodes", args.episodes, 1, 10_000)):  # fmt: skip
+        if not lo <= value <= hi:
+            raise UsageError(f"hfdlab study: {flag} {value} must be between {lo} and {hi:,}")
+    if not 0 <= args.seed < 2**63:
+        raise UsageError(f"hfdlab study: --seed {args.seed} must be between 0 and 2**63 - 1")
     lab = Lab.load(args.map)
+    start = time.perf_counter()
     with console.status("demonstrating and training..."):
-        study = demonstration_study(lab, range(1, args.max_demos + 1), args.teacher_seeds,
+        study = demonstration_study(lab, range(1, args.max_demos + 1), args.sets,
                                     args.sessions, args.episodes, args.seed)  # fmt: skip
-    table = Table(title=f"HfDAQL's first {args.episodes} episodes, {args.sessions} sessions, "
-                  f"{args.teacher_seeds} teacher seeds per row", title_justify="left")
+        verdict = study.verdict()
+    table = Table(title=f"HfDAQL's first {args.episodes} episodes: {args.sets} independent "
+                  f"teacher sets per row (stream of seed {args.seed}), {args.sessions} "
+                  f"sessions each", title_justify="left")  # fmt: skip
     for header in ("demonstrations", "mean coverage", "mean steps per episode"):
         table.add_column(header, justify="right")
     for n, cov, steps in study.by_count():
         table.add_row(str(n), f"{cov:.0%}", f"{steps:,.0f}")
     console.print(table)
-    for against, label in (("coverage", "quality (coverage)"), ("demos", "quantity")):
+    for against, label in (("coverage", "quality (coverage)"), ("demos", "quantity (count)")):
         rho, p = study.correlation(against)
-        console.print(f"early steps against {label}: Spearman ρ = {rho:+.2f} (p = {p:.2g})")
+        console.print(f"early steps against {label}, marginal over the sets: Spearman ρ = "
+                      f"{rho:+.2f} (p = {p:.2g})")  # fmt: skip
+    console.print(Text(verdict.words))
+    console.print(f"[dim]{len(study.rows):,} sessions of {len(study.by_set()):,} sets in "
+                  f"{time.perf_counter() - start:.1f} s; intervals: 95 % cluster bootstrap over "
+                  f"the sets[/]")  # fmt: skip
     return 0
