@@ -197,23 +197,7 @@ def _teach(world, dist, gx, gy, start_rng, loop_rng, states, actions, poses):
     x, y, k = engine.random_start(world, start_rng)
     poses[0, 0], poses[0, 1], poses[0, 2] = x, y, k
     for t in range(states.shape[0]):
-        c = engine.cell_of(world, x, y)
-        i, j = c % nx, c // nx
-        ti, tj = _nearest_on_path_compiled(dist, i, j)
-        steps = LOOKAHEAD if (ti == i and tj == j) else 1
-        for _ in range(steps):
-            ti, tj = _downhill_compiled(dist, ti, tj)
-        tx, ty = (ti + 0.5) * world.cell, (tj + 0.5) * world.cell
-        if ti == i and tj == j:
-            tx, ty = gx, gy
-        want = int(np.rint(math.atan2(ty - y, tx - x) / (2 * math.pi / HEADINGS))) % HEADINGS
-        turn = (want - k) % HEADINGS
-        if turn == 0:
-            action = 0
-        elif turn <= HEADINGS // 2:
-            action = 2  # TURN_CCW
-        else:
-            action = 1  # TURN_CW
+        action = _teacher_choice(world, dist, gx, gy, x, y, k)
         s = engine.state_index(world, x, y, k)
         seen[s * 3 + action] += 1
         if seen[s * 3 + action] > 2:
@@ -224,6 +208,48 @@ def _teach(world, dist, gx, gy, start_rng, loop_rng, states, actions, poses):
         if terminal:
             return t + 1
     return -1
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _teacher_choice(world, dist, gx, gy, x, y, k):
+    """teacher_action, compiled."""
+    ny, nx = dist.shape
+    c = engine.cell_of(world, x, y)
+    i, j = c % nx, c // nx
+    ti, tj = _nearest_on_path_compiled(dist, i, j)
+    steps = LOOKAHEAD if (ti == i and tj == j) else 1
+    for _ in range(steps):
+        ti, tj = _downhill_compiled(dist, ti, tj)
+    tx, ty = (ti + 0.5) * world.cell, (tj + 0.5) * world.cell
+    if ti == i and tj == j:
+        tx, ty = gx, gy
+    want = int(np.rint(math.atan2(ty - y, tx - x) / (2 * math.pi / HEADINGS))) % HEADINGS
+    turn = (want - k) % HEADINGS
+    if turn == 0:
+        return 0
+    if turn <= HEADINGS // 2:
+        return 2  # TURN_CCW
+    return 1  # TURN_CW
+
+
+@njit(cache=True, nogil=True)
+def _policy(world, dist, gx, gy, out):
+    ny, nx = dist.shape
+    for j in range(ny):
+        for i in range(nx):
+            for k in range(HEADINGS):
+                out[j, i, k] = _teacher_choice(world, dist, gx, gy, (i + 0.5) * world.cell,
+                                               (j + 0.5) * world.cell, k)  # fmt: skip
+
+
+def teacher_policy(lab: Lab, dist: np.ndarray | None = None) -> np.ndarray:
+    """(ny, nx, 16): what the teacher does at each cell's centre and heading (the
+    action it chooses before any loop-breaking), for comparing H with the teacher."""
+    dist = goal_distances(lab) if dist is None else dist
+    g = lab.map.goal
+    out = np.zeros((lab.ny, lab.nx, HEADINGS), dtype=np.int64)
+    _policy(lab.world, dist, (g.x0 + g.x1) / 2, (g.y0 + g.y1) / 2, out)
+    return out
 
 
 @njit(cache=True, nogil=True, inline="always")

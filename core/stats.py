@@ -29,7 +29,7 @@ import numpy as np
 from scipy import stats
 
 from .experiment import Results
-from .params import ALGORITHMS
+from .params import ALGORITHMS, RECORD_FIELDS
 
 SIGNIFICANCE = 0.05
 EARLY_EPISODES = 10
@@ -45,6 +45,7 @@ BOOTSTRAP_SEED = 20_110_401  # fixed: the same results give the same intervals
 MEASURES = {
     "first": "steps of episode 1",
     "early": f"mean steps of episodes 1-{EARLY_EPISODES}",
+    "middle": "mean steps of episodes 51-100",
     "all": "mean steps over all episodes",
     "late": f"mean steps of the last {LATE_EPISODES} episodes",
     "first_seconds": "robot time of episode 1",
@@ -177,7 +178,8 @@ def run_scores(results: Results, measure: str = "early") -> np.ndarray:
     steps = results.field("steps")
     n = steps.shape[2]
     window = {"first": slice(0, 1), "early": slice(0, min(EARLY_EPISODES, n)),
-              "all": slice(0, n), "late": slice(max(0, n - LATE_EPISODES), n)}[measure]
+              "middle": slice(min(50, n - 1), min(100, n)), "all": slice(0, n),
+              "late": slice(max(0, n - LATE_EPISODES), n)}[measure]
     return steps[:, :, window].mean(axis=2)
 
 
@@ -302,6 +304,30 @@ def aggregates(results: Results, measure: str = "early", resample: str = "sessio
             float(np.median(v)), float(v.min()), float(v.max()),
         )  # fmt: skip
     return out
+
+
+def paired_ratio(x: np.ndarray, y: np.ndarray, strata: np.ndarray,
+                 resample: str = "sessions") -> Interval:  # fmt: skip
+    """mean(x) ÷ mean(y) of paired scores (run by run), with the interval of the
+    bootstrap that resamples the pairs together."""
+
+    def ratio(idx):
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return (x[idx].mean(axis=-1) / y[idx].mean(axis=-1))[None]
+
+    low, high = bootstrap_interval(ratio, strata, resample)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return _interval(x.mean() / y.mean(), low[0], high[0])
+
+
+def ratio(results: Results, other: str, reference: str = "hfdaql", measure: str = "all",
+          resample: str = "sessions") -> Interval:  # fmt: skip
+    """How many times `reference`'s steps `other` needs: the ratio of their mean scores
+    over the same runs (see MEASURES), with its interval."""
+    algs = results.experiment.algorithms
+    scores = run_scores(results, measure)
+    return paired_ratio(scores[algs.index(other)], scores[algs.index(reference)],
+                        results.demo_set(), resample)  # fmt: skip
 
 
 # -- the early-episode claim, tested once ---------------------------------------------------------
@@ -433,8 +459,6 @@ def greedy_summary(results: Results, resample: str = "sessions") -> list[GreedyR
     exp, ev = results.experiment, results.evaluation
     if ev is None:
         return []
-    from .params import RECORD_FIELDS
-
     strata = results.demo_set()
     rows = []
     for c, checkpoint in enumerate(exp.checkpoints):
@@ -444,7 +468,8 @@ def greedy_summary(results: Results, resample: str = "sessions") -> list[GreedyR
                 continue
             reached = 1.0 - ev[a, runs, c, :, RECORD_FIELDS.index("truncated")].mean(axis=1)
             steps = ev[a, runs, c, :, RECORD_FIELDS.index("steps")].mean(axis=1)
-            rows.append(GreedyRow(name, checkpoint, interval(reached, strata[runs], "mean", resample),
+            rows.append(GreedyRow(name, checkpoint,
+                                  interval(reached, strata[runs], "mean", resample),
                                   interval(steps, strata[runs], "iqm", resample)))  # fmt: skip
     return rows
 

@@ -42,6 +42,18 @@ def test_train_prints_the_summary_and_writes_tidy_csv(capsys, tmp_path):
     (["train", "--csv", "/no/such/dir/r.csv"], "no such folder /no/such/dir"),
     (["train", "--map", "/no/such/map.toml"], "/no/such/map.toml: no such map file"),
     (["--frobnicate"], "unrecognized arguments"),
+    (["train", "--demos-from", "xyz:abc"], "unknown source 'xyz'"),
+    (["train", "--demos-from", "/no/such.hfd"], "/no/such.hfd: no such file"),
+    (["train", "--demo-sets", "2", "--demos-from", "a.hfd"], "--demo-sets must be 1"),
+    (["train", "--spread-rule", "sideways"], "invalid choice: 'sideways'"),
+    (["train", "--test", "sign"], "invalid choice: 'sign'"),
+    (["train", "--target-coverage", "lots"], "'lots' is not a share"),
+    (["train", "--target-coverage", "2"], "target_coverage = 2.0 must lie in (0, 1]"),
+    (["train", "--eval-csv", "e.csv"], "--eval-csv needs --eval-every"),
+    (["train", "--demos", "1", "--target-coverage", "0.99", "--coverage-tolerance", "0"],
+     "of the first 2,000 teacher sets of 1 demonstrations cover 99%"),
+    (["reproduce", "--demo-sets", "1"], "--demo-sets 1 must be between 2"),
+    (["study", "--sets", "1"], "--sets 1 must be between 2"),
 ])  # fmt: skip
 def test_mistakes_are_one_line_and_exit_2(capsys, argv, words):
     code, out, err = run(capsys, *argv)
@@ -72,7 +84,73 @@ def test_a_session_saved_by_train_can_be_described_and_rerun(capsys, tmp_path):
     code, out, _ = run(capsys, "info", str(target))
     assert code == 0
     assert "5 (teacher)" in out and "2 sessions × 3 episodes, seed 0" in out
+    assert "teacher set" in out and "64% ± 2%" in out
     code, out, _ = run(capsys, "rerun", str(target))
     assert code == 0 and "reproduced" in out and "bit for bit" in out
     code, _, err = run(capsys, "info", str(tmp_path / "none.hfd"))
     assert code == 2 and "none.hfd: no such file" in err
+
+
+def test_train_reports_intervals_fdr_counts_and_which_demonstrations(capsys, tmp_path,
+                                                                    monkeypatch):
+    from hfdlab.tui.commands import console
+
+    monkeypatch.setattr(console, "width", 200)  # the table's cells unwrapped
+    target = tmp_path / "r.csv"
+    code, out, err = run(capsys, "train", "--episodes", "12", "--sessions", "3",
+                         "--demo-sets", "2", "--quiet", "--no-plots", "--max-steps", "20000",
+                         "--csv", str(target), "--eval-every", "6", "--eval-episodes", "2",
+                         "--eval-csv", str(tmp_path / "e.csv"))  # fmt: skip
+    assert code == 0, err
+    assert "IQM [95% CI]" in out and "median [range]" in out
+    assert "after Benjamini-Hochberg" in out and "paired t" in out
+    assert "2 teacher sets" in out and "within 64% ± 2%" in out
+    assert "Greedy evaluation" in out
+    rows = list(csv.DictReader(target.open()))
+    assert len(rows) == 3 * 2 * 3 * 12
+    assert {r["demo_set"] for r in rows} == {"1", "2"} and {r["session"] for r in rows} == {
+        "1", "2", "3"}  # fmt: skip
+    evaluation = list(csv.DictReader((tmp_path / "e.csv").open()))
+    assert len(evaluation) == 3 * 6 * 2 * 2 and {r["checkpoint"] for r in evaluation} == {
+        "6", "12"}  # fmt: skip
+
+
+def test_train_learns_from_a_saved_sessions_demonstrations(capsys, tmp_path, monkeypatch):
+    from hfdlab.core.demonstrations import teacher_demonstrations
+    from hfdlab.tui.commands import console
+
+    monkeypatch.setattr(console, "width", 300)
+    from hfdlab.core.params import Experiment
+    from hfdlab.saves.session import Session, save_session
+    from hfdlab.sim.lab import Lab
+
+    lab = Lab.load()
+    source = tmp_path / "lab's.hfd"
+    save_session(source, Session(lab, Experiment(), teacher_demonstrations(lab, 3, 7)))
+    code, out, err = run(capsys, "train", "--episodes", "2", "--sessions", "2", "--quiet",
+                         "--no-plots", "--max-steps", "20000", "--demos-from", str(source),
+                         "--test", "welch")  # fmt: skip
+    assert code == 0, err
+    assert f"{source}: 3 demonstrations" in out and "Welch's t" in out
+
+
+def test_reproduce_prints_the_claims_and_writes_the_same_report(capsys, tmp_path, monkeypatch):
+    from hfdlab.tui.commands import console
+
+    monkeypatch.setattr(console, "width", 400)  # every claim on one line of its cell
+    report = tmp_path / "report.md"
+    code, out, err = run(capsys, "reproduce", "--demo-sets", "2", "--sessions", "3",
+                         "--episodes", "20", "--choice-sets", "1", "--study-sets", "2",
+                         "--quiet", "--markdown", str(report))  # fmt: skip
+    assert code == 0, err
+    text = report.read_text()
+    for claim in ("fewer steps to learn than Q-learning", "fewer steps to learn than HAQL",
+                  "more striking in the first episodes", "above the 5 % line",
+                  "took 3.5 h", "took 33 min", "took < 5 min", "cover 64 %",
+                  "quality (coverage)"):  # fmt: skip
+        assert claim in out and claim in text
+    assert text.count("| **") >= 9  # a verdict in every row
+    assert all(v in ("reproduced", "partly", "not reproduced") for v in
+               (line.rsplit("**", 2)[1] for line in text.splitlines() if "| **" in line))
+    assert "[" in text and "Where we differ" in text and "γ = 0.9" in text
+    assert "The open choices" in text and "--q0 -10" in text

@@ -101,11 +101,9 @@ def test_coverage_is_the_share_of_free_cells_covered(lab):
 
 
 def test_default_radius_covers_about_the_papers_64_percent(lab):
-    covs = []
-    for seed in range(10):
-        demos = teacher_demonstrations(lab, 5, seed)
-        h = heuristics.spread(lab, [p for d in demos for p in d.pairs()])
-        covs.append(heuristics.coverage(lab, h))
+    from hfdlab.core.demo_sets import stream_coverages
+
+    covs = stream_coverages(lab, Params(), 0, 5, 40)  # the teacher stream, none skipped
     assert 0.55 < np.mean(covs) < 0.75
 
 
@@ -232,18 +230,27 @@ def test_out_of_range_settings_are_refused(bad):
         Experiment(**bad).check()
 
 
-def test_the_demonstration_study_sets_coverage_beside_count(lab):
+def test_the_demonstration_study_varies_count_and_set_independently(lab):
+    from hfdlab.core.demo_sets import teacher_set
     from hfdlab.core.study import demonstration_study
 
-    study = demonstration_study(lab, range(1, 4), teacher_seeds=2, sessions=2, episodes=3)
-    assert [(r.demos, r.teacher_seed) for r in study.rows] == [
-        (n, t) for n in (1, 2, 3) for t in (0, 1)]  # fmt: skip
-    for t in (0, 1):
-        # n demonstrations are the first n of n + 1: coverage can only grow
-        covs = [r.coverage for r in study.rows if r.teacher_seed == t]
-        assert covs == sorted(covs) and 0 < covs[0] < 1
-    rho, p = study.correlation("coverage")
-    assert -1 <= rho <= 1 and 0 <= p <= 1
+    study = demonstration_study(lab, range(1, 4), sets=4, sessions=2, episodes=3)
+    assert [(r.demos, r.demo_set, r.session) for r in study.rows] == [
+        (n, m, s) for n in (1, 2, 3) for m in range(4) for s in (0, 1)]  # fmt: skip
+    # Sets of 2 are not the first 2 of a set of 3: no demonstration is shared.
+    two, three = teacher_set(lab, 0, 2, 0), teacher_set(lab, 0, 3, 0)
+    assert not any(np.array_equal(a.states, b.states) for a in two for b in three)
+    # The sessions of a set share its coverage; each set has sessions of its own.
+    for n in (1, 2, 3):
+        rows = [r for r in study.rows if r.demos == n and r.demo_set == 0]
+        assert len({r.coverage for r in rows}) == 1 and 0 < rows[0].coverage < 1
+    assert len({r.early_steps for r in study.rows}) > len(study.rows) // 2
+    quality, quantity = study.partials()
+    assert -1 <= quality <= 1 and -1 <= quantity <= 1
+    verdict = study.verdict(resamples=199)
+    assert verdict.outcome in ("quality", "quantity", "undecided")
+    assert verdict.quality.low <= verdict.quality.estimate <= verdict.quality.high
+    assert "partial Spearman" in verdict.words
     assert [n for n, _, _ in study.by_count()] == [1, 2, 3]
 
 

@@ -363,3 +363,64 @@ def test_saved_files_are_readable_by_others(saved, tmp_path):
     target = tmp_path / "share.hfd"
     save_session(target, session)
     assert target.stat().st_mode & 0o044  # not the 0600 of a temporary file
+
+
+# -- older files and demonstration sources --------------------------------------------------
+
+
+def test_a_schema_1_file_loads_with_the_new_choices_at_their_defaults(saved, tmp_path):
+    """A file written before the open choices, demonstration sets and the evaluation."""
+    path, session = saved
+    new_experiment = ("demo_sets", "target_coverage", "coverage_tolerance", "eval_every",
+                      "eval_episodes", "eval_max_steps")  # fmt: skip
+    new_params = ("q0", "adhoc_reading", "spread_rule", "spread_blocked", "coverage_rule")
+
+    def old(m):
+        m["schema"] = 1
+        for key in new_experiment:
+            del m["experiment"][key]
+        for key in new_params:
+            del m["params"][key]
+        del m["demo_sets"]
+        del m["results"]["evaluation"]
+
+    loaded = load_session(rewrite(path, tmp_path / "old.hfd", manifest_edit(old)))
+    assert loaded.experiment == session.experiment  # the defaults are what it ran with
+    (only,) = loaded.results.sets
+    assert only.index is None and len(only.demonstrations) == len(session.demonstrations)
+    assert np.array_equal(only.heuristic, session.results.heuristic)
+    assert only.coverage == session.results.coverage
+    assert rerun(loaded).identical
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda m: m["params"].update(spread_rule="sideways"), "spread_rule = 'sideways'"),
+    (lambda m: m["params"].update(spread_blocked=1), "'spread_blocked' must be a bool"),
+    (lambda m: m["params"].update(q0="low"), "'q0' must be a float"),
+    (lambda m: m["experiment"].update(demo_sets=2), "must list 2 demonstration sets"),
+    (lambda m: m["demo_sets"][0].update(demonstrations=99), "more demonstrations than"),
+    (lambda m: m["demo_sets"][0].update(index=-3), "whole number ≥ 0 or null"),
+    (lambda m: m["experiment"].update(target_coverage=7.0), "target_coverage = 7.0"),
+])  # fmt: skip
+def test_bad_new_fields_are_refused(saved, tmp_path, edit, words):
+    path, _ = saved
+    refused(rewrite(path, tmp_path / "m.hfd", manifest_edit(edit)), words)
+
+
+def test_demonstrations_from_a_saved_session(saved, lab, room, tmp_path):
+    from hfdlab.saves.sources import SourceError, demonstrations_from
+
+    path, session = saved
+    demos = demonstrations_from(str(path), lab)
+    assert [d.pairs() for d in demos] == [d.pairs() for d in session.demonstrations]
+    with pytest.raises(SourceError, match="made on another map") as info:
+        demonstrations_from(str(path), room)
+    assert "\n" not in str(info.value)
+    with pytest.raises(SourceError, match="unknown source 'xyz'"):
+        demonstrations_from("xyz:whatever", lab)
+    with pytest.raises(SourceError, match="no such file"):
+        demonstrations_from(str(tmp_path / "none.hfd"), lab)
+    empty = tmp_path / "empty.hfd"
+    save_session(empty, Session(lab, Experiment()))
+    with pytest.raises(SourceError, match="holds no demonstrations"):
+        demonstrations_from(str(empty), lab)

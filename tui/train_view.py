@@ -85,13 +85,13 @@ def summary_table(results: Results, resample: str = "sessions") -> Table:
                   f"{exp.seed}", title_justify="left")  # fmt: skip
     headers, rows = summary_cells(results, resample)
     for n, header in enumerate(headers):
-        table.add_column(header, justify="right" if n else "left")
+        table.add_column(Text(header), justify="right" if n else "left")
     how = ("sessions resampled within their demonstration set (stratified)"
            if resample == "sessions" else "whole demonstration sets resampled")
     table.caption = (f"over {exp.runs} sessions; IQM: the mean of the middle 50 %; 95 % "
                      f"percentile bootstrap intervals, {how}")  # fmt: skip
     for row in rows:
-        table.add_row(*row)
+        table.add_row(*map(Text, row))  # Text: "[range]" is not markup
     return table
 
 
@@ -136,7 +136,7 @@ def greedy_table(results: Results, resample: str = "sessions") -> Table | None:
         for a in exp.algorithms:
             r = by.get((checkpoint, a))
             cells += ["", ""] if r is None else [r.success.format(".0%"), r.steps.format()]
-        table.add_row(*cells)
+        table.add_row(*map(Text, cells))
     table.caption = "95 % bootstrap intervals over the sessions"
     return table
 

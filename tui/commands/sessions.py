@@ -33,6 +33,9 @@ def add(commands) -> None:
 
 
 def describe(session: Session) -> Table:
+    from rich.text import Text
+
+    from hfdlab.core.demo_sets import describe_sets
     from hfdlab.core.params import ALGORITHMS
 
     lab, exp = session.lab, session.experiment
@@ -46,11 +49,18 @@ def describe(session: Session) -> Table:
     kinds = sorted({d.source for d in demos})
     table.add_row("demonstrations", f"{len(demos)} ({', '.join(kinds) or 'none'}), "
                   f"{sum(len(d) for d in demos)} actions")  # fmt: skip
+    table.add_row("demonstration sets", Text(describe_sets(session.sets, exp)))
     table.add_row("algorithms", ", ".join(ALGORITHMS[a] for a in exp.algorithms))
-    table.add_row("protocol", f"{exp.sessions} sessions × {exp.episodes} episodes, seed "
-                  f"{exp.seed}, {exp.engine} engine")  # fmt: skip
+    sets = f"{exp.demo_sets} demonstration sets × " if exp.demo_sets > 1 else ""
+    evaluation = (f"; greedy evaluation every {exp.eval_every} episodes"
+                  if exp.eval_every else "")  # fmt: skip
+    table.add_row("protocol", f"{sets}{exp.sessions} sessions × {exp.episodes} episodes, seed "
+                  f"{exp.seed}, {exp.engine} engine{evaluation}")  # fmt: skip
     table.add_row("parameters", f"α {p.alpha:g}  γ {p.gamma:g}  ε {p.epsilon:g}  ξ {p.xi:g}  "
                   f"η {p.eta:g}  τ {p.tau:g}  radius {p.radius}  max steps {p.max_steps:,}")
+    table.add_row("open choices", f"Q₀ {p.q0:g}  ad hoc reading {p.adhoc_reading}  spreading "
+                  f"{p.spread_rule}{' (and from cells not free)' * p.spread_blocked}  "
+                  f"coverage rule {p.coverage_rule}")  # fmt: skip
     r = session.results
     if r is not None and r.coverage is not None:
         table.add_row("coverage", f"{r.coverage:.0%} of the free area")
@@ -62,19 +72,18 @@ def describe(session: Session) -> Table:
 
 
 def run_info(args: argparse.Namespace) -> int:
-    from hfdlab.core import stats
-    from hfdlab.core.params import ALGORITHMS
+    from rich.text import Text
+
     from hfdlab.saves.session import load_session
 
-    from ..train_view import summary_table
+    from ..train_view import statistics_lines, summary_table
 
     session = load_session(args.file)
     console.print(describe(session))
     if session.results is not None:
         console.print(summary_table(session.results))
-        for test in stats.early_tests(session.results):
-            console.print(f"first {test.episodes} episodes, {ALGORITHMS[test.algorithm]} vs "
-                          f"HfDAQL: t = {test.t:.2f}, p = {test.p:.3g}")  # fmt: skip
+        for line in statistics_lines(session.results):
+            console.print(Text(line))
     else:
         console.print("no results yet: the session holds the lab and its demonstrations")
     return 0
