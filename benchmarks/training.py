@@ -21,8 +21,8 @@ from textual import events
 
 from hfdlab.core.experiment import Experiment, run_experiment
 from hfdlab.sim.lab import Lab
-from hfdlab.tui import training_screen as ts
 from hfdlab.tui.app import HfdLabApp
+from hfdlab.tui.screens import training as ts
 
 marks: dict[str, float] = {}
 

@@ -106,7 +106,7 @@ async def _redraws(repeat: int = 30) -> dict:
     sys.path.insert(0, str(ROOT / "tests"))
     from hfdlab.sim.lab import Lab
     from hfdlab.tui.app import HfdLabApp
-    from hfdlab.tui.map_view import LabMap
+    from hfdlab.tui.widgets.map_view import LabMap
 
     lab = Lab.load()
     app = HfdLabApp(lab=lab, start=(*lab.centre(10, 8), 2), speed=32.0)

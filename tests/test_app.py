@@ -14,8 +14,8 @@ from hfdlab.sim import engine
 from hfdlab.sim.robot import Action
 from hfdlab.tui.app import HfdLabApp
 from hfdlab.tui.cli import main
-from hfdlab.tui.map_view import LabMap
-from hfdlab.tui.status import StatusPanel
+from hfdlab.tui.widgets.map_view import LabMap
+from hfdlab.tui.widgets.status_panel import StatusPanel
 
 KEYS = {Action.FORWARD: ("up", "w", "k"), Action.TURN_CCW: ("left", "a", "h"),
         Action.TURN_CW: ("right", "d", "l")}  # fmt: skip

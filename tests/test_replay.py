@@ -18,8 +18,8 @@ from hfdlab.sim.physics import PhysicsEngine
 from hfdlab.sim.robot import Action
 from hfdlab.tui.app import HfdLabApp
 from hfdlab.tui.cli import _session_file_as_command, main
-from hfdlab.tui.dialogs import ConfirmScreen, PathScreen
-from hfdlab.tui.replay_screen import SPEEDS, ReplayScreen
+from hfdlab.tui.screens.dialogs import ConfirmScreen, PathScreen
+from hfdlab.tui.screens.replay import SPEEDS, ReplayScreen
 
 from .test_app import settle, start_pose
 

@@ -17,12 +17,12 @@ from hfdlab.core.demonstrations import teacher_demonstrations
 from hfdlab.core.experiment import Experiment, run_experiment
 from hfdlab.core.params import Params
 from hfdlab.tui.app import HfdLabApp
-from hfdlab.tui.map_view import LabMap
-from hfdlab.tui.policy_view import PolicyView
-from hfdlab.tui.results_view import ResultsView, finished_part, visits
-from hfdlab.tui.settings_panel import SETTINGS, SettingsPanel, stepped
+from hfdlab.tui.screens.training import TrainingScreen, stages
 from hfdlab.tui.train_view import summary_cells
-from hfdlab.tui.training_screen import TrainingScreen, stages
+from hfdlab.tui.widgets.map_view import LabMap
+from hfdlab.tui.widgets.policy_view import PolicyView
+from hfdlab.tui.widgets.results_view import ResultsView, finished_part, visits
+from hfdlab.tui.widgets.settings_panel import SETTINGS, SettingsPanel, stepped
 
 from .test_app import settle, start_pose
 

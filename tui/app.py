@@ -27,11 +27,6 @@ from hfdlab.sim.robot import Action
 
 from . import keys
 from . import teleop as teleop_mod
-from .demos import DemosScreen
-from .dialogs import ConfirmScreen, PathScreen
-from .help import HelpScreen
-from .legend import Legend
-from .map_view import LabMap, Robot
 from .messages import (
     DeleteDemonstration,
     HeuristicReady,
@@ -42,8 +37,13 @@ from .messages import (
     SessionSaved,
     TeacherReady,
 )
-from .replay_screen import ReplayScreen
-from .status import StatusInfo, StatusPanel
+from .screens.demos import DemosScreen
+from .screens.dialogs import ConfirmScreen, PathScreen
+from .screens.help import HelpScreen
+from .screens.replay import ReplayScreen
+from .widgets.legend import Legend
+from .widgets.map_view import LabMap, Robot
+from .widgets.status_panel import StatusInfo, StatusPanel
 
 if TYPE_CHECKING:
     from hfdlab.core.demonstrations import Demonstration, Recorder
@@ -533,7 +533,7 @@ class HfdLabApp(App[None]):
     # -- training (tui/training_screen.py): one screen, kept while the app runs ----------------
 
     def action_training(self) -> None:
-        from .training_screen import TrainingScreen  # imports the learning code
+        from .screens.training import TrainingScreen  # imports the learning code
 
         # Installed, so that going back to the lab keeps it (and a training running).
         screen = getattr(self, "_training", None)

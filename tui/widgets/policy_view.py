@@ -30,7 +30,7 @@ from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.rng import derive_seed
 
-from . import glyphs
+from .. import glyphs
 from .legend import Legend
 from .map_view import LabMap, Robot
 

@@ -9,7 +9,7 @@ from textual.screen import ModalScreen
 from textual.widgets import OptionList, Static
 from textual.widgets.option_list import Option
 
-from .messages import DeleteDemonstration
+from ..messages import DeleteDemonstration
 
 
 class DemosScreen(ModalScreen[None]):

@@ -30,11 +30,11 @@ from textual.widgets.option_list import Option
 
 from hfdlab.sim.robot import Action
 
+from ..keys import KEY_NAMES
+from ..teleop import FPS, Motion
+from ..widgets.legend import Legend
+from ..widgets.map_view import LabMap, Robot
 from .help import HelpScreen
-from .keys import KEY_NAMES
-from .legend import Legend
-from .map_view import LabMap, Robot
-from .teleop import FPS, Motion
 
 if TYPE_CHECKING:
     from hfdlab.saves.replay import Check, Reanimation, Track
@@ -142,7 +142,7 @@ class ReplayScreen(Screen[None]):
     def compose(self) -> ComposeResult:
         # The figures need scipy and the lab's compiled code: loaded when replay opens,
         # not when the app starts.
-        from .results_view import ResultsView
+        from ..widgets.results_view import ResultsView
 
         yield Header(icon="◆")
         with ContentSwitcher(initial="replay-pane", id="replay-switcher"):

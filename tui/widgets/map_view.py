@@ -23,8 +23,8 @@ from textual.strip import Strip
 
 from hfdlab.sim.maps import Map
 
-from . import glyphs
-from .glyphs import CELL_WIDTH
+from .. import glyphs
+from ..glyphs import CELL_WIDTH
 
 Cell = tuple[int, int]  # (i, j): column, row (row 0 is the south wall's side)
 

@@ -6,7 +6,7 @@ from rich.text import Text
 from textual.reactive import reactive
 from textual.widgets import Static
 
-from . import glyphs
+from .. import glyphs
 
 
 def _number(v: float) -> str:

@@ -30,10 +30,10 @@ from textual.widgets import Footer, Header, Static, TabPane
 from hfdlab.core.experiment import Experiment, Results, run_experiment
 from hfdlab.core.params import ALGORITHMS, Params
 
+from ..widgets.policy_view import PolicyView
+from ..widgets.results_view import ResultsView, finished_part
+from ..widgets.settings_panel import SettingsPanel, experiment_of
 from .help import HelpScreen
-from .policy_view import PolicyView
-from .results_view import ResultsView, finished_part
-from .settings_panel import SettingsPanel, experiment_of
 
 if TYPE_CHECKING:
     from hfdlab.core.demonstrations import Demonstration

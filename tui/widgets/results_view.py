@@ -31,10 +31,10 @@ from hfdlab.core.experiment import Results
 from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
 
-from . import figures
+from .. import figures
+from ..train_view import summary_cells, summary_table
 from .legend import Legend
 from .map_view import LabMap, Robot
-from .train_view import summary_cells, summary_table
 
 FIGURES = ("curves", "t", "footprint", "summary")
 # The paper's robot time of the first episode (its section 6).

@@ -1,0 +1,1 @@
+"""The widgets the screens are built from: map, panels, legend, results, policy."""
