@@ -71,18 +71,19 @@ def test_a_demonstration_driven_by_keys_is_recorded_as_core_computes_it(lab):
                 alternates = KEYS[Action(action)]
                 await pilot.press(alternates[n % len(alternates)])  # every alternate works
                 await settle(pilot)
-            assert app.recorder is None, "the goal ends the demonstration"
-            (recorded,) = app.demonstrations
+            assert app.lab_screen.recorder is None, "the goal ends the demonstration"
+            (recorded,) = app.model.demonstrations
             assert recorded.demonstration.pairs() == planned
-            assert app.episode["steps"] == len(planned)
-            assert app.episode["return"] == 1000 - 50 - (len(planned) - 2)  # one back-off
+            episode = app.lab_screen.episode
+            assert episode["steps"] == len(planned)
+            assert episode["return"] == 1000 - 50 - (len(planned) - 2)  # one back-off
             h = spread(lab, planned, **_spreading(Params()))
-            np.testing.assert_array_equal(app.h, h)
-            assert app.coverage == coverage(lab, h)
+            np.testing.assert_array_equal(app.model.h, h)
+            assert app.model.coverage == coverage(lab, h)
             # The keys that make no sense now are off: no demonstration to drive.
-            assert app.check_action("drive", ("forward",)) is None
+            assert app.lab_screen.check_action("drive", ("forward",)) is None
             await pilot.press("up")
-            assert app.episode["steps"] == len(planned)
+            assert app.lab_screen.episode["steps"] == len(planned)
 
     run(scenario())
 
@@ -99,13 +100,13 @@ def test_a_flood_of_key_presses_queues_one_and_the_robot_stops(lab):
             for _ in range(200):  # as an SSH session's key repeat delivers them: at once
                 app.post_message(events.Key("up", None))
             await pilot.pause(0.05)
-            assert app.teleop.busy and app.teleop.pending is not None
+            assert app.lab_screen.teleop.busy and app.lab_screen.teleop.pending is not None
             await settle(pilot)
-            steps = app.episode["steps"]
+            steps = app.lab_screen.episode["steps"]
             assert 1 <= steps <= 3, "one action runs, one waits, the rest are dropped"
-            pose = app.physics.pose
+            pose = app.model.physics.pose
             await pilot.pause(0.3)
-            assert app.physics.pose == pose and app.episode["steps"] == steps
+            assert app.model.physics.pose == pose and app.lab_screen.episode["steps"] == steps
 
     run(scenario())
 
@@ -127,22 +128,50 @@ def test_the_overlay_shows_core_heuristic_and_follows_tau_eta_radius(lab):
             np.testing.assert_array_equal(view.heat_values, h[:, :, 1, :].max(axis=2))
             await pilot.press("2", "2", "3", "6")  # τ + 0.1, η − 1, radius + 1
             await settle(pilot)
-            assert (app.params.tau, app.params.eta) == (params.tau + 0.1, params.eta - 1)
+            tau, eta = app.model.params.tau, app.model.params.eta
+            assert (tau, eta) == (params.tau + 0.1, params.eta - 1)
             h2 = spread(lab, pairs, params.eta - 1, params.tau + 0.1, params.radius + 1)
-            np.testing.assert_array_equal(app.h, h2)
-            assert app.coverage == coverage(lab, h2)
+            np.testing.assert_array_equal(app.model.h, h2)
+            assert app.model.coverage == coverage(lab, h2)
             h2 = h2.reshape(lab.ny, lab.nx, 16, 3)
             np.testing.assert_array_equal(view.heat_values, h2[:, :, 1, :].max(axis=2))
-            assert app.check_action("teacher", ()) is None  # loaded once
+            assert app.lab_screen.check_action("teacher", ()) is None  # loaded once
             # Delete the second demonstration in the list: H loses its pairs.
             await pilot.press("m", "down", "delete", "escape")
             await settle(pilot)
-            assert [len(r.demonstration) for r in app.demonstrations] == [
+            assert [len(r.demonstration) for r in app.model.demonstrations] == [
                 len(d) for n, d in enumerate(demos) if n != 1
             ]
             rest = [p for n, d in enumerate(demos) if n != 1 for p in d.pairs()]
             h3 = spread(lab, rest, params.eta - 1, params.tau + 0.1, params.radius + 1)
-            np.testing.assert_array_equal(app.h, h3)
+            np.testing.assert_array_equal(app.model.h, h3)
+
+    run(scenario())
+
+
+def test_the_session_model_announces_every_change_the_lab_makes(lab):
+    """What a lesson or an autosave will listen to: one record per change, after it."""
+    from hfdlab.tui import messages
+
+    async def scenario():
+        app = HfdLabApp(lab=lab, start=start_pose(lab), seed=3, speed=32.0)
+        seen = []
+        app.model.subscribe(lambda change: seen.append((change, len(app.model.demonstrations),
+                                                        app.model.params.tau)))  # fmt: skip
+        async with app.run_test(size=(120, 40)) as pilot:
+            await settle(pilot)
+            for key in ("t", "2", "m", "delete", "escape"):
+                await pilot.press(key)
+                await settle(pilot)
+        kinds = [type(change).__name__ for change, _, _ in seen]
+        assert kinds == ["LabChanged", "HeuristicChanged",  # the lab, H of no demonstration
+                         "DemonstrationsChanged", "HeuristicChanged",  # t
+                         "ParamsChanged", "HeuristicChanged",  # τ up
+                         "DemonstrationsChanged", "HeuristicChanged"]  # one deleted
+        added, deleted = seen[2], seen[6]
+        assert len(added[0].added) == 5 and added[1] == 5
+        assert seen[4][0] == messages.ParamsChanged(Params()) and seen[4][2] == 0.55
+        assert [r.number for r in deleted[0].removed] == [2] and deleted[1] == 4
 
     run(scenario())
 
@@ -161,7 +190,7 @@ def test_a_small_terminal_gets_the_compact_layout_and_the_map_follows_the_robot(
             for _ in range(14):  # drive south, down the map, until the view must scroll
                 await pilot.press("up")
                 await settle(pilot)
-            i, j = lab.cell_of(*app.physics.pose[:2])
+            i, j = lab.cell_of(*app.model.physics.pose[:2])
             row = lab.ny - 1 - j
             assert view.scroll_offset.y <= row < view.scroll_offset.y + view.size.height
             assert view.scroll_offset.y > 0
@@ -183,15 +212,16 @@ def test_click_starts_a_demonstration_from_a_free_cell_and_discard_goes_back(lab
             # +1: the map's border, the room's walls
             await pilot.click(LabMap, offset=(2 * i + 1, lab.ny - j))
             await settle(pilot)
-            assert app.recorder.poses[0][:2] == lab.centre(i, j)
+            assert app.lab_screen.recorder.poses[0][:2] == lab.centre(i, j)
             await pilot.press("up", "up")
             await settle(pilot)
             await pilot.press("x")
             await settle(pilot)
-            assert app.recorder.actions == [] and app.physics.pose[:2] == lab.centre(i, j)
+            assert app.lab_screen.recorder.actions == []
+            assert app.model.physics.pose[:2] == lab.centre(i, j)
             await pilot.click(LabMap, offset=(1, 1))  # a locker: refused
             await settle(pilot)
-            assert app.recorder.poses[0][:2] == lab.centre(i, j)
+            assert app.lab_screen.recorder.poses[0][:2] == lab.centre(i, j)
             assert view.heat_values is None
 
     run(scenario())
@@ -207,7 +237,7 @@ def test_the_help_screen_lists_every_key(lab):
             keys = {k for keys, _ in app.key_rows() for k in keys.split()}
             assert {"↑", "w", "k", "←", "a", "h", "→", "d", "l", "?", "F1", "ctrl+q"} <= keys
             await pilot.press("escape")
-            assert app.screen.__class__.__name__ == "Screen"
+            assert app.screen is app.lab_screen
 
     run(scenario())
 

@@ -94,7 +94,7 @@ def test_ctrl_s_saves_the_teacher_demonstrations_and_ctrl_o_opens_them_again(
             await settle(pilot)
             saved = load_session(tmp_path / "session.hfd")
             assert same_demonstrations(saved.demonstrations, teacher)
-            assert saved.experiment.params == app.params and saved.experiment.seed == 3
+            assert saved.experiment.params == app.model.params and saved.experiment.seed == 3
             assert saved.results is None and saved.lab.map.to_toml() == lab.map.to_toml()
             # Saving over it asks first; "n" keeps the file as it was.
             before = (tmp_path / "session.hfd").read_bytes()
@@ -108,20 +108,20 @@ def test_ctrl_s_saves_the_teacher_demonstrations_and_ctrl_o_opens_them_again(
             await answer(pilot, None)
             await pilot.press("y")
             await settle(pilot)
-            assert load_session(tmp_path / "session.hfd").experiment.params == app.params
+            assert load_session(tmp_path / "session.hfd").experiment.params == app.model.params
             # A new demonstration under way and a deleted one: ctrl+o brings the file back.
             await pilot.press("m", "delete", "escape", "up")
             await settle(pilot)
-            assert len(app.demonstrations) == 4
+            assert len(app.model.demonstrations) == 4
             await pilot.press("ctrl+o")
             await answer(pilot, str(tmp_path / "session.hfd"))
             screen = await replaying(pilot)
-            assert same_demonstrations([r.demonstration for r in app.demonstrations], teacher)
+            assert same_demonstrations([r.demonstration for r in app.model.demonstrations], teacher)
             assert [t.kind for t in screen.tracks] == ["demonstration"] * 5
-            assert app.params == load_session(tmp_path / "session.hfd").experiment.params
+            assert app.model.params == load_session(tmp_path / "session.hfd").experiment.params
             await pilot.press("escape")
             await settle(pilot)
-            assert app.screen is app.screen_stack[0] and app.recorder.actions == []
+            assert app.screen is app.screen_stack[0] and app.lab_screen.recorder.actions == []
 
     run(scenario())
 
@@ -145,17 +145,18 @@ def test_ctrl_o_on_a_bad_file_notifies_one_line_and_keeps_the_session(
             await settle(pilot)
             await pilot.press("left")  # a demonstration under way
             await settle(pilot)
-            demos, recorder, params = list(app.demonstrations), app.recorder, app.params
-            pose = app.physics.pose
+            demos, params = app.model.demonstrations, app.model.params
+            recorder = app.lab_screen.recorder
+            pose = app.model.physics.pose
             await pilot.press("ctrl+o")
             await answer(pilot, str(bad))
             await settle(pilot)
             (message,) = [m for m in notifications(app) if str(bad) in m]
             assert words in message and "\n" not in message
             assert app.screen is app.screen_stack[0]
-            assert app.demonstrations == demos and app.recorder is recorder
-            assert recorder.actions == [CCW] and app.params == params
-            assert app.physics.pose == pose and app.results is None
+            assert app.model.demonstrations == demos and app.lab_screen.recorder is recorder
+            assert recorder.actions == [CCW] and app.model.params == params
+            assert app.model.physics.pose == pose and app.model.results is None
             await pilot.press("left")  # and the demonstration goes on
             await settle(pilot)
             assert recorder.actions == [CCW, CCW]
@@ -183,13 +184,13 @@ def test_ctrl_o_on_a_session_of_another_map_brings_that_map(lab, tmp_path):
             assert len(screen.tracks) == 2 and screen.query_one("#map").nx == room.nx
             await pilot.press("escape")
             await settle(pilot)
-            assert app.lab.map.name == "test room" and app.map.nx == room.nx
-            assert app.physics.lab is app.lab and len(app.demonstrations) == 2
-            x, y, _ = app.physics.pose
+            assert app.model.lab.map.name == "test room" and app.lab_screen.map.nx == room.nx
+            assert app.model.physics.lab is app.model.lab and len(app.model.demonstrations) == 2
+            x, y, _ = app.model.physics.pose
             assert 0 < x < room.map.width and 0 < y < room.map.height
             await pilot.press("left")
             await settle(pilot)
-            assert app.recorder.actions == [CCW]
+            assert app.lab_screen.recorder.actions == [CCW]
 
     run(scenario())
 

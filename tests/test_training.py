@@ -119,8 +119,8 @@ def test_the_figures_and_the_table_are_exactly_the_experiments_results(lab):
             demos = teacher_demonstrations(lab, 5, 4)
             exp = Experiment(episodes=5, sessions=4, params=Params(alpha=0.3))
             expected = run_experiment(lab, exp, demos)
-            assert_same_results(app.results, expected)
-            assert [len(d) for d in app.results.demonstrations] == [len(d) for d in demos]
+            assert_same_results(app.model.results, expected)
+            assert [len(d) for d in app.model.results.demonstrations] == [len(d) for d in demos]
             assert_shows(screen.view, expected)
             # Figure 5: each algorithm's first episode, as core recorded it.
             await pilot.press("3", "a", "right_square_bracket")
@@ -148,7 +148,7 @@ def test_without_recorded_demonstrations_hfdaql_uses_cores_teacher_and_says_so(l
             await pilot.press("f5")
             await trained(pilot, screen)
             expected = run_experiment(lab, Experiment(episodes=3, sessions=2))
-            assert_same_results(app.results, expected)
+            assert_same_results(app.model.results, expected)
             assert_shows(screen.view, expected)
             assert "scripted teacher" in str(screen.query_one("#train-status").render())
 
@@ -165,7 +165,7 @@ def test_a_bad_value_is_one_line_and_start_is_off_until_it_is_good(lab):
             assert "alpha = 1.5" in str(screen.query_one("#train-error").render())
             assert screen.check_action("start", ()) is None
             await pilot.press("f5", "r")
-            assert not screen.running and app.results is None
+            assert not screen.running and app.model.results is None
             await type_value(pilot, "alpha", "0.2")
             assert screen.problem == "" and screen.check_action("start", ()) is True
             # -/+ step a value, and may step it out of range: the check says so.
@@ -215,7 +215,7 @@ def test_keys_answer_while_training_and_a_stop_ends_it_then_it_starts_again(lab)
             await press_while_training(pilot, "f6", lambda: not screen.running)
             await trained(pilot, screen)
             assert screen.stopped and not screen.running
-            stopped = app.results
+            stopped = app.model.results
             assert stopped is not None
             assert not stopped.complete or stopped.experiment.sessions < 30
             part, note = finished_part(stopped)
@@ -227,9 +227,9 @@ def test_keys_answer_while_training_and_a_stop_ends_it_then_it_starts_again(lab)
             await type_value(pilot, "sessions", "3")
             await pilot.press("f5")
             await trained(pilot, screen)
-            assert not screen.stopped and app.results.complete
+            assert not screen.stopped and app.model.results.complete
             expected = run_experiment(lab, Experiment(episodes=4, sessions=3))
-            assert_same_results(app.results, expected)
+            assert_same_results(app.model.results, expected)
             assert_shows(screen.view, expected)
 
     run(scenario())
@@ -248,7 +248,7 @@ def test_the_greedy_robot_ends_in_the_goal_or_loops_or_is_cut(lab):
             await pilot.press("5", "a", "a")  # the policy of HfDAQL, session 1
             await trained(pilot, screen)
             view = screen.query_one(PolicyView)
-            learned = view.learned[(id(app.results), 2, 0)]
+            learned = view.learned[(id(app.model.results), 2, 0)]
             assert learned.reproduced and learned.episodes == 5
             np.testing.assert_array_equal(view.actions, policy.policy_at(lab, learned, 0))
             await pilot.press("full_stop", "v")  # heading 1, the policy without V
@@ -256,7 +256,7 @@ def test_the_greedy_robot_ends_in_the_goal_or_loops_or_is_cut(lab):
             np.testing.assert_array_equal(view.actions, policy.policy_at(lab, learned, 1))
             await pilot.press("g")
             await trained(pilot, screen)
-            poses = app.greedy
+            poses = app.model.greedy
             assert poses.ndim == 2 and poses.shape[1] == 3 and poses.dtype == np.float64
             run = view.greedy
             np.testing.assert_array_equal(run.poses, poses)
@@ -268,7 +268,7 @@ def test_the_greedy_robot_ends_in_the_goal_or_loops_or_is_cut(lab):
             assert lab.reachable[j, i] and not lab.goal[j, i]
             await pilot.click("#policy-map", offset=(2 * i + 1, lab.ny - j))
             await trained(pilot, screen)
-            assert tuple(app.greedy[0]) == (*lab.centre(i, j), 1.0)
+            assert tuple(app.model.greedy[0]) == (*lab.centre(i, j), 1.0)
             assert app.screen is screen, "a click on the policy starts no demonstration"
 
     run(scenario())
@@ -313,13 +313,13 @@ def test_the_lab_and_back_keep_the_screen_and_a_training_goes_on_meanwhile(lab):
             await pilot.press("f5", "escape")  # back to the lab while it trains
             assert app.screen is not screen
             await trained(pilot, screen)
-            assert app.results is not None and app.results.complete
+            assert app.model.results is not None and app.model.results.complete
             assert "training finished" in "\n".join(str(line) for line in app.query_one(
                 "#log").lines)  # fmt: skip
             await pilot.press("T")
-            assert app.screen is screen and screen.view.results is app.results
+            assert app.screen is screen and screen.view.results is app.model.results
             assert screen.query_one(SettingsPanel).values["sessions"] == 4
             expected = run_experiment(lab, Experiment(episodes=50, sessions=4))
-            assert_same_results(app.results, expected)
+            assert_same_results(app.model.results, expected)
 
     run(scenario())

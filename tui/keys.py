@@ -8,7 +8,8 @@ from textual.binding import Binding
 TEACHER_DEMOS = 5  # the paper's number of demonstrations
 DRIVE = Binding.Group("drive", compact=True)
 
-BINDINGS = [
+# The lab screen's keys (tui/screens/lab.py).
+LAB_BINDINGS = [
     Binding("up,w,k", "drive('forward')", "forward", key_display="↑", group=DRIVE),
     Binding("left,a,h", "drive('ccw')", "turn ccw", key_display="←", group=DRIVE),
     Binding("right,d,l", "drive('cw')", "turn cw", key_display="→", group=DRIVE),
@@ -30,12 +31,18 @@ BINDINGS = [
     Binding("minus,underscore", "speed(-1)", "slower", show=False),
     Binding("plus,equals_sign", "speed(1)", "faster", show=False),
     Binding("T,f5", "training", "train", key_display="T"),
+]
+
+# The app's own keys (tui/app.py), on every screen: the footer lists them after the
+# screen's, so in an 80-column footer help stays in view.
+APP_BINDINGS = [
     Binding("question_mark,f1", "help", "help", key_display="?"),
-    # after help: in an 80-column footer, help stays in view
     Binding("ctrl+s,f2", "save_session", "save", key_display="^s"),
     Binding("ctrl+o,f3", "open_session", "open", key_display="^o"),
     Binding("ctrl+q", "quit", "quit", key_display="^q"),
 ]
+
+BINDINGS = LAB_BINDINGS + APP_BINDINGS  # what the lab's help screen lists
 
 KEY_NAMES = {"up": "↑", "left": "←", "right": "→", "down": "↓", "question_mark": "?",
              "plus": "+", "minus": "-", "equals_sign": "=", "underscore": "_", "comma": ",",

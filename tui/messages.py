@@ -1,4 +1,5 @@
-"""Messages that workers and screens post up to the app: small dataclasses."""
+"""Messages that workers and screens post up to the app, and the changes the session
+model announces to its subscribers: small dataclasses."""
 
 from __future__ import annotations
 
@@ -11,10 +12,13 @@ from textual.message import Message
 
 if TYPE_CHECKING:  # the lab needs numba; this module must stay light to import
     from hfdlab.core.demonstrations import Demonstration
+    from hfdlab.core.experiment import Results
     from hfdlab.core.params import Params
     from hfdlab.saves.session import Session
     from hfdlab.sim.lab import Lab
     from hfdlab.sim.physics import PhysicsEngine
+
+    from .model import Recorded
 
 
 @dataclass
@@ -86,3 +90,64 @@ class SessionFailed(Message):
 
     error: str
     doing: str  # "save" | "open"
+
+
+# -- what the session model announces (tui/model.py): not Textual messages, but the
+# records that SessionModel.subscribe's callbacks receive, on the main thread, once
+# the model has changed. --------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ModelChanged:
+    """Something in the session model changed; the subclasses say what."""
+
+
+@dataclass(frozen=True)
+class LabChanged(ModelChanged):
+    """The lab and its physics engine are ready (`model.lab`, `model.physics`)."""
+
+
+@dataclass(frozen=True)
+class SessionAdopted(ModelChanged):
+    """A session replaced everything the model held; `new_room`: its lab is another
+    room than before (a new `model.lab` and `model.physics`)."""
+
+    new_room: bool
+
+
+@dataclass(frozen=True)
+class DemonstrationsChanged(ModelChanged):
+    """Demonstrations were recorded (`added`) or deleted (`removed`)."""
+
+    added: tuple[Recorded, ...] = ()
+    removed: tuple[Recorded, ...] = ()
+
+
+@dataclass(frozen=True)
+class ParamsChanged(ModelChanged):
+    """The learning parameters changed from `before` to `model.params`."""
+
+    before: Params
+
+
+@dataclass(frozen=True)
+class HeuristicChanged(ModelChanged):
+    """H and its coverage were spread again (`model.h`, `model.coverage`)."""
+
+
+@dataclass(frozen=True)
+class ResultsChanged(ModelChanged):
+    """A training's results became the session's (`model.results`); the greedy run
+    that belonged to the old ones is gone."""
+
+    results: Results
+
+
+@dataclass(frozen=True)
+class GreedyChanged(ModelChanged):
+    """A greedy episode of the results was run (`model.greedy`)."""
+
+
+@dataclass(frozen=True)
+class PathChanged(ModelChanged):
+    """The session was saved to `model.path`."""

@@ -1,0 +1,534 @@
+"""The lab screen: drive the Pioneer to record demonstrations and watch the heuristic
+that HfDAQL spreads from them.
+
+The map, the legend, the status panel and the log; the driving keys, the teacher,
+the heat map and the spreading's parameters. What the screen records or changes
+goes to the session model (tui/model.py); what the model announces, from this
+screen or any other, the screen shows. The robot being driven, the demonstration
+under way and what is drawn (heat map, sonar, trails) are the screen's own.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from textual import work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Container, Vertical, VerticalScroll
+from textual.reactive import reactive
+from textual.screen import Screen
+from textual.widgets import Footer, Header, RichLog
+
+from hfdlab.core.params import Params
+from hfdlab.sim.robot import Action
+
+from .. import keys
+from .. import teleop as teleop_mod
+from ..messages import (
+    DemonstrationsChanged,
+    HeuristicChanged,
+    HeuristicReady,
+    LabChanged,
+    ModelChanged,
+    ParamsChanged,
+    ResultsChanged,
+    SessionAdopted,
+    TeacherReady,
+)
+from ..model import Recorded, SessionModel
+from ..widgets.legend import Legend
+from ..widgets.map_view import LabMap, Robot
+from ..widgets.status_panel import StatusInfo, StatusPanel
+from .demos import DemosScreen
+
+if TYPE_CHECKING:
+    from hfdlab.core.demonstrations import Recorder
+    from hfdlab.sim.physics import Frame, Outcome
+
+HEADINGS = 16
+TAU_STEP, ETA_STEP = 0.05, 1.0
+ACTIONS = {"forward": Action.FORWARD, "ccw": Action.TURN_CCW, "cw": Action.TURN_CW}
+
+
+class LabScreen(Screen[None]):
+    """Teleoperate the Pioneer, record demonstrations, show H spread from them."""
+
+    # The lab's footer has always led with quit (the App's binding comes first there).
+    BINDINGS = [Binding("ctrl+q", "app.quit", "quit", key_display="^q"), *keys.LAB_BINDINGS]
+
+    compact = reactive(False)  # set by the app: the terminal is small
+
+    def __init__(self, model: SessionModel, *, start: tuple[float, float, int] | None = None,
+                 speed: float = teleop_mod.DEFAULT_SPEED,
+                 metrics: dict | None = None):  # fmt: skip
+        """`start` is the pose (x, y, heading bin) of the first demonstration, else a
+        seeded random one; `metrics` collects the key-to-motion latencies."""
+        super().__init__()
+        self.model = model
+        self.metrics = metrics if metrics is not None else {"key_to_motion": []}
+        self._first_start = start
+        self._speed = speed
+        self.teleop: teleop_mod.Teleop | None = None  # once the lab is ready
+        # The demonstration under way.
+        self.recorder: Recorder | None = None
+        self.number = 0  # of the demonstration under way (or the last one)
+        self.episode = {"steps": 0, "return": 0.0, "seconds": 0.0}
+        self.last_reward: float | None = None
+        self.backoff = False
+        # What is shown.
+        self.overlay = False
+        self.heat_heading: int | None = None  # None: max over headings
+        self.sonar = False
+        self.trails = True
+        self.teacher_loading = False
+        self._frame: Frame | None = None  # the latest pose shown while moving
+        self._readings: np.ndarray | None = None
+        self._key_time: float | None = None
+
+    # -- layout -------------------------------------------------------------------------
+
+    def compose(self) -> ComposeResult:
+        yield Header(icon="◆")
+        with Container(id="main"):
+            with Vertical(id="left"):
+                yield LabMap(self.model.room, id="map")
+                yield Legend(id="legend")
+            side = VerticalScroll(id="side")
+            side.can_focus = False
+            with side:
+                yield StatusPanel(id="status").data_bind(compact=LabScreen.compact)
+        log = RichLog(id="log", max_lines=500, wrap=True)
+        log.can_focus = False
+        yield log
+        yield Footer()
+
+    @property
+    def map(self) -> LabMap:
+        return self.query_one(LabMap)
+
+    def on_mount(self) -> None:
+        self._timer = self.set_interval(1 / teleop_mod.FPS, self._on_tick, pause=True)
+        self.model.subscribe(self._model_changed)
+        room = self.model.room
+        self._show_status("preparing the lab: compiling the fast engine (numba)…")
+        self.write_log(f"opening {room.name} ({Path(room.source).name}); preparing the lab …")
+
+    def on_unmount(self) -> None:
+        self.model.unsubscribe(self._model_changed)
+
+    def write_log(self, line: str) -> None:
+        """One line in the lab's log."""
+        self.query_one(RichLog).write(line)
+
+    # -- what the session model announces ---------------------------------------------------
+
+    def _model_changed(self, change: ModelChanged) -> None:
+        match change:
+            case LabChanged():
+                self._lab_ready()
+            case SessionAdopted(new_room=new_room):
+                self._session_adopted(new_room)
+            case DemonstrationsChanged(removed=removed):
+                for r in removed:
+                    self.write_log(f"demonstration {r.number} deleted")
+                self._trails_changed()
+                self._recompute_heuristic()
+                self._refresh()
+            case ParamsChanged():
+                self._recompute_heuristic()
+                self._refresh()
+            case HeuristicChanged():
+                self._show_heat()
+                self._refresh()
+            case ResultsChanged(results=results):
+                self.write_log(f"training {'stopped' if not results.complete else 'finished'}: "
+                               f"the results are the session's (ctrl+s saves them)")  # fmt: skip
+
+    def _lab_ready(self) -> None:
+        lab = self.model.lab
+        self.teleop = teleop_mod.Teleop(self.model.physics, self._speed)
+        self.map.show_lab(lab.free, lab.reachable)
+        free = int(lab.free.sum())
+        self.write_log(f"lab ready: {free} free cells, "
+                       f"{len(lab.world.start_cells)} start cells. Drive with ↑ ← →, "
+                       f"? for every key.")  # fmt: skip
+
+    def begin(self) -> None:
+        """The first demonstration, once the lab is ready (unless a session is opened)."""
+        if self._first_start is not None:
+            self.start_demonstration(*self._first_start)
+        else:
+            self.start_demonstration(*self.model.next_start())
+        self._recompute_heuristic()
+
+    def _session_adopted(self, new_room: bool) -> None:
+        m = self.model
+        self.teleop.stop()
+        self._timer.pause()
+        if new_room:
+            self.teleop = teleop_mod.Teleop(m.physics, self.teleop.speed)
+            self.map.show_room(m.room)
+            self.map.show_lab(m.lab.free, m.lab.reachable)
+        self.recorder, self.number = None, 0
+        results = "with results" if m.results is not None else "without results"
+        self.write_log(f"session {m.path.name if m.path else ''}: {m.room.name}, "
+                       f"{len(m.demonstrations)} demonstrations, {results}")  # fmt: skip
+        self.start_demonstration(*m.next_start())
+        self._trails_changed()
+        self._show_heat()
+        self._recompute_heuristic()
+        self._refresh()
+
+    # -- demonstrations -------------------------------------------------------------------
+
+    def start_demonstration(self, x: float, y: float, k: int, number: int | None = None) -> None:
+        """Place the robot at (x, y), heading bin k, and start recording from there."""
+        from hfdlab.core.demonstrations import Recorder
+
+        if self.recorder is not None and self.recorder.actions:
+            self.write_log(f"demonstration {self.number} dropped after "
+                           f"{len(self.recorder.actions)} actions")  # fmt: skip
+        self.teleop.stop()
+        self._timer.pause()
+        physics = self.model.physics
+        physics.reset(x, y, k)
+        self.recorder = Recorder(self.model.lab, x, y, k)
+        self.number = self.model.next_number(self.number) if number is None else number
+        self.episode = {"steps": 0, "return": 0.0, "seconds": 0.0}
+        self.last_reward, self.backoff, self._frame = None, False, None
+        self._readings = physics.readings()
+        self.write_log(f"demonstration {self.number}: start at x {x:.2f} m, y {y:.2f} m, "
+                       f"θ {k * 22.5:g}°")  # fmt: skip
+        self._show_robot()
+        self.map.show_trail([(x, y)])
+        self._refresh()
+
+    def _finish_demonstration(self) -> None:
+        demo = self.recorder.finish("keyboard")
+        self.recorder = None
+        self.write_log(f"goal! demonstration {self.number} recorded: {len(demo)} actions, "
+                       f"return {self.episode['return']:+g}, {self.episode['seconds']:.1f} s "
+                       f"of robot time. n for a new one.")  # fmt: skip
+        self.model.add_demonstrations([Recorded(self.number, demo)])
+
+    def _trails_changed(self) -> None:
+        demos = self.model.demonstrations
+        self.map.show_trails([r.demonstration.poses for r in demos] if self.trails else [])
+
+    # -- driving ----------------------------------------------------------------------------
+
+    def action_drive(self, name: str) -> None:
+        if self.recorder is None:
+            return
+        now = time.perf_counter()
+        outcome = self.teleop.press(int(ACTIONS[name]), now)
+        if outcome == "started":
+            self._key_time = now
+            self._timer.resume()
+            self._on_tick()
+
+    def _on_tick(self) -> None:
+        if self.teleop is None or not self.teleop.busy:
+            self._timer.pause()
+            return
+        frame, done = self.teleop.advance(time.perf_counter())
+        if frame is not None:
+            self._frame = frame
+            self._readings = frame.readings
+            self.backoff = frame.phase == "backoff"
+            self._show_robot()
+            self._show_status(*self._phase())
+            if self._key_time is not None:
+                key_time, self._key_time = self._key_time, None
+                self.call_after_refresh(self._motion_shown, key_time)
+        if done:
+            self._action_done(self.teleop.motion.action, self.teleop.motion.outcome)
+
+    def _motion_shown(self, key_time: float) -> None:
+        self.metrics["key_to_motion"].append(time.perf_counter() - key_time)
+
+    def _action_done(self, action: int, outcome: Outcome) -> None:
+        self.recorder.record(action, outcome.x, outcome.y, outcome.k)
+        self.episode["steps"] += 1
+        self.episode["return"] += outcome.reward
+        self.episode["seconds"] += outcome.seconds
+        self.last_reward = outcome.reward
+        self.backoff = bool(outcome.backed_off)
+        self._frame = None
+        self.map.show_trail([p[:2] for p in self.recorder.poses])
+        if outcome.backed_off:
+            self.write_log(f"back-off: a sonar read under its threshold, reward "
+                           f"{outcome.reward:+g}")  # fmt: skip
+            self.set_timer(0.6, self._end_flash)
+        waiting = self.teleop.finish()
+        if outcome.terminal:
+            self._finish_demonstration()
+            waiting = None
+        if waiting is not None:
+            self.teleop.start(waiting, time.perf_counter())
+            self._on_tick()
+        else:
+            self._timer.pause()
+            if self.teleop.dropped:
+                n = self.teleop.dropped
+                self.write_log(f"{n} key press{'es' if n != 1 else ''} dropped while the "
+                               f"robot moved")  # fmt: skip
+                self.teleop.dropped = 0
+        physics = self.model.physics
+        self._readings = physics.readings() if not self.teleop.busy else self._readings
+        self._show_robot()
+        self._refresh()
+
+    def _end_flash(self) -> None:
+        self.backoff = False
+        self._show_robot()
+        self._refresh()
+
+    def _pose(self) -> tuple[float, float, float] | None:
+        if self.model.physics is None:
+            return None
+        if self._frame is not None:
+            return self._frame.x, self._frame.y, self._frame.theta
+        return self.model.physics.pose
+
+    def _show_robot(self) -> None:
+        pose = self._pose()
+        self.map.show_robot(None if pose is None else Robot(*pose, flash=self.backoff))
+        self._show_rays(pose)
+
+    def _show_rays(self, pose: tuple[float, float, float] | None) -> None:
+        if not self.sonar or pose is None or self._readings is None:
+            self.map.show_rays(None)
+            return
+        from hfdlab.sim.physics import sonar_rays
+        from hfdlab.sim.robot import SONAR_RANGE
+
+        rays = []
+        for (ox, oy, dx, dy), r in zip(sonar_rays(*pose), self._readings, strict=True):
+            rays.append((ox, oy, ox + r * dx, oy + r * dy, r < SONAR_RANGE))
+        self.map.show_rays(rays)
+
+    # -- the heuristic ------------------------------------------------------------------------
+
+    def _recompute_heuristic(self) -> None:
+        self._spread(self.model.pairs(), self.model.params)
+
+    @work(thread=True, exclusive=True, group="heuristic")
+    def _spread(self, pairs: list[tuple[int, int]], params: Params) -> None:
+        from textual.worker import get_current_worker
+
+        from hfdlab.core.heuristics import coverage, spread
+
+        lab = self.model.lab
+        h = spread(lab, pairs, params.eta, params.tau, params.radius)
+        if not get_current_worker().is_cancelled:
+            self.post_message(HeuristicReady(h, coverage(lab, h), params, len(pairs)))
+
+    def on_heuristic_ready(self, message: HeuristicReady) -> None:
+        # A stale one (a newer spreading is on its way) is refused by the model.
+        self.model.set_heuristic(message.h, message.coverage, message.params,
+                                 message.pairs_count)  # fmt: skip
+
+    def heat_values(self) -> np.ndarray | None:
+        """Per cell (ny, nx): H's max over headings and actions, or over actions at the
+        chosen heading."""
+        m = self.model
+        if m.h is None:
+            return None
+        h = m.h.reshape(m.lab.ny, m.lab.nx, HEADINGS, -1)
+        if self.heat_heading is None:
+            return h.max(axis=(2, 3))
+        return h[:, :, self.heat_heading, :].max(axis=2)
+
+    def _heat_label(self) -> str:
+        if self.heat_heading is None:
+            return "max over θ, a"
+        return f"θ {self.heat_heading * 22.5:g}° (k {self.heat_heading}), max over a"
+
+    def _show_heat(self) -> None:
+        legend = self.query_one(Legend)
+        eta = self.model.params.eta
+        if not self.overlay or self.model.h is None:
+            self.map.show_heat(None, eta)
+            legend.heat = ""
+            legend.set_class(False, "-heat")
+            return
+        self.map.show_heat(self.heat_values(), eta)
+        legend.eta = eta
+        legend.heat = self._heat_label()
+        legend.set_class(True, "-heat")
+
+    # -- the teacher ---------------------------------------------------------------------------
+
+    def action_teacher(self) -> None:
+        self.teacher_loading = True
+        self.refresh_bindings()
+        self.write_log(f"the scripted teacher drives {keys.TEACHER_DEMOS} demonstrations …")
+        self._teach(self.model.seed)
+
+    @work(thread=True, exclusive=True, group="teacher")
+    def _teach(self, seed: int) -> None:
+        from hfdlab.core.demonstrations import teacher_demonstrations
+
+        demos = teacher_demonstrations(self.model.lab, keys.TEACHER_DEMOS, seed)
+        self.post_message(TeacherReady(demos, seed))
+
+    def on_teacher_ready(self, message: TeacherReady) -> None:
+        self.teacher_loading = False
+        first = self.model.next_number(self.number)
+        lengths = ", ".join(str(len(d)) for d in message.demonstrations)
+        self.write_log(f"teacher: {len(message.demonstrations)} demonstrations of {lengths} "
+                       f"actions (seed {message.seed})")  # fmt: skip
+        self.model.add_demonstrations([Recorded(first + n, d)
+                                       for n, d in enumerate(message.demonstrations)])  # fmt: skip
+
+    def action_demonstrations(self) -> None:
+        rows = []
+        for r in self.model.demonstrations:
+            d = r.demonstration
+            x, y, k = d.poses[0]
+            rows.append((r.number, f"{r.number:>3}  {d.source:<8} {len(d):>4} actions  from "
+                         f"x {x:.2f} y {y:.2f} θ {k * 22.5:g}°"))  # fmt: skip
+        # Its deletions go up to the app, which hands them to the model.
+        self.app.push_screen(DemosScreen(rows))
+
+    # -- other keys ------------------------------------------------------------------------------
+
+    def action_new(self) -> None:
+        self.start_demonstration(*self.model.next_start())
+
+    def action_discard(self) -> None:
+        x, y, k = self.recorder.poses[0]
+        steps = len(self.recorder.actions)
+        self.recorder = None  # so that start_demonstration does not report it again
+        self.write_log(f"demonstration {self.number} discarded after {steps} actions; again")
+        self.start_demonstration(x, y, int(k), number=self.number)
+
+    def on_lab_map_cell_clicked(self, message: LabMap.CellClicked) -> None:
+        lab = self.model.lab
+        if lab is None:
+            return
+        i, j = message.i, message.j
+        if not lab.reachable[j, i] or lab.goal[j, i]:
+            self.write_log(f"cell ({i}, {j}) is no start cell: the robot does not fit there, "
+                           f"it lies in the goal or the goal cannot be reached from "
+                           f"it")  # fmt: skip
+            return
+        physics = self.model.physics
+        k = physics.k if physics is not None else 0
+        self.start_demonstration(*lab.centre(i, j), k)
+
+    def action_overlay(self) -> None:
+        self.overlay = not self.overlay
+        self._show_heat()
+        self._refresh()
+
+    def action_heading(self, step: int) -> None:
+        # max → 0 → 1 → … → 15 → max, and back
+        order = [None, *range(HEADINGS)]
+        self.heat_heading = order[(order.index(self.heat_heading) + step) % len(order)]
+        self._show_heat()
+        self._refresh()
+
+    def action_param(self, name: str, step: int) -> None:
+        p = self.model.params
+        if name == "tau":
+            value = round(min(max(p.tau + step * TAU_STEP, TAU_STEP), 1.0), 2)
+        elif name == "eta":
+            value = min(max(p.eta + step * ETA_STEP, 1.0), 100.0)
+        else:
+            value = min(max(p.radius + step, 0), 40)
+        self.model.set_params(replace(p, **{name: value}))
+
+    def action_sonar(self) -> None:
+        self.sonar = not self.sonar
+        self._show_robot()
+
+    def action_trails(self) -> None:
+        self.trails = not self.trails
+        self._trails_changed()
+
+    def action_speed(self, step: int) -> None:
+        speeds = teleop_mod.SPEEDS
+        index = speeds.index(self.teleop.speed) if self.teleop.speed in speeds else 3
+        speed = speeds[min(max(index + step, 0), len(speeds) - 1)]
+        self.teleop.set_speed(speed, time.perf_counter())
+        self._refresh()
+
+    def action_training(self) -> None:
+        self.app.open_training()
+
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        """Keys that make no sense now are greyed out in the footer and do nothing."""
+        if not self.is_active:  # under help or a dialog: its keys, and quit, count
+            return False
+        if not self.model.ready:
+            return None
+        if action == "drive":
+            enabled = self.recorder is not None
+        elif action == "discard":
+            enabled = self.recorder is not None and bool(self.recorder.actions)
+        elif action == "teacher":
+            enabled = not self.teacher_loading and not any(
+                r.demonstration.source == "teacher" for r in self.model.demonstrations
+            )
+        elif action == "demonstrations":
+            enabled = bool(self.model.demonstrations)
+        elif action == "heading":
+            enabled = self.overlay
+        elif action == "speed":
+            enabled = self._speed_can_change(int(parameters[0]))
+        else:
+            enabled = True
+        return True if enabled else None
+
+    def _speed_can_change(self, step: int) -> bool:
+        speeds = teleop_mod.SPEEDS
+        return (step < 0 and self.teleop.speed > speeds[0]) or (
+            step > 0 and self.teleop.speed < speeds[-1]
+        )
+
+    # -- the panel --------------------------------------------------------------------------------
+
+    def _phase(self) -> tuple[str, str]:
+        if self.recorder is not None:
+            moving = " · moving" if self.teleop.busy else ""
+            return "recording", f"#{self.number} recording{moving}"
+        if self.model.demonstrations:
+            return "demonstration recorded: n for a new one", f"#{self.number} at the goal"
+        return "ready", ""
+
+    def _refresh(self) -> None:
+        phase, demo = self._phase()
+        self._show_status(phase, demo)
+        self.refresh_bindings()
+
+    def _show_status(self, phase: str, demo: str = "") -> None:
+        m = self.model
+        pose = self._pose()
+        state = None
+        if pose is not None:
+            s = m.lab.pose_state(*pose)
+            state = (*m.lab.decode(s), s)
+        p = m.params
+        info = StatusInfo(
+            phase=phase, demo=demo, pose=pose, state=state, readings=self._readings,
+            reward=self.last_reward, ret=self.episode["return"], steps=self.episode["steps"],
+            robot_seconds=self.episode["seconds"], backoff=self.backoff,
+            demos=len(m.demonstrations),
+            teacher=sum(r.demonstration.source == "teacher" for r in m.demonstrations),
+            tau=p.tau, eta=p.eta, radius=p.radius, coverage=m.coverage,
+            speed=self.teleop.speed if self.teleop else self._speed,
+            overlay=self._heat_label() if self.overlay else "",
+        )  # fmt: skip
+        self.query_one(StatusPanel).show(info)
+
+    @property
+    def settled(self) -> bool:
+        """Ready, not moving, the teacher not driving."""
+        return self.model.ready and not self.teleop.busy and not self.teacher_loading
