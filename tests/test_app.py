@@ -6,8 +6,11 @@ import asyncio
 import numpy as np
 import pytest
 from textual import events
+from textual.widgets import RichLog
 
-from hfdlab.core.demonstrations import goal_distances, teacher_action, teacher_demonstrations
+from hfdlab.core.demo_sets import default_set
+from hfdlab.core.demonstrations import goal_distances, teacher_action
+from hfdlab.core.experiment import Experiment, run_experiment
 from hfdlab.core.heuristics import coverage, spread
 from hfdlab.core.params import Params
 from hfdlab.sim import engine
@@ -118,7 +121,18 @@ def test_the_overlay_shows_core_heuristic_and_follows_tau_eta_radius(lab):
             await settle(pilot)
             await pilot.press("t", "o")
             await settle(pilot)
-            demos = teacher_demonstrations(lab, 5, 3)
+            # The teacher's default set, as hfdlab train --seed 3 takes it: the first of the
+            # teacher stream within 64 ± 2 % coverage, and the log says which.
+            chosen = default_set(lab, Params(), 3)
+            (trained,) = run_experiment(lab, Experiment(algorithms=("hfdaql",), episodes=1,
+                                                        sessions=1, seed=3)).sets  # fmt: skip
+            assert trained.index == chosen.index and abs(chosen.coverage - 0.64) <= 0.02
+            demos = chosen.demonstrations
+            assert [r.demonstration.pairs() for r in app.model.demonstrations] == [
+                d.pairs() for d in demos]  # fmt: skip
+            log = "\n".join(str(line.text) for line in app.lab_screen.query_one(RichLog).lines)
+            assert f"teacher set {chosen.index}: 5 demonstrations" in log
+            assert f"coverage {chosen.coverage:.1%}" in log
             pairs = [p for d in demos for p in d.pairs()]
             params = Params()
             h = spread(lab, pairs, **_spreading(params)).reshape(lab.ny, lab.nx, 16, 3)

@@ -10,8 +10,10 @@ import numpy as np
 import pytest
 from textual.widgets import Input
 
+from hfdlab.core.demo_sets import default_set
 from hfdlab.core.demonstrations import teacher_demonstrations
 from hfdlab.core.learning import path_actions
+from hfdlab.core.params import Params
 from hfdlab.saves.replay import Reanimation, tracks
 from hfdlab.saves.session import load_session, save_session
 from hfdlab.sim.physics import PhysicsEngine
@@ -81,7 +83,7 @@ def test_ctrl_s_saves_the_teacher_demonstrations_and_ctrl_o_opens_them_again(
     lab, tmp_path, monkeypatch
 ):
     monkeypatch.chdir(tmp_path)  # ctrl+s offers session.hfd in the current folder
-    teacher = teacher_demonstrations(lab, 5, 3)
+    teacher = default_set(lab, Params(), 3).demonstrations  # what the lab's t loads
 
     async def scenario():
         app = HfdLabApp(lab=lab, start=start_pose(lab), seed=3, speed=32.0)

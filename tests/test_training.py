@@ -13,7 +13,7 @@ from textual import events
 from textual.worker import WorkerCancelled
 
 from hfdlab.core import policy, stats
-from hfdlab.core.demonstrations import teacher_demonstrations
+from hfdlab.core.demo_sets import default_set
 from hfdlab.core.experiment import Experiment, run_experiment
 from hfdlab.core.params import Params
 from hfdlab.tui.app import HfdLabApp
@@ -81,11 +81,13 @@ def assert_shows(view: ResultsView, results) -> None:
     assert list(view.curves) == list(exp.algorithms)
     for a, name in enumerate(exp.algorithms):
         np.testing.assert_array_equal(view.curves[name], curves[a])
-    t = stats.t_curves(results)
+    t = stats.t_curves(results)  # the paired t, as Figure 4's title says
     assert view.t.keys() == t.keys()
     for name in t:
         np.testing.assert_array_equal(view.t[name], t[name])
-    assert view.critical == (stats.critical_t(exp.sessions) if t else None)
+    from scipy import stats as sp
+
+    assert view.critical == (pytest.approx(sp.t.ppf(0.975, exp.runs - 1)) if t else None)
     assert (view.headers, view.rows) == summary_cells(results)
 
 
@@ -116,7 +118,7 @@ def test_the_figures_and_the_table_are_exactly_the_experiments_results(lab):
             await trained(pilot, screen)
             assert not screen.stopped and stages(screen.training) == [1, 4]
 
-            demos = teacher_demonstrations(lab, 5, 4)
+            demos = default_set(lab, Params(), 4).demonstrations  # the lab's t, seed 4
             exp = Experiment(episodes=5, sessions=4, params=Params(alpha=0.3))
             expected = run_experiment(lab, exp, demos)
             assert_same_results(app.model.results, expected)
@@ -150,7 +152,10 @@ def test_without_recorded_demonstrations_hfdaql_uses_cores_teacher_and_says_so(l
             expected = run_experiment(lab, Experiment(episodes=3, sessions=2))
             assert_same_results(app.model.results, expected)
             assert_shows(screen.view, expected)
-            assert "scripted teacher" in str(screen.query_one("#train-status").render())
+            (chosen,) = expected.sets  # the default set, named with its coverage
+            status = str(screen.query_one("#train-status").render())
+            assert f"teacher set {chosen.index}: 5 demonstrations" in status
+            assert f"coverage {chosen.coverage:.1%}" in status
 
     run(scenario())
 

@@ -52,10 +52,12 @@ class HeuristicReady(Message):
 
 @dataclass
 class TeacherReady(Message):
-    """The scripted teacher's demonstrations."""
+    """The scripted teacher's demonstrations: the default set of the teacher stream,
+    as `hfdlab train` and the training screen draw it, and where it came from."""
 
     demonstrations: list[Demonstration]
     seed: int
+    description: str = ""  # which set of the stream, and its coverage
 
 
 @dataclass

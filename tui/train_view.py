@@ -78,12 +78,14 @@ def summary_cells(results: Results, resample: str = "sessions"
     return headers, rows
 
 
-def summary_table(results: Results, resample: str = "sessions") -> Table:
+def summary_table(results: Results, resample: str = "sessions",
+                  cells: tuple[tuple[str, ...], list[tuple[str, ...]]] | None = None) -> Table:
+    """The summary as a rich Table (from `cells`, summary_cells' result, if given)."""
     exp = results.experiment
     sets = f"{exp.demo_sets} demonstration sets × " if exp.demo_sets > 1 else ""
     table = Table(title=f"{sets}{exp.sessions} sessions × {exp.episodes} episodes, seed "
                   f"{exp.seed}", title_justify="left")  # fmt: skip
-    headers, rows = summary_cells(results, resample)
+    headers, rows = cells or summary_cells(results, resample)
     for n, header in enumerate(headers):
         table.add_column(Text(header), justify="right" if n else "left")
     how = ("sessions resampled within their demonstration set (stratified)"

@@ -322,12 +322,13 @@ class LabScreen(Screen[None]):
     def _spread(self, pairs: list[tuple[int, int]], params: Params) -> None:
         from textual.worker import get_current_worker
 
-        from hfdlab.core.heuristics import coverage, spread
+        from hfdlab.core.heuristics import coverage_from_params, from_params
 
         lab = self.model.lab
-        h = spread(lab, pairs, params.eta, params.tau, params.radius)
+        h = from_params(lab, pairs, params)  # η, τ, radius and the open choices
         if not get_current_worker().is_cancelled:
-            self.post_message(HeuristicReady(h, coverage(lab, h), params, len(pairs)))
+            self.post_message(HeuristicReady(h, coverage_from_params(lab, h, params, pairs),
+                                             params, len(pairs)))  # fmt: skip
 
     def on_heuristic_ready(self, message: HeuristicReady) -> None:
         # A stale one (a newer spreading is on its way) is refused by the model.
@@ -369,21 +370,31 @@ class LabScreen(Screen[None]):
         self.teacher_loading = True
         self.refresh_bindings()
         self.write_log(f"the scripted teacher drives {keys.TEACHER_DEMOS} demonstrations …")
-        self._teach(self.model.seed)
+        self._teach(self.model.seed, self.model.params)
 
     @work(thread=True, exclusive=True, group="teacher")
-    def _teach(self, seed: int) -> None:
-        from hfdlab.core.demonstrations import teacher_demonstrations
+    def _teach(self, seed: int, params: Params) -> None:
+        from hfdlab.core.demo_sets import NoSetError, default_set
 
-        demos = teacher_demonstrations(self.model.lab, keys.TEACHER_DEMOS, seed)
-        self.post_message(TeacherReady(demos, seed))
+        # The set hfdlab train and the training screen take: the first of the teacher
+        # stream whose coverage (with the lab's τ, η and radius) lies within 64 ± 2 %.
+        try:
+            chosen = default_set(self.model.lab, params, seed, keys.TEACHER_DEMOS)
+        except NoSetError as exc:
+            self.app.call_from_thread(self._teacher_failed, str(exc))
+            return
+        self.post_message(TeacherReady(chosen.demonstrations, seed, chosen.describe()))
+
+    def _teacher_failed(self, reason: str) -> None:
+        self.teacher_loading = False
+        self.refresh_bindings()
+        self.write_log(f"no teacher set: {reason}")
 
     def on_teacher_ready(self, message: TeacherReady) -> None:
         self.teacher_loading = False
         first = self.model.next_number(self.number)
-        lengths = ", ".join(str(len(d)) for d in message.demonstrations)
-        self.write_log(f"teacher: {len(message.demonstrations)} demonstrations of {lengths} "
-                       f"actions (seed {message.seed})")  # fmt: skip
+        self.write_log(f"{message.description} (seed {message.seed}: the first within 64 ± 2 %, "
+                       f"as hfdlab train takes)")  # fmt: skip
         self.model.add_demonstrations([Recorded(first + n, d)
                                        for n, d in enumerate(message.demonstrations)])  # fmt: skip
 

@@ -273,7 +273,8 @@ class TrainingScreen(Screen[None]):
             text = f"HfDAQL learns from the lab's {n} demonstrations ({actions} actions)"
         else:
             text = (f"no demonstrations recorded in the lab: HfDAQL uses the scripted "
-                    f"teacher's {exp.demos} (as hfdlab train does)")  # fmt: skip
+                    f"teacher's {exp.demos}, the first set of the teacher stream within "
+                    f"64 ± 2 % coverage (as hfdlab train and the lab's t take)")  # fmt: skip
         self.query_one("#train-demos", Static).update(Text(text, style="italic"))
 
     # -- training -------------------------------------------------------------------------
@@ -319,12 +320,14 @@ class TrainingScreen(Screen[None]):
         best: Results | None = None
         results: Results | None = None
         plan = stages(exp)
+        sets = None  # the demonstration set, once the first stage has drawn or made it
         for n, sessions in enumerate(plan):
             stage = replace(exp, sessions=sessions)
             progress = _Progress(self, run, n, stage)
-            results = run_experiment(self.lab, stage, demonstrations, progress=progress,
-                                     cancel=worker.cancelled_event)  # fmt: skip
-            demonstrations = results.demonstrations  # the teacher's, once drawn
+            results = run_experiment(self.lab, stage, None if sets else demonstrations,
+                                     progress=progress, cancel=worker.cancelled_event,
+                                     sets=sets)  # fmt: skip
+            sets = results.sets
             progress.flush()
             if worker.is_cancelled:
                 break
@@ -344,6 +347,10 @@ class TrainingScreen(Screen[None]):
 
     def on_training_screen_stage(self, message: Stage) -> None:
         if message.run == self.run and self.running:
+            used = message.results.sets[0]
+            if used.index is not None:  # which teacher set, and its coverage
+                self.trained_from = used.describe()
+                self._show_status()
             self._pending = message.results
             if time.perf_counter() - self._drawn_at >= REDRAW:
                 self._redraw_pending()

@@ -1,5 +1,6 @@
 """The paper's figures of one experiment, drawn from its Results (nothing is re-run):
-Figure 3 the learning curves, Figure 4 Student's t against HfDAQL, Figure 5 the
+Figure 3 the learning curves, Figure 4 the t against HfDAQL (core.stats' default
+test, the paired t; its name is in the title), Figure 5 the
 footprint of each algorithm's first episode on the map, and the summary table of
 `hfdlab train`.
 
@@ -27,12 +28,13 @@ from textual.widgets import Static, TabbedContent, TabPane
 from textual_plotext import PlotextPlot
 
 from hfdlab.core import stats
+from hfdlab.core.demo_sets import describe_sets
 from hfdlab.core.experiment import Results
 from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
 
 from .. import figures
-from ..train_view import summary_cells, summary_table
+from ..train_view import statistics_lines, summary_cells, summary_table
 from .legend import Legend
 from .map_view import LabMap, Robot
 
@@ -51,14 +53,16 @@ def finished_part(results: Results) -> tuple[Results | None, str]:
     ran = f"stopped after {int(done.sum()):,} of {done.size * exp.episodes:,} episodes"
     whole = np.flatnonzero((done == exp.episodes).all(axis=0))
     if len(whole):
-        part = replace(results, experiment=replace(exp, sessions=len(whole)),
-                       records=results.records[:, whole], done=done[:, whole])  # fmt: skip
+        # The finished sessions, as one block (they need not fill whole demonstration sets).
+        part = replace(results, experiment=replace(exp, sessions=len(whole), demo_sets=1),
+                       records=results.records[:, whole], done=done[:, whole],
+                       sets=results.sets[:1], evaluation=None)  # fmt: skip
         return part, f"{ran}: figures of the {len(whole)} sessions that finished"
     reached = int(done.min())
     if reached:
-        part = replace(results, experiment=replace(exp, episodes=reached),
+        part = replace(results, experiment=replace(exp, episodes=reached, eval_every=0),
                        records=results.records[:, :, :reached],
-                       done=np.minimum(done, reached))  # fmt: skip
+                       done=np.minimum(done, reached), evaluation=None)  # fmt: skip
         return part, f"{ran}: figures of the first {reached} episodes, which every session ran"
     return None, f"{ran}: no session finished an episode yet"
 
@@ -204,11 +208,15 @@ class ResultsView(Widget):
             self.t, self.critical = {}, None
             why = ("it needs HfDAQL" if "hfdaql" not in self.shown.experiment.algorithms
                    else "it needs at least 2 sessions")  # fmt: skip
-            plt.title(f"Fig. 4: Student's t against HfDAQL: {why}")
+            plt.title(f"Fig. 4: {stats.TESTS[stats.DEFAULT_TEST]} against HfDAQL: {why}")
         else:
             self.t, self.critical = drawn
-            plt.title(f"Fig. 4: t against HfDAQL (> 0: HfDAQL better); |t| > "
-                      f"{self.critical:.2f}: significant at 5%")  # fmt: skip
+            counts = stats.significant_counts(self.shown)
+            fdr = ", ".join(f"{ALGORITHMS[a]} {c.better}/{c.better_fdr}" for a, c in
+                            counts.items())  # fmt: skip
+            plt.title(f"Fig. 4: {stats.TESTS[stats.DEFAULT_TEST]} against HfDAQL (> 0: HfDAQL "
+                      f"better), |t| > {self.critical:.2f}: 5%; episodes significant raw/after "
+                      f"BH: {fdr}")  # fmt: skip
         widget.refresh()
 
     def _draw_footprint(self) -> None:
@@ -254,22 +262,17 @@ class ResultsView(Widget):
     def _draw_summary(self) -> None:
         results = self.shown
         self.headers, self.rows = summary_cells(results)
-        table = summary_table(results)
+        table = summary_table(results, cells=(self.headers, self.rows))
         table.box, table.pad_edge = box.SIMPLE_HEAD, False  # no rules: it fits 80 columns
         lines: list = [table]
         if self.note:
             lines.insert(0, Text(self.note, style="bold"))
-        for test in stats.early_tests(results):
-            verdict = "significant" if test.significant else "not significant"
-            lines.append(Text(f"first {test.episodes} episodes, {ALGORITHMS[test.algorithm]} "
-                              f"vs HfDAQL: t = {test.t:.2f}, p = {test.p:.3g} ({verdict} at "
-                              f"5%)"))  # fmt: skip
+        # The early tests with their ratio and effect size and intervals, and the episodes
+        # significant raw and with the false discovery rate controlled (Benjamini-Hochberg).
+        lines += [Text(line) for line in statistics_lines(results)]
         if results.demonstrations and "hfdaql" in results.experiment.algorithms:
-            demos = results.demonstrations
-            sources = ", ".join(sorted({d.source for d in demos}))
-            lines.append(Text(f"HfDAQL's heuristic: {len(demos)} demonstrations ({sources}) of "
-                              f"{', '.join(str(len(d)) for d in demos)} actions, covering "
-                              f"{results.coverage:.0%} of the free cells"))  # fmt: skip
+            lines.append(Text(f"HfDAQL's heuristic: "
+                              f"{describe_sets(results.sets, results.experiment)}"))
         p = results.experiment.params
         lines.append(Text(f"α {p.alpha:g}  γ {p.gamma:g}  ε {p.epsilon:g}  ξ {p.xi:g}  "
                           f"τ {p.tau:g}  η {p.eta:g}  radius {p.radius}", style="dim"))
