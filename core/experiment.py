@@ -12,7 +12,7 @@ import os
 import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -21,7 +21,8 @@ from hfdlab.sim.rng import SplitMix64, derive_seed, seed_state
 
 from . import heuristics
 from .demonstrations import Demonstration, teacher_demonstrations
-from .learning import run_episodes, run_episodes_reference
+from .learning import STEPS, run_episodes, run_episodes_reference
+from .limits import first_path_poses
 from .params import RECORD_FIELDS, Experiment, Params
 
 # Streams of random numbers, each seeded from (seed, session, stream).
@@ -31,12 +32,17 @@ STREAM_STARTS, STREAM_EXPLORE, STREAM_TEACHER = 1, 2, 3
 # second (2.5 million actions at over 10 million a second).
 CHUNK = 25
 CHUNK_ACTIONS = 2_500_000
+# Poses a first episode's path has room for at first: all of the paper's (at most
+# 100,001). A longer episode is run again with room for all of it (see `job`).
+FIRST_PATH_ROWS = 2**17
 
 
 @dataclass
 class Results:
     """What a run produced. records[a, s, e] holds RECORD_FIELDS of episode e of
-    session s of algorithm a; paths[(a, s)] the poses (x, y, k) of its first episode."""
+    session s of algorithm a; paths[(a, s)] the poses (x, y, k) of its first episode
+    (of a very long one, its first ``limits.first_path_poses`` poses), for exactly the
+    (algorithm, session) pairs whose first episode ran."""
 
     experiment: Experiment
     records: np.ndarray  # (algorithms, sessions, episodes, 5) float64
@@ -53,6 +59,30 @@ class Results:
     def field(self, name: str) -> np.ndarray:
         """(algorithms, sessions, episodes) of one record field."""
         return self.records[..., RECORD_FIELDS.index(name)]
+
+
+def finished_part(results: Results) -> tuple[Results | None, str]:
+    """The part of `results` that statistics may use, and a note when it is not all:
+    all of a finished run; of a stopped one, the sessions that every algorithm
+    finished, else the episodes that every session reached, else nothing. (Episodes
+    that never ran hold zeros, which no mean should count.)"""
+    if results.complete:
+        return results, ""
+    exp, done = results.experiment, results.done
+    ran = f"stopped after {int(done.sum()):,} of {done.size * exp.episodes:,} episodes"
+    whole = np.flatnonzero((done == exp.episodes).all(axis=0))
+    if len(whole):
+        renumber = {int(s): n for n, s in enumerate(whole)}
+        paths = {(a, renumber[s]): p for (a, s), p in results.paths.items() if s in renumber}
+        part = replace(results, experiment=replace(exp, sessions=len(whole)),
+                       records=results.records[:, whole], done=done[:, whole], paths=paths)
+        return part, f"{ran}: the {len(whole)} sessions that finished"
+    reached = int(done.min())
+    if reached:
+        part = replace(results, experiment=replace(exp, episodes=reached),
+                       records=results.records[:, :, :reached], done=np.minimum(done, reached))
+        return part, f"{ran}: the first {reached} episodes, which every session ran"
+    return None, f"{ran}: no session finished an episode yet"
 
 
 def heuristic_for(lab: Lab, algorithm: str, params: Params,
@@ -117,39 +147,66 @@ def run_experiment(
     paths: dict[tuple[int, int], np.ndarray] = {}
     cancel = cancel or threading.Event()
 
+    path_rows = first_path_poses(n_alg, exp.sessions, exp.params.max_steps)
+
     def job(a: int, session: int) -> None:
         name = exp.algorithms[a]
         p = exp.params
         q = np.zeros((lab.n_states, 3))
         start_seed = derive_seed(exp.seed, session, STREAM_STARTS)
         explore_seed = derive_seed(exp.seed, session, STREAM_EXPLORE)
-        path = np.zeros((p.max_steps + 1, 3))
-        path_len = np.zeros(1, dtype=np.int64)
-        no_path = np.zeros((0, 3))
         if exp.engine == "fast":
-            starts, explore = seed_state(start_seed), seed_state(explore_seed)
-            run, world = run_episodes, lab.world
+            run, world, generator = run_episodes, lab.world, seed_state
         else:
-            starts, explore = SplitMix64(start_seed), SplitMix64(explore_seed)
             run, world = run_episodes_reference, _interpreted_engine(lab, exp.engine)
+            generator = SplitMix64
+        starts, explore = generator(start_seed), generator(explore_seed)
+        path_len = np.zeros(1, dtype=np.int64)
+        if cancel.is_set():
+            return
+        # The first episode alone, recording its path into a buffer of modest size; if
+        # the episode outgrew it, once more from the same start (Q at zero, the same
+        # seeds: learning is deterministic, so the records are the same bit for bit)
+        # into one just large enough. Memory grows with the episode, not with max_steps.
+        rows = min(path_rows, FIRST_PATH_ROWS)
+        while True:
+            path = np.zeros((rows, 3))
+            run(world, q, hs[name], p.xi, p.alpha, p.gamma, p.epsilon, p.max_steps, 1,
+                starts, explore, records[a, session, 0:1], path, path_len)  # fmt: skip
+            needed = min(int(records[a, session, 0, STEPS]) + 1, path_rows)
+            if needed <= rows:
+                break
+            q[:] = 0.0
+            starts, explore, rows = generator(start_seed), generator(explore_seed), needed
+        paths[(a, session)] = path if path_len[0] == rows else path[: path_len[0]].copy()
+        done[a, session] = 1
+        if progress is not None:
+            progress(name, session, 1)
+        no_path = np.zeros((0, 3))
         chunk = max(1, min(CHUNK, CHUNK_ACTIONS // p.max_steps))
-        for first in range(0, exp.episodes, chunk):
+        for first in range(1, exp.episodes, chunk):
             if cancel.is_set():
                 break
             n = min(chunk, exp.episodes - first)
             run(world, q, hs[name], p.xi, p.alpha, p.gamma, p.epsilon, p.max_steps, n,
-                starts, explore, records[a, session, first:first + n],
-                path if first == 0 else no_path, path_len)  # fmt: skip
+                starts, explore, records[a, session, first:first + n], no_path,
+                path_len)  # fmt: skip
             done[a, session] = first + n
-            if first == 0:
-                paths[(a, session)] = path[: path_len[0]].copy()
             if progress is not None:
                 progress(name, session, first + n)
 
     jobs = [(a, s) for s in range(exp.sessions) for a in range(n_alg)]
-    with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+    pool = ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1)
+    try:
         for future in [pool.submit(job, a, s) for a, s in jobs]:
             future.result()
+    except BaseException:
+        # Ctrl-C, or a job that failed: the other jobs stop at their next chunk and the
+        # error goes on at once, without waiting for them.
+        cancel.set()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
     h = hs.get("hfdaql")
     coverage = heuristics.coverage(lab, h) if h is not None else None
     return Results(exp, records, done, paths, demonstrations, h, coverage)

@@ -6,12 +6,13 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, fields
 
+from . import limits
+from .limits import MAX_RECORD_BYTES
+
 ALGORITHMS = {"q": "Q-learning", "haql": "HAQL (ad hoc)", "hfdaql": "HfDAQL"}
 ENGINES = ("fast", "reference", "physics")
 # Columns of the per-episode record.
 RECORD_FIELDS = ("steps", "return", "backoffs", "robot_seconds", "truncated")
-# The per-episode records of one run are held in memory: at most this many bytes.
-MAX_RECORD_BYTES = 1 << 30
 
 
 @dataclass(frozen=True)
@@ -47,8 +48,9 @@ class Params:
                 raise ValueError(f"{name} = {v} must be a finite number ≥ 0")
         if not 0 <= self.radius <= 100:
             raise ValueError(f"radius = {self.radius} must be between 0 and 100 cells")
-        if not 1 <= self.max_steps <= 100_000_000:
-            raise ValueError(f"max_steps = {self.max_steps} must be between 1 and 100,000,000")
+        if not 1 <= self.max_steps <= limits.MAX_STEPS:
+            raise ValueError(f"max_steps = {self.max_steps} must be between 1 and "
+                             f"{limits.MAX_STEPS:,}")  # fmt: skip
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -80,15 +82,18 @@ class Experiment:
             raise ValueError("an algorithm is named twice")
         if self.engine not in ENGINES:
             raise ValueError(f"unknown engine {self.engine!r} (choose from {', '.join(ENGINES)})")
-        for name, lo, hi in (("episodes", 1, 1_000_000), ("sessions", 1, 10_000),
-                             ("demos", 0, 10_000)):  # fmt: skip
+        for name, lo, hi in (("episodes", 1, limits.MAX_EPISODES),
+                             ("sessions", 1, limits.MAX_SESSIONS),
+                             ("demos", 0, limits.MAX_DEMONSTRATIONS)):  # fmt: skip
             v = getattr(self, name)
             if not lo <= v <= hi:
                 raise ValueError(f"{name} = {v} must be between {lo:,} and {hi:,}")
-        if not 0 <= self.seed < 2**63:
+        if not 0 <= self.seed <= limits.MAX_SEED:
             raise ValueError(f"seed = {self.seed} must be between 0 and 2**63 - 1")
+        # The records are held in memory and saved as one array: both have a limit.
         size = len(self.algorithms) * self.sessions * self.episodes * len(RECORD_FIELDS) * 8
         if size > MAX_RECORD_BYTES:
             raise ValueError(f"{len(self.algorithms)} × {self.sessions:,} × {self.episodes:,} "
-                             f"episodes are too many ({size / 2**30:.1f} GiB of records)")
+                             f"episodes are too many ({size / 2**20:,.0f} MiB of records, at "
+                             f"most {MAX_RECORD_BYTES // 2**20} MiB)")  # fmt: skip
         self.params.check()

@@ -16,20 +16,31 @@ from pathlib import Path
 
 import numpy as np
 
+from hfdlab.core import limits
 from hfdlab.core.demonstrations import Demonstration
 from hfdlab.core.experiment import Experiment, Results
 from hfdlab.core.heuristics import coverage
+from hfdlab.core.limits import MAX_DEMONSTRATIONS
 from hfdlab.core.params import ALGORITHMS, ENGINES, RECORD_FIELDS, Params
+from hfdlab.core.results import TargetError, check_target
 from hfdlab.sim.engine import HEADINGS
+from hfdlab.sim.files import size_text
 from hfdlab.sim.lab import Lab
-from hfdlab.sim.maps import MapError, parse_map
+from hfdlab.sim.maps import MAX_MAP_BYTES, MapError, parse_map
 
 from .container import Archive, SessionError, write_archive
 
 FORMAT = "hfdlab-session"
 SCHEMA = 1
 SUFFIX = ".hfd"
-MAX_DEMONSTRATIONS = 1_000
+MAX_VERSION_CHARS = 100
+STEPS, BACKOFFS, SECONDS, TRUNCATED = (RECORD_FIELDS.index(f) for f in
+                                       ("steps", "backoffs", "robot_seconds", "truncated"))
+
+
+class UnsavableSession(SessionError, OSError):
+    """A save refused before anything is written: the target cannot take the file, or
+    the session would not load back. (An OSError too, as every failed save is.)"""
 
 
 def app_version() -> str:
@@ -56,8 +67,26 @@ class Session:
         return cls(lab, results.experiment, list(results.demonstrations), results)
 
 
+def check_save(path: str | Path, session: Session) -> Path:
+    """Check, before writing anything (and before a long run, for its target), that
+    `session` can be saved to `path` and loaded back: the target is one that
+    :func:`hfdlab.core.results.check_target` accepts, and the session passes
+    :func:`session_problem`. Raise :class:`UnsavableSession` (one line naming the
+    file); return the path."""
+    try:
+        target = check_target(path)
+    except TargetError as exc:
+        raise UnsavableSession(str(exc)) from None
+    problem = session_problem(session)
+    if problem is not None:
+        raise UnsavableSession(f"{path}: cannot save this session: {problem}")
+    return target
+
+
 def save_session(path: str | Path, session: Session) -> None:
-    """Write `session` atomically to `path`."""
+    """Write `session` atomically to `path`, after :func:`check_save`: nothing is
+    written that :func:`load_session` would refuse."""
+    check_save(path, session)
     exp = session.experiment
     arrays: dict[str, np.ndarray] = {}
     for n, demo in enumerate(session.demonstrations):
@@ -95,9 +124,16 @@ def save_session(path: str | Path, session: Session) -> None:
 
 
 def load_session(path: str | Path) -> Session:
-    """Read and check a session file; any problem is a :class:`SessionError` naming it."""
+    """Read and check a session file; any problem is a :class:`SessionError` naming it.
+    Only a regular file is read (never a FIFO or a device), of a bounded size, each
+    member once; what loads passes :func:`session_problem`, so the screens can show
+    all of it."""
     with Archive(Path(path)) as archive:
-        return _read(archive)
+        session = _read(archive)
+    problem = session_problem(session)
+    if problem is not None:
+        raise SessionError(f"{path}: {problem}")
+    return session
 
 
 def _read(archive: Archive) -> Session:
@@ -112,6 +148,8 @@ def _read(archive: Archive) -> Session:
         raise fail(f"written by a newer hfdlab (schema {schema}, this one reads up to {SCHEMA})")
     m = _migrate(m, schema, fail)
     app = _typed(m, "app_version", str, fail)
+    if len(app) > MAX_VERSION_CHARS:
+        raise fail(f"'app_version' is longer than {MAX_VERSION_CHARS} characters")
 
     try:
         lab = Lab.from_map(parse_map(_typed(m, "map", str, fail), f"{archive.path} (its map)"))
@@ -120,16 +158,19 @@ def _read(archive: Archive) -> Session:
     exp = _experiment(m, fail)
 
     sources = _typed(m, "demonstrations", list, fail)
-    if len(sources) > MAX_DEMONSTRATIONS or not all(isinstance(s, str) for s in sources):
+    if not all(isinstance(s, str) for s in sources):
         raise fail("the demonstrations' sources must be a list of names")
-    demos = [_demonstration(archive, lab, n, source) for n, source in enumerate(sources)]
+    if len(sources) > MAX_DEMONSTRATIONS:
+        raise fail(f"holds {len(sources):,} demonstrations, more than the "
+                   f"{MAX_DEMONSTRATIONS:,} a session may")  # fmt: skip
+    demos = [_demonstration(archive, n, source) for n, source in enumerate(sources)]
 
     results = None
     if m.get("results") is not None:
         results = _results(archive, lab, exp, demos, _typed(m, "results", dict, fail))
     greedy = None
     if _typed(m, "greedy", bool, fail):
-        greedy = _poses(archive, lab, "greedy.npy")
+        greedy = archive.array("greedy.npy", "float64", (None, 3))
     return Session(lab, exp, demos, results, greedy, app)
 
 
@@ -159,7 +200,10 @@ def _experiment(m: dict, fail) -> Experiment:
         kind = int if isinstance(default, int) else float
         v = p.get(name, default)
         if kind is float and isinstance(v, int) and not isinstance(v, bool):
-            v = float(v)
+            try:
+                v = float(v)
+            except OverflowError:
+                raise fail(f"parameter {name!r} is out of range") from None
         if not isinstance(v, kind) or isinstance(v, bool):
             raise fail(f"parameter {name!r} must be a {kind.__name__}")
         values[name] = v
@@ -176,34 +220,24 @@ def _experiment(m: dict, fail) -> Experiment:
     try:
         exp.check()
     except ValueError as exc:
-        raise fail(f"the experiment is out of range: {exc}") from None
+        raise fail(f"the experiment is out of range: {_short(exc)}") from None
     return exp
 
 
-def _poses(archive: Archive, lab: Lab, name: str) -> np.ndarray:
-    poses = archive.array(name, "float64", (None, 3))
-    inside = ((poses[:, 0] >= 0) & (poses[:, 0] <= lab.map.width)
-              & (poses[:, 1] >= 0) & (poses[:, 1] <= lab.map.height))  # fmt: skip
-    if not inside.all():
-        raise archive.error(f"{name} has a pose outside the room")
-    k = poses[:, 2]
-    if not ((k == np.round(k)) & (k >= 0) & (k < HEADINGS)).all():
-        raise archive.error(f"{name} has a heading that is not a bin 0-15")
-    return poses
+def _short(exc: Exception) -> str:
+    """An error's message, cut short (it may quote a number of thousands of digits)."""
+    try:
+        text = str(exc)
+    except ValueError:
+        return type(exc).__name__
+    return text if len(text) <= 200 else text[:197] + "..."
 
 
-def _demonstration(archive: Archive, lab: Lab, n: int, source: str) -> Demonstration:
+def _demonstration(archive: Archive, n: int, source: str) -> Demonstration:
     base = f"demonstrations/{n}"
     states = archive.array(f"{base}/states.npy", "int64", (None,))
     actions = archive.array(f"{base}/actions.npy", "int64", (len(states),))
-    poses = _poses(archive, lab, f"{base}/poses.npy")
-    if len(poses) != len(states) + 1:
-        raise archive.error(f"{base}/poses.npy must hold one pose more than there are actions")
-    if ((states < 0) | (states >= lab.n_states)).any():
-        raise archive.error(f"{base}/states.npy has a state outside this map's "
-                            f"{lab.n_states:,}")  # fmt: skip
-    if ((actions < 0) | (actions > 2)).any():
-        raise archive.error(f"{base}/actions.npy has an action other than 0, 1, 2")
+    poses = archive.array(f"{base}/poses.npy", "float64", (len(states) + 1, 3))
     return Demonstration(states, actions, poses, source)
 
 
@@ -216,25 +250,194 @@ def _results(archive: Archive, lab: Lab, exp: Experiment, demos: list[Demonstrat
     done = archive.array("results/done.npy", "int64", (n_alg, exp.sessions))
     if ((done < 0) | (done > exp.episodes)).any():
         raise fail("results/done.npy counts more episodes than the experiment has")
-    steps = records[..., RECORD_FIELDS.index("steps")]
-    if (steps < 0).any() or (steps > exp.params.max_steps).any() or (steps % 1).any():
-        raise fail("results/records.npy has a step count that no episode can have")
-    flags = records[..., RECORD_FIELDS.index("truncated")]
-    if not np.isin(flags, (0.0, 1.0)).all():
-        raise fail("results/records.npy has a truncated flag other than 0 or 1")
+    # Exactly the first episodes that ran have a path, each named once: checked on the
+    # manifest before any path is read.
     listed = _typed(table, "paths", list, fail)
-    paths = {}
+    keys = []
     for item in listed:
         ok = (isinstance(item, list) and len(item) == 2
               and all(isinstance(v, int) and not isinstance(v, bool) for v in item))  # fmt: skip
         if not ok or not (0 <= item[0] < n_alg and 0 <= item[1] < exp.sessions):
-            raise fail(f"results: {item!r} names no (algorithm, session) of this experiment")
-        a, s = item
-        paths[(a, s)] = _poses(archive, lab, f"results/paths/{a}/{s}.npy")
+            raise fail(f"results: {_shown(item)} names no (algorithm, session) of this "
+                       f"experiment")  # fmt: skip
+        keys.append((item[0], item[1]))
+    if len(set(keys)) != len(keys):
+        raise fail("results: a first-episode path is listed twice")
+    ran = {(int(a), int(s)) for a, s in zip(*np.nonzero(done > 0), strict=True)}
+    if set(keys) != ran:
+        extra = sorted(set(keys) - ran)
+        if extra:
+            a, s = extra[0]
+            raise fail(f"results: lists a first episode of {exp.algorithms[a]}, session "
+                       f"{s + 1}, which results/done.npy says never ran")  # fmt: skip
+        a, s = sorted(ran - set(keys))[0]
+        raise fail(f"results: no path for the first episode of {exp.algorithms[a]}, session "
+                   f"{s + 1}, which ran")  # fmt: skip
+    paths = {(a, s): archive.array(f"results/paths/{a}/{s}.npy", "float64", (None, 3))
+             for a, s in keys}  # fmt: skip
     heuristic = None
     if _typed(table, "heuristic", bool, fail):
         heuristic = archive.array("results/heuristic.npy", "float64", (lab.n_states, 3))
-        if (heuristic < 0).any():
-            raise fail("results/heuristic.npy holds a negative heuristic")
-    cov = coverage(lab, heuristic) if heuristic is not None else None
+    cov = coverage(lab, heuristic) if heuristic is not None and (heuristic >= 0).all() else None
     return Results(exp, records, done, paths, demos, heuristic, cov)
+
+
+def _shown(value: object) -> str:
+    """A value from the file as a message quotes it: its repr, cut short."""
+    try:
+        text = repr(value)
+    except (ValueError, RecursionError):  # an integer too long to print, a deep list
+        return "an entry"
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+# -- what a session must be, to be saved and loaded -------------------------------
+
+
+def session_problem(session: Session) -> str | None:
+    """What would keep `session` from being saved and loaded back and shown whole (one
+    line, naming the part), or None. The same checks guard a save and a load: every
+    limit of :mod:`hfdlab.core.limits`, and what the screens rely on — at least one
+    pose in every track, a heading that moves at most one bin per action (so that
+    a path's actions can be read back), a path for exactly the first episodes that
+    ran, no record of an episode that did not."""
+    lab, exp = session.lab, session.experiment
+    try:
+        exp.check()
+    except ValueError as exc:
+        return f"the experiment is out of range: {_short(exc)}"
+    if len(session.app_version) > MAX_VERSION_CHARS:
+        return f"its app version is longer than {MAX_VERSION_CHARS} characters"
+    text = lab.map.to_toml()
+    if len(text) > MAX_MAP_BYTES:
+        return (f"its map, written as TOML, is longer than the {size_text(MAX_MAP_BYTES)} a map "
+                f"may be ({size_text(len(text))})")  # fmt: skip
+    problem = _demonstrations_problem(lab, session.demonstrations)
+    if problem is None and session.results is not None:
+        problem = _results_problem(lab, exp, session.demonstrations, session.results)
+    if problem is None and session.greedy is not None:
+        problem = _track_problem(lab, "greedy.npy", session.greedy, limits.MAX_GREEDY_POSES + 1)
+    return problem
+
+
+def _demonstrations_problem(lab: Lab, demos: list[Demonstration]) -> str | None:
+    if len(demos) > MAX_DEMONSTRATIONS:
+        return (f"it holds {len(demos):,} demonstrations, more than the "
+                f"{MAX_DEMONSTRATIONS:,} a session may")  # fmt: skip
+    actions = sum(len(d.actions) for d in demos)
+    if actions > limits.MAX_DEMONSTRATION_ACTIONS:
+        return (f"its demonstrations hold {actions:,} actions, more than the "
+                f"{limits.MAX_DEMONSTRATION_ACTIONS:,} a session may")  # fmt: skip
+    for n, d in enumerate(demos):
+        base = f"demonstrations/{n}"
+        if not isinstance(d.source, str) or len(d.source) > limits.MAX_SOURCE_CHARS:
+            return f"{base}: its source must be a name of at most {limits.MAX_SOURCE_CHARS} " \
+                   "characters"
+        states, actions, poses = (np.asarray(v) for v in (d.states, d.actions, d.poses))
+        if states.ndim != 1 or actions.shape != states.shape or states.dtype.kind not in "iu" \
+                or actions.dtype.kind not in "iu":  # fmt: skip
+            return f"{base}: states and actions must be two lists of whole numbers, as long"
+        if poses.shape != (len(states) + 1, 3):
+            return f"{base}/poses.npy must hold one pose more than there are actions"
+        problem = _poses_problem(lab, f"{base}/poses.npy", poses)
+        if problem:
+            return problem
+        if ((states < 0) | (states >= lab.n_states)).any():
+            return f"{base}/states.npy has a state outside this map's {lab.n_states:,}"
+        if ((actions < 0) | (actions > 2)).any():
+            return f"{base}/actions.npy has an action other than 0, 1, 2"
+    return None
+
+
+def _poses_problem(lab: Lab, name: str, poses: np.ndarray) -> str | None:
+    if poses.dtype.kind != "f" or not np.isfinite(poses).all():
+        return f"{name} holds a NaN or infinite number"
+    inside = ((poses[:, 0] >= 0) & (poses[:, 0] <= lab.map.width)
+              & (poses[:, 1] >= 0) & (poses[:, 1] <= lab.map.height))  # fmt: skip
+    if not inside.all():
+        return f"{name} has a pose outside the room"
+    k = poses[:, 2]
+    if not ((k == np.round(k)) & (k >= 0) & (k < HEADINGS)).all():
+        return f"{name} has a heading that is not a bin 0-15"
+    return None
+
+
+def _track_problem(lab: Lab, name: str, poses: np.ndarray, most: int) -> str | None:
+    """A track whose actions are read back from its headings (a first episode, the
+    greedy run): at least one pose, at most `most`, each heading one bin at most
+    from the one before."""
+    poses = np.asarray(poses)
+    if poses.ndim != 2 or poses.shape[1] != 3 or len(poses) == 0:
+        return f"{name} holds no pose (a track starts with one)"
+    if len(poses) > most:
+        return f"{name} holds {len(poses):,} poses, more than the {most:,} it may"
+    problem = _poses_problem(lab, name, poses)
+    if problem:
+        return problem
+    turn = np.diff(poses[:, 2]) % HEADINGS
+    if not np.isin(turn, (0, 1, HEADINGS - 1)).all():
+        return f"{name} has a heading that jumps more than one bin: its actions cannot be read back"
+    return None
+
+
+def _results_problem(lab: Lab, exp: Experiment, demos: list[Demonstration],
+                     r: Results) -> str | None:  # fmt: skip
+    if r.experiment != exp:
+        return "its results belong to another experiment than the one it holds"
+    if not _same_demonstrations(r.demonstrations, demos):
+        return "its results were trained on other demonstrations than the ones it holds"
+    n_alg = len(exp.algorithms)
+    shape = (n_alg, exp.sessions, exp.episodes, len(RECORD_FIELDS))
+    records, done = np.asarray(r.records), np.asarray(r.done)
+    if records.shape != shape or records.dtype.kind != "f" or not np.isfinite(records).all():
+        return f"results/records.npy must hold {'×'.join(map(str, shape))} finite numbers"
+    if done.shape != shape[:2] or done.dtype.kind not in "iu":
+        return f"results/done.npy must hold {n_alg}×{exp.sessions} whole numbers"
+    if ((done < 0) | (done > exp.episodes)).any():
+        return "results/done.npy counts more episodes than the experiment has"
+    ran = np.arange(exp.episodes) < done[..., None]  # (algorithms, sessions, episodes)
+    if records[~ran].any():
+        return "results/records.npy has figures for episodes that results/done.npy says never ran"
+    steps = records[..., STEPS][ran]
+    if (steps < 1).any() or (steps > exp.params.max_steps).any() or (steps % 1).any():
+        return "results/records.npy has a step count that no episode can have"
+    flags = records[..., TRUNCATED][ran]
+    if not np.isin(flags, (0.0, 1.0)).all() or (steps[flags == 1.0] != exp.params.max_steps).any():
+        return "results/records.npy has a truncated flag that no episode can have"
+    backoffs = records[..., BACKOFFS][ran]
+    if (backoffs < 0).any() or (backoffs > steps).any() or (backoffs % 1).any():
+        return "results/records.npy has a back-off count that no episode can have"
+    if (records[..., SECONDS][ran] < 0).any():
+        return "results/records.npy has a negative robot time"
+    keys = set(r.paths)
+    expected = {(int(a), int(s)) for a, s in zip(*np.nonzero(done > 0), strict=True)}
+    if keys != expected:
+        return "its first-episode paths are not exactly those of the first episodes that ran"
+    most = limits.first_path_poses(n_alg, exp.sessions, exp.params.max_steps)
+    for a, s in sorted(keys):
+        name = f"results/paths/{a}/{s}.npy"
+        path = r.paths[(a, s)]
+        problem = _track_problem(lab, name, path, most)
+        if problem:
+            return problem
+        length = min(int(records[a, s, 0, STEPS]) + 1, most)
+        if len(path) != length:
+            return (f"{name} holds {len(path):,} poses, but its episode took "
+                    f"{int(records[a, s, 0, STEPS]):,} actions")  # fmt: skip
+    if (r.heuristic is not None) != ("hfdaql" in exp.algorithms):
+        return "its results must hold HfDAQL's heuristic if, and only if, HfDAQL ran"
+    if r.heuristic is not None:
+        h = np.asarray(r.heuristic)
+        if h.shape != (lab.n_states, 3) or h.dtype.kind != "f" or not np.isfinite(h).all():
+            return f"results/heuristic.npy must hold {lab.n_states:,}×3 finite numbers"
+        if (h < 0).any():
+            return "results/heuristic.npy holds a negative heuristic"
+    return None
+
+
+def _same_demonstrations(a: list[Demonstration], b: list[Demonstration]) -> bool:
+    return len(a) == len(b) and all(
+        x is y or (x.source == y.source and np.array_equal(x.states, y.states)
+                   and np.array_equal(x.actions, y.actions) and np.array_equal(x.poses, y.poses))
+        for x, y in zip(a, b, strict=True)
+    )  # fmt: skip

@@ -15,9 +15,19 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
+from .files import NotARegularFile, read_regular, size_text
+
 DEFAULT_MAP_NAME = "fei_lab.toml"
+# What a map may ask for. These bound the time a map takes to read (tomllib reads
+# about half a megabyte a second) and a lab to prepare (its grid is checked cell by
+# cell against every rectangle): a few seconds at the largest. A session file holds
+# its map as this text, so saving and loading a session use the same limits.
+MAX_MAP_BYTES = 2**20  # the TOML file (the FEI lab's is 2 KiB)
+MAX_CELLS = 65_536  # the grid: columns × rows (the FEI lab has 1,160)
 MAX_OBSTACLES = 10_000
-MAX_CELLS = 1_000_000
+MAX_GRID_WORK = 2**23  # cells × (obstacles + the 4 walls)
+MAX_NAME_CHARS = 200  # the map's name
+MAX_KIND_CHARS = 64  # an obstacle's kind
 _TOP_KEYS = {"name", "width", "height", "cell", "goal", "obstacle"}
 _RECT_KEYS = {"x", "y"}
 _OBSTACLE_KEYS = {"kind", "x", "y"}
@@ -114,15 +124,18 @@ def load_map(path: str | Path | None = None) -> Map:
     """Read and check a map file; None reads the built-in lab."""
     path = default_map_path() if path is None else Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        data = read_regular(path, MAX_MAP_BYTES)
     except FileNotFoundError:
         raise MapError(f"{path}: no such map file") from None
-    except IsADirectoryError:
-        raise MapError(f"{path}: is a directory, not a map file") from None
-    except UnicodeDecodeError:
-        raise MapError(f"{path}: not a text file (expected TOML)") from None
+    except NotARegularFile as exc:
+        raise MapError(f"{path}: {exc} (expected a TOML map file)") from None
     except OSError as exc:
-        raise MapError(f"{path}: cannot read ({exc.strerror})") from None
+        raise MapError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    try:
+        # A byte order mark (as some Windows editors write) is not part of the TOML.
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError:
+        raise MapError(f"{path}: not a text file (expected TOML in UTF-8)") from None
     return parse_map(text, str(path))
 
 
@@ -132,27 +145,39 @@ def parse_map(text: str, source: str = "<map>") -> Map:
     def fail(problem: str) -> MapError:
         return MapError(f"{source}: {problem}")
 
+    if len(text) > MAX_MAP_BYTES:
+        raise fail(f"longer than the {size_text(MAX_MAP_BYTES)} a map file may be")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise fail(f"not valid TOML ({exc})") from None
+    except ValueError:  # a decimal integer of thousands of digits (Python refuses it)
+        raise fail("not valid TOML (an integer too long to read)") from None
+    except RecursionError:
+        raise fail("not a map: its arrays or tables are nested too deep") from None
 
     unknown = sorted(set(data) - _TOP_KEYS)
     if unknown:
-        raise fail(f"unknown key {unknown[0]!r} (expected {', '.join(sorted(_TOP_KEYS))})")
+        raise fail(f"unknown key {_shown(unknown[0])} (expected {', '.join(sorted(_TOP_KEYS))})")
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str):
         raise fail("'name' must be a string")
+    if len(name) > MAX_NAME_CHARS:
+        raise fail(f"'name' is longer than {MAX_NAME_CHARS} characters")
 
     width = _positive(data, "width", fail)
     height = _positive(data, "height", fail)
     cell = _positive(data, "cell", fail)
     for key, size in (("width", width), ("height", height)):
         count = size / cell
+        if not count <= MAX_CELLS:  # also an overflow to infinity
+            raise fail(f"the grid has more than {MAX_CELLS:,} cells ({key} {size:g} m in "
+                       f"{cell:g} m cells)")  # fmt: skip
         if abs(count - round(count)) > 1e-9 * max(1.0, count):
             raise fail(f"{key} {size} m is not a whole number of {cell} m cells")
-    if round(width / cell) * round(height / cell) > MAX_CELLS:
-        raise fail(f"the grid has more than {MAX_CELLS:,} cells")
+    cells = round(width / cell) * round(height / cell)
+    if cells > MAX_CELLS:
+        raise fail(f"the grid has more than {MAX_CELLS:,} cells ({cells:,})")
 
     if "goal" not in data:
         raise fail("missing [goal] table")
@@ -163,6 +188,9 @@ def parse_map(text: str, source: str = "<map>") -> Map:
         raise fail("'obstacle' must be an array of tables ([[obstacle]])")
     if len(raw_obstacles) > MAX_OBSTACLES:
         raise fail(f"more than {MAX_OBSTACLES:,} obstacles")
+    if cells * (len(raw_obstacles) + 4) > MAX_GRID_WORK:
+        raise fail(f"{cells:,} cells and {len(raw_obstacles):,} obstacles are more than a map "
+                   f"may hold (cells × (obstacles + 4 walls) at most {MAX_GRID_WORK:,})")
     obstacles = tuple(
         _rect(raw, f"obstacle {n + 1}", _OBSTACLE_KEYS, width, height, fail)
         for n, raw in enumerate(raw_obstacles)
@@ -173,8 +201,20 @@ def parse_map(text: str, source: str = "<map>") -> Map:
 def _number(value: object) -> float | None:
     if isinstance(value, bool) or not isinstance(value, int | float):
         return None
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an integer of hundreds of digits
+        return None
     return value if math.isfinite(value) else None
+
+
+def _shown(value: object) -> str:
+    """A value from the file as a message quotes it: its repr, cut short."""
+    try:
+        text = repr(value)
+    except ValueError:  # an integer too long to print
+        return "a number of thousands of digits"
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _positive(data: dict, key: str, fail) -> float:
@@ -182,7 +222,7 @@ def _positive(data: dict, key: str, fail) -> float:
         raise fail(f"missing key {key!r}")
     value = _number(data[key])
     if value is None or value <= 0:
-        raise fail(f"{key!r} must be a positive number of metres, not {data[key]!r}")
+        raise fail(f"{key!r} must be a positive number of metres, not {_shown(data[key])}")
     return value
 
 
@@ -191,24 +231,27 @@ def _rect(raw: object, label: str, keys: set, width: float, height: float, fail)
         raise fail(f"{label} must be a table with x = [x0, x1] and y = [y0, y1]")
     unknown = sorted(set(raw) - keys)
     if unknown:
-        raise fail(f"{label}: unknown key {unknown[0]!r} (expected {', '.join(sorted(keys))})")
+        raise fail(f"{label}: unknown key {_shown(unknown[0])} "
+                   f"(expected {', '.join(sorted(keys))})")
     kind = raw.get("kind", "")
     if not isinstance(kind, str):
         raise fail(f"{label}: 'kind' must be a string")
+    if len(kind) > MAX_KIND_CHARS:
+        raise fail(f"{label}: 'kind' is longer than {MAX_KIND_CHARS} characters")
     spans = []
     for axis, size in (("x", width), ("y", height)):
         if axis not in raw:
             raise fail(f"{label}: missing key {axis!r}")
         span = raw[axis]
         if not isinstance(span, list) or len(span) != 2:
-            raise fail(f"{label}: {axis} must be [low, high] in metres, not {span!r}")
+            raise fail(f"{label}: {axis} must be [low, high] in metres, not {_shown(span)}")
         low, high = _number(span[0]), _number(span[1])
         if low is None or high is None:
-            raise fail(f"{label}: {axis} must hold two numbers, not {span!r}")
+            raise fail(f"{label}: {axis} must hold two numbers, not {_shown(span)}")
         if not low < high:
-            raise fail(f"{label}: {axis} = {span!r} is empty (low must be below high)")
+            raise fail(f"{label}: {axis} = {_shown(span)} is empty (low must be below high)")
         if low < 0 or high > size:
-            raise fail(f"{label}: {axis} = {span!r} lies outside the room (0 to {size} m)")
+            raise fail(f"{label}: {axis} = {_shown(span)} lies outside the room (0 to {size} m)")
         spans.append((low, high))
     (x0, x1), (y0, y1) = spans
     return Rect(x0, x1, y0, y1, kind)

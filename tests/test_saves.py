@@ -99,14 +99,26 @@ def sessions(draw, lab):
                      draw(st.integers(0, 2**63 - 1)), "fast", params)  # fmt: skip
     results = None
     if draw(st.booleans()):
+        # Results as a run leaves them (what a load checks): figures only for the
+        # episodes that ran, a path for exactly the first episodes that ran, as long
+        # as the first episode, turning at most one heading bin per action.
         shape = (len(algorithms), exp.sessions, exp.episodes)
-        steps = draw(hnp.arrays(np.float64, shape, elements=st.integers(0, 1000).map(float)))
-        rest = draw(hnp.arrays(np.float64, shape + (3,), elements=finite))
-        flags = draw(hnp.arrays(np.float64, shape, elements=st.sampled_from([0.0, 1.0])))
-        records = np.concatenate([steps[..., None], rest, flags[..., None]], axis=-1)
-        done = np.full(shape[:2], exp.episodes, dtype=np.int64)
-        paths = {(a, s): np.array([[1.0, 1.0, float(s)]] * (a + 1))
-                 for a in range(len(algorithms)) for s in range(exp.sessions)}  # fmt: skip
+        done = draw(hnp.arrays(np.int64, shape[:2], elements=st.integers(0, exp.episodes)))
+        steps = draw(hnp.arrays(np.float64, shape, elements=st.integers(1, 1000).map(float)))
+        flags = (steps == 1000).astype(np.float64) * draw(
+            hnp.arrays(np.float64, shape, elements=st.sampled_from([0.0, 1.0])))
+        backoffs = np.floor(steps * draw(hnp.arrays(np.float64, shape,
+                                                    elements=st.floats(0.0, 1.0))))
+        seconds = draw(hnp.arrays(np.float64, shape, elements=st.floats(0.0, 1e6)))
+        returns = draw(hnp.arrays(np.float64, shape, elements=finite))
+        records = np.stack([steps, returns, backoffs, seconds, flags], axis=-1)
+        records[~(np.arange(exp.episodes) < done[..., None])] = 0.0
+        paths = {}
+        for a, s in zip(*np.nonzero(done > 0), strict=True):
+            n = int(records[a, s, 0, 0]) + 1
+            turns = draw(hnp.arrays(np.int64, n - 1, elements=st.integers(-1, 1)))
+            k = (np.concatenate([[s], turns]).cumsum() % 16).astype(np.float64)
+            paths[(int(a), int(s))] = np.column_stack([np.full(n, 1.0), np.full(n, 1.0), k])
         h = None
         if "hfdaql" in algorithms:
             h = draw(hnp.arrays(np.float64, (lab.n_states, 3), elements=st.floats(0, 10)))

@@ -2,23 +2,30 @@
 below and prints with rich. A mistake a user can make is one line and exit 2.
 
 Each command is a module of :mod:`.commands`; to add one, write its module and list
-it in COMMANDS."""
+it in COMMANDS. Text from a user or a file is printed through :mod:`.safe_text`."""
 
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
+import threading
 import time
+
+from rich.text import Text
 
 from hfdlab.saves.container import SessionError
 from hfdlab.sim.maps import MapError
 
 from .commands import UsageError, app, err_console, lab, sessions, study, train, verify
+from .safe_text import printable
 
 COMMANDS = (lab, train, sessions, study, verify)
 DESCRIPTION = ("hfdlab: a terminal teaching lab for reinforcement learning accelerated by "
                "heuristics from demonstrations (HfDAQL). With no command: open the lab in "
                "the terminal (the Textual app).")  # fmt: skip
+SIGNAL_NAMES = {signal.SIGINT: "Ctrl-C", signal.SIGTERM: "SIGTERM"}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -26,8 +33,19 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{self.prog}: {message}")
 
 
+def version() -> str:
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as package_version
+
+    try:
+        return package_version("hfdlab")
+    except PackageNotFoundError:
+        return "unknown"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="hfdlab", description=DESCRIPTION)
+    parser.add_argument("--version", action="version", version=f"hfdlab {version()}")
     app.add_flags(parser)
     commands = parser.add_subparsers(dest="command", parser_class=_Parser)
     for command in COMMANDS:
@@ -53,21 +71,71 @@ def _session_file_as_command(argv: list[str]) -> list[str]:
     return argv
 
 
+class Interrupts:
+    """Ctrl-C (SIGINT) and SIGTERM during a headless command. The first raises
+    KeyboardInterrupt in the main thread: a run stops its jobs at their next chunk of
+    episodes (run_experiment sets its cancel event and does not wait for them), an
+    atomic write removes its temporary file, and the command ends with one line and
+    exit status 128 + the signal (130, 143). A second one, while the first is being
+    honoured (the last chunk still running), ends the process at once."""
+
+    def __init__(self):
+        self.signum: int | None = None
+        self._previous: dict[int, object] = {}
+
+    def __enter__(self) -> Interrupts:
+        if threading.current_thread() is threading.main_thread():
+            for signum in SIGNAL_NAMES:
+                self._previous[signum] = signal.signal(signum, self._handle)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        # After an interrupt the handler stays: a second signal while the interpreter
+        # waits for the last chunk ends the process instead of printing a traceback.
+        if self.signum is None:
+            for signum, handler in self._previous.items():
+                signal.signal(signum, handler)
+
+    def _handle(self, signum: int, frame) -> None:
+        if self.signum is not None:
+            os._exit(128 + self.signum)
+        self.signum = signum
+        raise KeyboardInterrupt
+
+    @property
+    def status(self) -> int:
+        return 128 + (self.signum or signal.SIGINT)
+
+
+def _print_error(message: str) -> None:
+    err_console.print(Text.assemble(("error:", "bold red"), " ", printable(message)),
+                      highlight=False, soft_wrap=True)  # fmt: skip
+
+
 def main(argv: list[str] | None = None) -> int:
     launched = time.perf_counter()
+    interrupts = Interrupts()
     try:
         argv = sys.argv[1:] if argv is None else list(argv)
-        args = build_parser().parse_args(_session_file_as_command(argv))
+        try:
+            args = build_parser().parse_args(_session_file_as_command(argv))
+        except SystemExit as exc:  # --help, --version
+            return exc.code if isinstance(exc.code, int) else 0
         args.launched = launched
         if getattr(args, "map", None) is None:
             args.map = args.app_map  # hfdlab --map FILE lab
-        return args.run(args)
+        if args.run in (app.run_app, app.run_replay):
+            return args.run(args)  # the app reads its keys itself
+        with interrupts:
+            return args.run(args)
     except (UsageError, MapError, SessionError) as exc:
-        err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        _print_error(str(exc))
         return 2
     except KeyboardInterrupt:
-        err_console.print("interrupted")
-        return 130
+        what = SIGNAL_NAMES.get(interrupts.signum or signal.SIGINT, "a signal")
+        err_console.print(Text(f"interrupted ({what}): stopped; no file was left half-written"),
+                          highlight=False, soft_wrap=True)  # fmt: skip
+        return interrupts.status
 
 
 if __name__ == "__main__":

@@ -7,6 +7,8 @@ from rich.text import Text
 
 from hfdlab.sim.lab import Lab
 
+from .safe_text import safe_text
+
 # Glyph first, colour second: the map reads under NO_COLOR and on 16 colours.
 GLYPHS = {
     "wall": ("█", "bright_white"),
@@ -57,7 +59,7 @@ def lab_facts(lab: Lab) -> Table:
     table = Table.grid(padding=(0, 2))
     table.add_column(style="bold")
     table.add_column()
-    table.add_row("map", f"{lab.map.name} ({lab.map.source})")
+    table.add_row("map", safe_text(f"{lab.map.name} ({lab.map.source})"))  # from the file
     table.add_row("room", f"{lab.map.width:g} × {lab.map.height:g} m, {len(lab.map.obstacles)} "
                   f"obstacles")
     table.add_row("grid", f"{lab.nx} × {lab.ny} cells of {lab.cell:g} m, 16 headings, "

@@ -7,12 +7,14 @@ from __future__ import annotations
 
 import argparse
 
+from . import seed
+
 
 def add_flags(parser: argparse.ArgumentParser) -> None:
     """The app's own flags, on the top-level parser (no command opens the app)."""
     parser.add_argument("--map", dest="app_map", metavar="FILE",
                         help="the app's TOML map file (default: the FEI lab)")
-    parser.add_argument("--seed", dest="app_seed", type=int, default=0,
+    parser.add_argument("--seed", dest="app_seed", type=seed, default=0,
                         help="the app's seed for start poses and the teacher (default 0)")
     parser.set_defaults(run=run_app)
 

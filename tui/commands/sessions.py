@@ -7,7 +7,9 @@ import argparse
 from typing import TYPE_CHECKING
 
 from rich.table import Table
+from rich.text import Text
 
+from ..safe_text import safe_text
 from . import app, console
 
 if TYPE_CHECKING:
@@ -33,6 +35,8 @@ def add(commands) -> None:
 
 
 def describe(session: Session) -> Table:
+    """The session's facts; what comes from the file (the map's name, the sources of the
+    demonstrations, the version that wrote it) is printed as plain, escaped text."""
     from hfdlab.core.params import ALGORITHMS
 
     lab, exp = session.lab, session.experiment
@@ -40,12 +44,12 @@ def describe(session: Session) -> Table:
     table = Table.grid(padding=(0, 2))
     table.add_column(style="bold")
     table.add_column()
-    table.add_row("map", f"{lab.map.name}: {lab.map.width:g} × {lab.map.height:g} m, "
-                  f"{lab.nx} × {lab.ny} cells, {int(lab.free.sum())} free")  # fmt: skip
+    table.add_row("map", safe_text(f"{lab.map.name}: {lab.map.width:g} × {lab.map.height:g} m, "
+                                   f"{lab.nx} × {lab.ny} cells, {int(lab.free.sum())} free"))
     demos = session.demonstrations
     kinds = sorted({d.source for d in demos})
-    table.add_row("demonstrations", f"{len(demos)} ({', '.join(kinds) or 'none'}), "
-                  f"{sum(len(d) for d in demos)} actions")  # fmt: skip
+    table.add_row("demonstrations", safe_text(f"{len(demos)} ({', '.join(kinds) or 'none'}), "
+                                              f"{sum(len(d) for d in demos)} actions"))
     table.add_row("algorithms", ", ".join(ALGORITHMS[a] for a in exp.algorithms))
     table.add_row("protocol", f"{exp.sessions} sessions × {exp.episodes} episodes, seed "
                   f"{exp.seed}, {exp.engine} engine")  # fmt: skip
@@ -57,26 +61,34 @@ def describe(session: Session) -> Table:
     if r is not None and not r.complete:
         table.add_row("stopped", f"{int(r.done.sum()):,} of {r.done.size * exp.episodes:,} "
                       "episodes ran")  # fmt: skip
-    table.add_row("written by", f"hfdlab {session.app_version}")
+    table.add_row("written by", safe_text(f"hfdlab {session.app_version}"))
     return table
 
 
 def run_info(args: argparse.Namespace) -> int:
-    from hfdlab.core import stats
-    from hfdlab.core.params import ALGORITHMS
+    """The session's facts and, of its results, statistics of the episodes that ran."""
     from hfdlab.saves.session import load_session
+
+    session = load_session(args.file)  # a bad file is refused before scipy loads
+
+    from hfdlab.core import stats
+    from hfdlab.core.experiment import finished_part
+    from hfdlab.core.params import ALGORITHMS
 
     from ..train_view import summary_table
 
-    session = load_session(args.file)
     console.print(describe(session))
-    if session.results is not None:
-        console.print(summary_table(session.results))
-        for test in stats.early_tests(session.results):
+    if session.results is None:
+        console.print("no results yet: the session holds the lab and its demonstrations")
+        return 0
+    part, note = finished_part(session.results)
+    if note:
+        console.print(Text(f"statistics: {note}" if part is not None else note))
+    if part is not None:
+        console.print(summary_table(part))
+        for test in stats.early_tests(part):
             console.print(f"first {test.episodes} episodes, {ALGORITHMS[test.algorithm]} vs "
                           f"HfDAQL: t = {test.t:.2f}, p = {test.p:.3g}")  # fmt: skip
-    else:
-        console.print("no results yet: the session holds the lab and its demonstrations")
     return 0
 
 
@@ -91,7 +103,9 @@ def run_rerun(args: argparse.Namespace) -> int:
     console.print(describe(session))
     outcome = rerun(session)
     if outcome.identical:
-        console.print("[bold green]reproduced[/]: the re-run equals the saved results bit for bit")
+        console.print(Text.assemble(("reproduced", "bold green"), ": the re-run equals the "
+                                    "saved results bit for bit"))  # fmt: skip
         return 0
-    console.print("[bold red]not reproduced[/]: " + "; ".join(outcome.differences))
+    console.print(Text.assemble(("not reproduced", "bold red"), ": ",
+                                "; ".join(outcome.differences)))  # fmt: skip
     return 1

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from . import UsageError, add_map, console
+from . import add_map, console, seed, whole
 
 
 def add(commands) -> None:
@@ -15,11 +15,11 @@ def add(commands) -> None:
         "demonstrations and their coverage.",
     )  # fmt: skip
     add_map(study)
-    study.add_argument("--max-demos", type=int, default=10)
-    study.add_argument("--teacher-seeds", type=int, default=5)
-    study.add_argument("--sessions", type=int, default=5)
-    study.add_argument("--episodes", type=int, default=10)
-    study.add_argument("--seed", type=int, default=0)
+    study.add_argument("--max-demos", type=whole(1, 100), default=10)
+    study.add_argument("--teacher-seeds", type=whole(1, 1000), default=5)
+    study.add_argument("--sessions", type=whole(1, 1000), default=5)
+    study.add_argument("--episodes", type=whole(1, 10_000), default=10)
+    study.add_argument("--seed", type=seed, default=0)
     study.set_defaults(run=run)
 
 
@@ -29,12 +29,6 @@ def run(args: argparse.Namespace) -> int:
     from hfdlab.core.study import demonstration_study
     from hfdlab.sim.lab import Lab
 
-    for flag, value, hi in (("--max-demos", args.max_demos, 100),
-                            ("--teacher-seeds", args.teacher_seeds, 1000),
-                            ("--sessions", args.sessions, 1000),
-                            ("--episodes", args.episodes, 10_000)):  # fmt: skip
-        if not 1 <= value <= hi:
-            raise UsageError(f"hfdlab study: {flag} {value} must be between 1 and {hi:,}")
     lab = Lab.load(args.map)
     with console.status("demonstrating and training..."):
         study = demonstration_study(lab, range(1, args.max_demos + 1), args.teacher_seeds,

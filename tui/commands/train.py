@@ -23,7 +23,7 @@ def add(commands) -> None:
     train.add_argument("--sessions", type=int, default=exp.sessions)
     train.add_argument("--demos", type=int, default=exp.demos,
                        help="scripted teacher demonstrations for HfDAQL")
-    train.add_argument("--seed", type=int, default=exp.seed)
+    train.add_argument("--seed", type=int, default=exp.seed)  # checked by Experiment.check
     for name, help_text in (("tau", "similarity factor τ of the spreading"),
                             ("eta", "heuristic η of a demonstrated pair"),
                             ("xi", "weight ξ of the heuristic"), ("alpha", "learning rate α"),
@@ -42,11 +42,27 @@ def add(commands) -> None:
     train.set_defaults(run=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
+def check_outputs(args: argparse.Namespace) -> None:
+    """Every output file, before any training: each one a file hfdlab can write (see
+    :func:`hfdlab.core.results.check_target`), and not both the same file."""
+    from hfdlab.core.results import TargetError, check_target, same_target
 
+    for flag, target in (("--csv", args.csv), ("--save", args.save)):
+        if target is None:
+            continue
+        try:
+            check_target(target)
+        except TargetError as exc:
+            raise UsageError(f"hfdlab train: {flag} {exc}") from None
+    if args.csv is not None and args.save is not None and same_target(args.csv, args.save):
+        raise UsageError(f"hfdlab train: --csv and --save name the same file ({args.save}): "
+                         "the session would replace the table")  # fmt: skip
+
+
+def run(args: argparse.Namespace) -> int:
     from hfdlab.sim.lab import Lab
 
+    from ..safe_text import safe_text
     from ..train_view import print_results, run_with_progress
 
     params = Params(alpha=args.alpha, gamma=args.gamma, epsilon=args.epsilon, xi=args.xi,
@@ -61,27 +77,28 @@ def run(args: argparse.Namespace) -> int:
         exp.check()
     except ValueError as exc:
         raise UsageError(f"hfdlab train: {exc}") from None
-    for flag, target in (("--csv", args.csv), ("--save", args.save)):
-        if target and not Path(target).parent.is_dir():
-            raise UsageError(f"hfdlab train: {flag} {target}: no such folder "
-                             f"{Path(target).parent}")  # fmt: skip
+    check_outputs(args)
     lab = Lab.load(args.map)
     results = run_with_progress(console, lab, exp, quiet=args.quiet)
     print_results(console, lab, results, plots=not args.no_plots)
-    if args.csv:
+    if args.csv is not None:
         from hfdlab.core.results import write_csv
 
         try:
             write_csv(results, args.csv)
         except OSError as exc:
-            raise UsageError(f"hfdlab train: --csv {args.csv}: {exc.strerror}") from None
-        console.print(f"wrote {args.csv}")
-    if args.save:
-        from hfdlab.saves.session import Session, save_session
+            raise UsageError(f"hfdlab train: --csv {args.csv}: cannot write "
+                             f"({exc.strerror or exc})") from None  # fmt: skip
+        console.print(safe_text(f"wrote {args.csv}"))
+    if args.save is not None:
+        from hfdlab.saves.session import Session, UnsavableSession, save_session
 
         try:
             save_session(args.save, Session.from_results(lab, results))
+        except UnsavableSession as exc:
+            raise UsageError(f"hfdlab train: --save {exc}") from None
         except OSError as exc:
-            raise UsageError(f"hfdlab train: --save {args.save}: {exc.strerror}") from None
-        console.print(f"saved the session to {args.save}")
+            raise UsageError(f"hfdlab train: --save {args.save}: cannot write "
+                             f"({exc.strerror or exc})") from None  # fmt: skip
+        console.print(safe_text(f"saved the session to {args.save}"))
     return 0
