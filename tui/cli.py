@@ -113,6 +113,8 @@ def _print_error(message: str) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run `hfdlab ARGV` and return its exit status."""
+    global interrupted
     launched = time.perf_counter()
     interrupts = Interrupts()
     try:
@@ -132,11 +134,26 @@ def main(argv: list[str] | None = None) -> int:
         _print_error(str(exc))
         return 2
     except KeyboardInterrupt:
+        interrupted = True
         what = SIGNAL_NAMES.get(interrupts.signum or signal.SIGINT, "a signal")
         err_console.print(Text(f"interrupted ({what}): stopped; no file was left half-written"),
                           highlight=False, soft_wrap=True)  # fmt: skip
         return interrupts.status
 
 
+interrupted = False  # main() was interrupted (Ctrl-C, SIGTERM)
+
+
+def run() -> None:
+    """The ``hfdlab`` program. After an interrupt it ends at once: nothing is left to
+    write, and the jobs of a stopped run need not finish their chunk of episodes."""
+    status = main()
+    if interrupted:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(status)
+    sys.exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    run()
