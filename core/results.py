@@ -134,10 +134,15 @@ def _target_problem(path: Path, text: str) -> str | None:
 
 
 def _probe(folder: Path, name: str) -> None:
+    """Do what atomic_write does up to the rename: a new file, named, then removed."""
     fd, tmp = _create_temp(folder, name, 0o600)
-    os.close(fd)
-    if tmp is not None:
-        os.unlink(tmp)
+    try:
+        if tmp is None:
+            tmp = _link_temp(fd, folder, name)
+    finally:
+        os.close(fd)
+        if tmp is not None:
+            os.unlink(tmp)
 
 
 def atomic_write(path: Path, write: Callable[[BinaryIO], object]) -> None:

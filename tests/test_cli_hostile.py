@@ -83,7 +83,7 @@ def test_escape_sequences_in_a_path_are_shown_escaped(tmp_path, capsys):
 @pytest.mark.parametrize("argv, words", [
     (["--seed", "-1"], "--seed: -1 is not between 0 and 2**63 - 1"),
     (["--seed", str(2**64)], f"--seed: {2**64} is not between 0 and 2**63 - 1"),
-    (["--seed", "1" * 5000], "--seed: '1111"),
+    (["--seed", "1" * 5000], "--seed: 1111111111111111111111111111111111111... is not between"),
     (["study", "--seed", "-1"], "--seed: -1 is not between"),
     (["study", "--seed", str(MAX_SEED + 1)], "is not between 0 and 2**63 - 1"),
     (["study", "--max-demos", "0"], "--max-demos: 0 is not between 1 and 100"),

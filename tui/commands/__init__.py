@@ -24,21 +24,24 @@ def add_map(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--map", metavar="FILE", help="a TOML map file (default: the FEI lab)")
 
 
-def _quoted(text: str) -> str:
-    return repr(text if len(text) <= 40 else text[:37] + "...")
+def _shown(text: str) -> str:
+    return text if len(text) <= 40 else text[:37] + "..."
 
 
 def whole(lo: int, hi: int, hi_text: str | None = None):
     """An argparse type: a whole number from `lo` to `hi`, or a one-line error."""
 
     def parse(text: str) -> int:
+        out_of_range = argparse.ArgumentTypeError(
+            f"{_shown(text)} is not between {lo:,} and {hi_text or f'{hi:,}'}")
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{_quoted(text)} is not a whole number") from None
+            if text.strip().lstrip("+-").isdigit():  # thousands of digits
+                raise out_of_range from None
+            raise argparse.ArgumentTypeError(f"{_shown(text)!r} is not a whole number") from None
         if not lo <= value <= hi:
-            raise argparse.ArgumentTypeError(
-                f"{_quoted(text)[1:-1]} is not between {lo:,} and {hi_text or f'{hi:,}'}")
+            raise out_of_range
         return value
 
     parse.__name__ = "whole number"
