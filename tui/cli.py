@@ -133,6 +133,10 @@ def main(argv: list[str] | None = None) -> int:
     except (UsageError, MapError, SessionError) as exc:
         _print_error(str(exc))
         return 2
+    except MemoryError:
+        _print_error("not enough memory for this run: try fewer sessions, episodes or a "
+                     "smaller --max-steps")  # fmt: skip
+        return 2
     except KeyboardInterrupt:
         interrupted = True
         what = SIGNAL_NAMES.get(interrupts.signum or signal.SIGINT, "a signal")
