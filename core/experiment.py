@@ -15,7 +15,7 @@ import os
 import threading
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -25,7 +25,8 @@ from hfdlab.sim.rng import SplitMix64, derive_seed, seed_state
 from . import heuristics
 from .demo_sets import DemoSet, make_set, teacher_sets
 from .demonstrations import Demonstration
-from .learning import run_episodes, run_episodes_reference, run_greedy, run_greedy_reference
+from .learning import STEPS, run_episodes, run_episodes_reference, run_greedy, run_greedy_reference
+from .limits import first_path_poses
 from .params import RECORD_FIELDS, Experiment, Params
 
 # Streams of random numbers, each seeded from (seed, run, stream); the teacher's is
@@ -36,14 +37,19 @@ STREAM_STARTS, STREAM_EXPLORE, STREAM_EVAL, STREAM_EVAL_TIES = 1, 2, 4, 5
 # second (2.5 million actions at over 10 million a second).
 CHUNK = 25
 CHUNK_ACTIONS = 2_500_000
+# Poses a first episode's path has room for at first: all of the paper's (at most
+# 100,001). A longer episode is run again with room for all of it (see `job`).
+FIRST_PATH_ROWS = 2**17
 
 
 @dataclass
 class Results:
     """What a run produced. records[a, g, e] holds RECORD_FIELDS of episode e of run g
     (session g % sessions of demonstration set g // sessions) of algorithm a;
-    paths[(a, g)] the poses (x, y, k) of its first episode, for the first set's
-    sessions; evaluation[a, g, c, n] the records of greedy episode n at checkpoint c."""
+    paths[(a, g)] the poses (x, y, k) of its first episode (of a very long one, its
+    first ``limits.first_path_poses`` poses), for exactly the first set's (algorithm,
+    session) pairs whose first episode ran; evaluation[a, g, c, n] the records of
+    greedy episode n at checkpoint c."""
 
     experiment: Experiment
     records: np.ndarray  # (algorithms, runs, episodes, 5) float64
@@ -77,6 +83,33 @@ class Results:
     def field(self, name: str) -> np.ndarray:
         """(algorithms, sessions, episodes) of one record field."""
         return self.records[..., RECORD_FIELDS.index(name)]
+
+
+def finished_part(results: Results) -> tuple[Results | None, str]:
+    """The part of `results` that statistics may use, and a note when it is not all:
+    all of a finished run; of a stopped one, the sessions that every algorithm
+    finished, else the episodes that every session reached, else nothing. (Episodes
+    that never ran hold zeros, which no mean should count.)"""
+    if results.complete:
+        return results, ""
+    exp, done = results.experiment, results.done
+    ran = f"stopped after {int(done.sum()):,} of {done.size * exp.episodes:,} episodes"
+    whole = np.flatnonzero((done == exp.episodes).all(axis=0))
+    if len(whole):
+        renumber = {int(s): n for n, s in enumerate(whole)}
+        paths = {(a, renumber[s]): p for (a, s), p in results.paths.items() if s in renumber}
+        # The finished sessions as one block (they need not fill whole demonstration sets).
+        part = replace(results, experiment=replace(exp, sessions=len(whole), demo_sets=1),
+                       records=results.records[:, whole], done=done[:, whole], paths=paths,
+                       sets=results.sets[:1], evaluation=None)  # fmt: skip
+        return part, f"{ran}: the {len(whole)} sessions that finished"
+    reached = int(done.min())
+    if reached:
+        part = replace(results, experiment=replace(exp, episodes=reached, eval_every=0),
+                       records=results.records[:, :, :reached], done=np.minimum(done, reached),
+                       evaluation=None)  # fmt: skip
+        return part, f"{ran}: the first {reached} episodes, which every session ran"
+    return None, f"{ran}: no session finished an episode yet"
 
 
 def heuristic_for(lab: Lab, algorithm: str, params: Params,
@@ -159,6 +192,9 @@ def run_experiment(
     paths: dict[tuple[int, int], np.ndarray] = {}
     cancel = cancel or threading.Event()
 
+    # Only the first set's sessions keep their first episode's path.
+    path_rows = first_path_poses(n_alg, exp.sessions, exp.params.max_steps)
+
     def job(a: int, g: int) -> None:
         name = exp.algorithms[a]
         p = exp.params
@@ -166,19 +202,49 @@ def run_experiment(
         q = np.full((lab.n_states, 3), p.q0)
         start_seed = derive_seed(exp.seed, g, STREAM_STARTS)
         explore_seed = derive_seed(exp.seed, g, STREAM_EXPLORE)
-        # The first episode's path is kept for the first set's sessions.
-        path = np.zeros((p.max_steps + 1, 3) if g < exp.sessions else (0, 3))
-        path_len = np.zeros(1, dtype=np.int64)
-        no_path = np.zeros((0, 3))
         if exp.engine == "fast":
-            starts, explore = seed_state(start_seed), seed_state(explore_seed)
-            run, greedy, world, rng = run_episodes, run_greedy, lab.world, seed_state
+            run, greedy, world, generator = run_episodes, run_greedy, lab.world, seed_state
         else:
-            starts, explore = SplitMix64(start_seed), SplitMix64(explore_seed)
-            run, greedy, rng = run_episodes_reference, run_greedy_reference, SplitMix64
-            world = _interpreted_engine(lab, exp.engine)
+            run, greedy = run_episodes_reference, run_greedy_reference
+            world, generator = _interpreted_engine(lab, exp.engine), SplitMix64
+        starts, explore = generator(start_seed), generator(explore_seed)
+        path_len = np.zeros(1, dtype=np.int64)
+        if cancel.is_set():
+            return
+
+        def evaluate(after: int) -> None:
+            """The greedy policy at a checkpoint: the same fixed starts every time, for
+            every algorithm of the run; Q is only read."""
+            if after in checkpoints:
+                greedy(world, q, h, p.xi, exp.eval_max_steps, exp.eval_episodes,
+                       generator(derive_seed(exp.seed, g, STREAM_EVAL)),
+                       generator(derive_seed(exp.seed, g, STREAM_EVAL_TIES)),
+                       evaluation[a, g, checkpoints.index(after)])  # fmt: skip
+
+        # The first episode alone, recording its path into a buffer of modest size; if
+        # the episode outgrew it, once more from the same start (Q at Q₀, the same
+        # seeds: learning is deterministic, so the records are the same bit for bit)
+        # into one just large enough. Memory grows with the episode, not with max_steps.
+        keep = g < exp.sessions
+        rows = min(path_rows, FIRST_PATH_ROWS) if keep else 0
+        while True:
+            path = np.zeros((rows, 3))
+            run(world, q, h, p.xi, p.alpha, p.gamma, p.epsilon, p.max_steps, 1,
+                starts, explore, records[a, g, 0:1], path, path_len)  # fmt: skip
+            needed = min(int(records[a, g, 0, STEPS]) + 1, path_rows) if keep else 0
+            if needed <= rows:
+                break
+            q[:] = p.q0
+            starts, explore, rows = generator(start_seed), generator(explore_seed), needed
+        if keep:
+            paths[(a, g)] = path if path_len[0] == rows else path[: path_len[0]].copy()
+        done[a, g] = 1
+        evaluate(1)
+        if progress is not None:
+            progress(name, g, 1)
+        no_path = np.zeros((0, 3))
         chunk = max(1, min(CHUNK, CHUNK_ACTIONS // p.max_steps))
-        first = 0
+        first = 1
         while first < exp.episodes:
             if cancel.is_set():
                 break
@@ -186,23 +252,24 @@ def run_experiment(
             upcoming = [c for c in checkpoints if c > first]
             n = min(chunk, exp.episodes - first, (upcoming[0] - first) if upcoming else chunk)
             run(world, q, h, p.xi, p.alpha, p.gamma, p.epsilon, p.max_steps, n,
-                starts, explore, records[a, g, first:first + n],
-                path if first == 0 else no_path, path_len)  # fmt: skip
-            done[a, g] = first + n
-            if first == 0 and g < exp.sessions:
-                paths[(a, g)] = path[: path_len[0]].copy()
-            if first + n in checkpoints:
-                c = checkpoints.index(first + n)
-                # The same fixed starts at every checkpoint, for every algorithm.
-                greedy(world, q, h, p.xi, exp.eval_max_steps, exp.eval_episodes,
-                       rng(derive_seed(exp.seed, g, STREAM_EVAL)),
-                       rng(derive_seed(exp.seed, g, STREAM_EVAL_TIES)), evaluation[a, g, c])
+                starts, explore, records[a, g, first:first + n], no_path,
+                path_len)  # fmt: skip
             first += n
+            done[a, g] = first
+            evaluate(first)
             if progress is not None:
                 progress(name, g, first)
 
     jobs = [(a, g) for g in range(exp.runs) for a in range(n_alg)]
-    with ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1) as pool:
+    pool = ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1)
+    try:
         for future in [pool.submit(job, a, g) for a, g in jobs]:
             future.result()
+    except BaseException:
+        # Ctrl-C, or a job that failed: the other jobs stop at their next chunk and the
+        # error goes on at once, without waiting for them.
+        cancel.set()
+        pool.shutdown(wait=False, cancel_futures=True)
+        raise
+    pool.shutdown()
     return Results(exp, records, done, paths, sets, evaluation)

@@ -6,12 +6,13 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field, fields
 
+from . import limits
+from .limits import MAX_RECORD_BYTES
+
 ALGORITHMS = {"q": "Q-learning", "haql": "HAQL (ad hoc)", "hfdaql": "HfDAQL"}
 ENGINES = ("fast", "reference", "physics")
 # Columns of the per-episode record.
 RECORD_FIELDS = ("steps", "return", "backoffs", "robot_seconds", "truncated")
-# The per-episode records of one run are held in memory: at most this many bytes.
-MAX_RECORD_BYTES = 1 << 30
 
 # The open choices (SPEC §5): what the paper leaves open, each an option of Params.
 # "east or south-east" for HAQL's ad hoc heuristic, as heading bins (k·22.5°):
@@ -75,8 +76,9 @@ class Params:
                 raise ValueError(f"{name} = {v} must be a finite number ≥ 0")
         if not 0 <= self.radius <= 100:
             raise ValueError(f"radius = {self.radius} must be between 0 and 100 cells")
-        if not 1 <= self.max_steps <= 100_000_000:
-            raise ValueError(f"max_steps = {self.max_steps} must be between 1 and 100,000,000")
+        if not 1 <= self.max_steps <= limits.MAX_STEPS:
+            raise ValueError(f"max_steps = {self.max_steps} must be between 1 and "
+                             f"{limits.MAX_STEPS:,}")  # fmt: skip
         if not abs(self.q0) <= 1e6:
             raise ValueError(f"q0 = {self.q0} must be a number between -1e6 and 1e6")
         for name, choices in (("adhoc_reading", ADHOC_READINGS), ("spread_rule", SPREAD_RULES),
@@ -149,23 +151,35 @@ class Experiment:
             raise ValueError("an algorithm is named twice")
         if self.engine not in ENGINES:
             raise ValueError(f"unknown engine {self.engine!r} (choose from {', '.join(ENGINES)})")
-        for name, lo, hi in (("episodes", 1, 1_000_000), ("sessions", 1, 10_000),
-                             ("demos", 0, 10_000), ("demo_sets", 1, 1_000),
+        for name, lo, hi in (("episodes", 1, limits.MAX_EPISODES),
+                             ("sessions", 1, limits.MAX_SESSIONS),
+                             ("demos", 0, limits.MAX_DEMONSTRATIONS),
+                             ("demo_sets", 1, limits.MAX_SESSIONS),
                              ("eval_every", 0, self.episodes), ("eval_episodes", 1, 10_000),
-                             ("eval_max_steps", 1, 100_000_000)):  # fmt: skip
+                             ("eval_max_steps", 1, limits.MAX_STEPS)):  # fmt: skip
             v = getattr(self, name)
             if not lo <= v <= hi:
                 raise ValueError(f"{name} = {v} must be between {lo:,} and {hi:,}")
-        if not 0 <= self.seed < 2**63:
+        if not 0 <= self.seed <= limits.MAX_SEED:
             raise ValueError(f"seed = {self.seed} must be between 0 and 2**63 - 1")
+        if self.runs > limits.MAX_SESSIONS:
+            raise ValueError(f"{self.demo_sets:,} demonstration sets × {self.sessions:,} "
+                             f"sessions are more than {limits.MAX_SESSIONS:,} sessions")
+        if self.demos * self.demo_sets > limits.MAX_DEMONSTRATIONS:
+            raise ValueError(f"{self.demo_sets:,} sets of {self.demos:,} demonstrations are "
+                             f"more than {limits.MAX_DEMONSTRATIONS:,}")
         if self.target_coverage is not None and not 0.0 < self.target_coverage <= 1.0:
             raise ValueError(f"target_coverage = {self.target_coverage} must lie in (0, 1]")
         if not 0.0 <= self.coverage_tolerance <= 1.0:
             raise ValueError(f"coverage_tolerance = {self.coverage_tolerance} must lie in [0, 1]")
-        size = len(self.algorithms) * self.runs * self.episodes * len(RECORD_FIELDS) * 8
-        size += (len(self.algorithms) * self.runs * len(self.checkpoints) * self.eval_episodes
-                 * len(RECORD_FIELDS) * 8)  # fmt: skip
-        if size > MAX_RECORD_BYTES:
-            raise ValueError(f"{len(self.algorithms)} × {self.runs:,} × {self.episodes:,} "
-                             f"episodes are too many ({size / 2**30:.1f} GiB of records)")
+        # The records are held in memory and saved as one array (and the greedy
+        # evaluation's as another): both have a limit.
+        per_run = len(self.algorithms) * self.runs * len(RECORD_FIELDS) * 8
+        for what, size in (("episodes", per_run * self.episodes),
+                           ("greedy evaluation episodes",
+                            per_run * len(self.checkpoints) * self.eval_episodes)):  # fmt: skip
+            if size > MAX_RECORD_BYTES:
+                raise ValueError(f"{len(self.algorithms)} × {self.runs:,} sessions' {what} are "
+                                 f"too many ({size / 2**20:,.0f} MiB of records, at most "
+                                 f"{MAX_RECORD_BYTES // 2**20} MiB)")  # fmt: skip
         self.params.check()

@@ -52,8 +52,10 @@ def test_train_prints_the_summary_and_writes_tidy_csv(capsys, tmp_path):
     (["train", "--eval-csv", "e.csv"], "--eval-csv needs --eval-every"),
     (["train", "--demos", "1", "--target-coverage", "0.99", "--coverage-tolerance", "0"],
      "of the first 2,000 teacher sets of 1 demonstrations cover 99%"),
-    (["reproduce", "--demo-sets", "1"], "--demo-sets 1 must be between 2"),
-    (["study", "--sets", "1"], "--sets 1 must be between 2"),
+    (["reproduce", "--demo-sets", "1"], "1 is not between 2 and 1,000"),
+    (["reproduce", "--study-sets", "1"], "--study-sets 1 is too few"),
+    (["reproduce", "--markdown", "/no/such/dir/r.md"], "/no/such/dir"),
+    (["study", "--sets", "1"], "1 is not between 2 and 1,000"),
 ])  # fmt: skip
 def test_mistakes_are_one_line_and_exit_2(capsys, argv, words):
     code, out, err = run(capsys, *argv)

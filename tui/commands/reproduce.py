@@ -7,7 +7,7 @@ import argparse
 
 from hfdlab.core.params import ALGORITHMS, Experiment
 
-from . import UsageError, add_map, console, options
+from . import UsageError, add_map, console, options, seed, whole
 
 PAPER_SETS = 20  # core.reproduce.PAPER_SETS, without importing scipy
 
@@ -25,18 +25,18 @@ def add(commands) -> None:
         "differ from the paper and why.",
     )  # fmt: skip
     add_map(command)
-    command.add_argument("--demo-sets", type=int, default=PAPER_SETS, metavar="N",
+    command.add_argument("--demo-sets", type=whole(2, 1000), default=PAPER_SETS, metavar="N",
                          help=f"demonstration sets (default {PAPER_SETS})")
-    command.add_argument("--sessions", type=int, default=exp.sessions,
+    command.add_argument("--sessions", type=whole(2, 1000), default=exp.sessions,
                          help="sessions per set (default 10)")
-    command.add_argument("--episodes", type=int, default=exp.episodes)
-    command.add_argument("--seed", type=int, default=exp.seed)
-    command.add_argument("--choice-sets", type=int, default=5, metavar="N",
+    command.add_argument("--episodes", type=whole(1, 100_000), default=exp.episodes)
+    command.add_argument("--seed", type=seed, default=exp.seed)
+    command.add_argument("--choice-sets", type=whole(0, 1000), default=5, metavar="N",
                          help="sets on which each open choice is measured (default 5; 0: "
                          "skip)")
-    command.add_argument("--study-sets", type=int, default=20, metavar="N",
+    command.add_argument("--study-sets", type=whole(0, 1000), default=20, metavar="N",
                          help="sets per number of demonstrations in the study (default 20; "
-                         "0: skip)")
+                         "0: skip; 1 is too few)")
     command.add_argument("--test", choices=options.TESTS, default="paired",
                          help="the per-episode test (default paired; Fig. 4's claim always "
                          "uses the paper's Student's t)")
@@ -53,23 +53,25 @@ def run(args: argparse.Namespace) -> int:
 
     from hfdlab.core.demo_sets import NoSetError, describe_sets
     from hfdlab.core.reproduce import reproduce, to_markdown
+    from hfdlab.core.results import TargetError, check_target
     from hfdlab.sim.lab import Lab
 
-    if not 2 <= args.demo_sets <= 1000:
-        raise UsageError(f"hfdlab reproduce: --demo-sets {args.demo_sets} must be between 2 "
-                         "and 1,000")  # fmt: skip
-    for flag, value in (("--choice-sets", args.choice_sets), ("--study-sets", args.study_sets)):
-        if not 0 <= value <= args.demo_sets * 50:
-            raise UsageError(f"hfdlab reproduce: {flag} {value} is out of range")
+    from ..safe_text import safe_text
+
+    if args.study_sets == 1:
+        raise UsageError("hfdlab reproduce: --study-sets 1 is too few to correlate (0 skips "
+                         "the study)")  # fmt: skip
     exp = Experiment(episodes=args.episodes, sessions=args.sessions, seed=args.seed,
                      demo_sets=args.demo_sets)  # fmt: skip
     try:
         exp.check()
     except ValueError as exc:
         raise UsageError(f"hfdlab reproduce: {exc}") from None
-    if args.markdown and not Path(args.markdown).parent.is_dir():
-        raise UsageError(f"hfdlab reproduce: --markdown {args.markdown}: no such folder "
-                         f"{Path(args.markdown).parent}")  # fmt: skip
+    if args.markdown is not None:
+        try:
+            check_target(args.markdown)
+        except TargetError as exc:
+            raise UsageError(f"hfdlab reproduce: --markdown {exc}") from None
     lab = Lab.load(args.map)
     try:
         if args.quiet:
@@ -115,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
         try:
             atomic_write(Path(args.markdown), lambda f: f.write(data))
         except OSError as exc:
-            raise UsageError(f"hfdlab reproduce: --markdown {args.markdown}: "
-                             f"{exc.strerror}") from None  # fmt: skip
-        console.print(f"wrote {args.markdown}", markup=False, highlight=False)
+            raise UsageError(f"hfdlab reproduce: --markdown {args.markdown}: cannot write "
+                             f"({exc.strerror or exc})") from None  # fmt: skip
+        console.print(safe_text(f"wrote {args.markdown}"))
     return 0

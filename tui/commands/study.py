@@ -6,7 +6,7 @@ import argparse
 
 from rich.text import Text
 
-from . import UsageError, add_map, console
+from . import add_map, console, seed, whole
 
 
 def add(commands) -> None:
@@ -19,14 +19,15 @@ def add(commands) -> None:
         "on the paper's 'quality matters more than quantity'.",
     )  # fmt: skip
     add_map(study)
-    study.add_argument("--max-demos", type=int, default=10)
-    study.add_argument("--sets", "--teacher-seeds", dest="sets", type=int, default=20,
+    study.add_argument("--max-demos", type=whole(2, 100), default=10)
+    study.add_argument("--sets", "--teacher-seeds", dest="sets", type=whole(2, 1000), default=20,
                        help="independent demonstration sets per number of demonstrations "
                        "(default 20)")
-    study.add_argument("--sessions", type=int, default=5, help="sessions per set (default 5)")
-    study.add_argument("--episodes", type=int, default=10,
+    study.add_argument("--sessions", type=whole(1, 1000), default=5,
+                       help="sessions per set (default 5)")
+    study.add_argument("--episodes", type=whole(1, 10_000), default=10,
                        help="the early episodes measured (default 10)")
-    study.add_argument("--seed", type=int, default=0)
+    study.add_argument("--seed", type=seed, default=0)
     study.set_defaults(run=run)
 
 
@@ -38,14 +39,6 @@ def run(args: argparse.Namespace) -> int:
     from hfdlab.core.study import demonstration_study
     from hfdlab.sim.lab import Lab
 
-    for flag, value, lo, hi in (("--max-demos", args.max_demos, 2, 100),
-                                ("--sets", args.sets, 2, 1000),
-                                ("--sessions", args.sessions, 1, 1000),
-                                ("--episodes", args.episodes, 1, 10_000)):  # fmt: skip
-        if not lo <= value <= hi:
-            raise UsageError(f"hfdlab study: {flag} {value} must be between {lo} and {hi:,}")
-    if not 0 <= args.seed < 2**63:
-        raise UsageError(f"hfdlab study: --seed {args.seed} must be between 0 and 2**63 - 1")
     lab = Lab.load(args.map)
     start = time.perf_counter()
     with console.status("demonstrating and training..."):

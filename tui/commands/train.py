@@ -24,7 +24,7 @@ def add(commands) -> None:
     train.add_argument("--episodes", type=int, default=exp.episodes)
     train.add_argument("--sessions", type=int, default=exp.sessions,
                        help="training sessions (per demonstration set)")
-    train.add_argument("--seed", type=int, default=exp.seed)
+    train.add_argument("--seed", type=int, default=exp.seed)  # checked by Experiment.check
     options.add_params(train)
     options.add_demonstrations(train)
     options.add_evaluation(train)
@@ -39,21 +39,36 @@ def add(commands) -> None:
     train.set_defaults(run=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
+def check_outputs(args: argparse.Namespace) -> None:
+    """Every output file, before any training: each one a file hfdlab can write (see
+    :func:`hfdlab.core.results.check_target`), and no two the same file."""
+    from hfdlab.core.results import TargetError, check_target, same_target
 
+    outputs = [(flag, target) for flag, target in (("--csv", args.csv),
+                                                   ("--eval-csv", args.eval_csv),
+                                                   ("--save", args.save)) if target is not None]
+    for flag, target in outputs:
+        try:
+            check_target(target)
+        except TargetError as exc:
+            raise UsageError(f"hfdlab train: {flag} {exc}") from None
+    for n, (flag, target) in enumerate(outputs):
+        for other, second in outputs[n + 1:]:
+            if same_target(target, second):
+                raise UsageError(f"hfdlab train: {flag} and {other} name the same file "
+                                 f"({second}): one would replace the other")  # fmt: skip
+
+
+def run(args: argparse.Namespace) -> int:
     from hfdlab.sim.lab import Lab
 
+    from ..safe_text import safe_text
     from ..train_view import print_results, run_with_progress
 
     exp = options.experiment_from(args, "train")
-    if args.eval_csv and not exp.checkpoints:
+    if args.eval_csv is not None and not exp.checkpoints:
         raise UsageError("hfdlab train: --eval-csv needs --eval-every N")
-    for flag, target in (("--csv", args.csv), ("--eval-csv", args.eval_csv),
-                         ("--save", args.save)):  # fmt: skip
-        if target and not Path(target).parent.is_dir():
-            raise UsageError(f"hfdlab train: {flag} {target}: no such folder "
-                             f"{Path(target).parent}")  # fmt: skip
+    check_outputs(args)
     lab = Lab.load(args.map)
     sets = options.demonstration_sets(args, lab, exp, "train")
     results = run_with_progress(console, lab, exp, quiet=args.quiet, sets=sets)
@@ -63,19 +78,23 @@ def run(args: argparse.Namespace) -> int:
 
     for flag, target, evaluation in (("--csv", args.csv, False),
                                      ("--eval-csv", args.eval_csv, True)):  # fmt: skip
-        if not target:
+        if target is None:
             continue
         try:
             write_csv(results, target, evaluation)
         except OSError as exc:
-            raise UsageError(f"hfdlab train: {flag} {target}: {exc.strerror}") from None
-        console.print(f"wrote {target}", markup=False, highlight=False)
-    if args.save:
-        from hfdlab.saves.session import Session, save_session
+            raise UsageError(f"hfdlab train: {flag} {target}: cannot write "
+                             f"({exc.strerror or exc})") from None  # fmt: skip
+        console.print(safe_text(f"wrote {target}"))
+    if args.save is not None:
+        from hfdlab.saves.session import Session, UnsavableSession, save_session
 
         try:
             save_session(args.save, Session.from_results(lab, results))
+        except UnsavableSession as exc:
+            raise UsageError(f"hfdlab train: --save {exc}") from None
         except OSError as exc:
-            raise UsageError(f"hfdlab train: --save {args.save}: {exc.strerror}") from None
-        console.print(f"saved the session to {args.save}", markup=False, highlight=False)
+            raise UsageError(f"hfdlab train: --save {args.save}: cannot write "
+                             f"({exc.strerror or exc})") from None  # fmt: skip
+        console.print(safe_text(f"saved the session to {args.save}"))
     return 0
