@@ -100,6 +100,17 @@ class Map:
         return "\n".join(lines) + "\n"
 
 
+def same_room(a: Map, b: Map) -> bool:
+    """Whether two maps are the same room for the robot: size, grid, goal and obstacle
+    rectangles (names and kinds aside), so that a state means the same in both."""
+
+    def shape(m: Map) -> tuple:
+        rects = tuple((r.x0, r.x1, r.y0, r.y1) for r in m.obstacles)
+        return m.width, m.height, m.cell, (m.goal.x0, m.goal.x1, m.goal.y0, m.goal.y1), rects
+
+    return shape(a) == shape(b)
+
+
 def _toml_str(text: str) -> str:
     # A JSON string is a TOML basic string, once DEL is escaped too.
     return json.dumps(text, ensure_ascii=False).replace("\x7f", "\\u007f")

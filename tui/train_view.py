@@ -11,6 +11,7 @@ from rich.table import Table
 from rich.text import Text
 
 from hfdlab.core import stats
+from hfdlab.core.demonstrations import Demonstration
 from hfdlab.core.experiment import Experiment, Results, run_experiment
 from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
@@ -18,9 +19,11 @@ from hfdlab.sim.lab import Lab
 from .figures import learning_curves, t_statistics
 
 
-def run_with_progress(console: Console, lab: Lab, exp: Experiment, quiet: bool = False) -> Results:
+def run_with_progress(console: Console, lab: Lab, exp: Experiment, quiet: bool = False,
+                      demonstrations: list[Demonstration] | None = None) -> Results:  # fmt: skip
+    """`demonstrations` for HfDAQL (None: the scripted teacher's, as run_experiment draws)."""
     if quiet:
-        return run_experiment(lab, exp)
+        return run_experiment(lab, exp, demonstrations)
     columns = (TextColumn("{task.description:<14}"), BarColumn(), MofNCompleteColumn(),
                TextColumn("episodes"), TimeElapsedColumn())  # fmt: skip
     with Progress(*columns, console=console, transient=False) as bars:
@@ -34,7 +37,7 @@ def run_with_progress(console: Console, lab: Lab, exp: Experiment, quiet: bool =
             bars.update(tasks[algorithm], completed=total)
 
         start = time.perf_counter()
-        results = run_experiment(lab, exp, progress=progress)
+        results = run_experiment(lab, exp, demonstrations, progress=progress)
     console.print(f"[dim]{exp.sessions} sessions × {exp.episodes} episodes in "
                   f"{time.perf_counter() - start:.1f} s on the {exp.engine} engine[/]")
     return results

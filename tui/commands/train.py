@@ -23,6 +23,9 @@ def add(commands) -> None:
     train.add_argument("--sessions", type=int, default=exp.sessions)
     train.add_argument("--demos", type=int, default=exp.demos,
                        help="scripted teacher demonstrations for HfDAQL")
+    train.add_argument("--demos-from", metavar="SOURCE",
+                       help="HfDAQL's demonstrations from a saved session FILE.hfd or a "
+                       "Minari dataset minari:DATASET_ID (instead of the teacher's)")
     train.add_argument("--seed", type=int, default=exp.seed)
     for name, help_text in (("tau", "similarity factor τ of the spreading"),
                             ("eta", "heuristic η of a demonstrated pair"),
@@ -45,6 +48,8 @@ def add(commands) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from rich.text import Text
+
     from hfdlab.sim.lab import Lab
 
     from ..train_view import print_results, run_with_progress
@@ -66,7 +71,22 @@ def run(args: argparse.Namespace) -> int:
             raise UsageError(f"hfdlab train: {flag} {target}: no such folder "
                              f"{Path(target).parent}")  # fmt: skip
     lab = Lab.load(args.map)
-    results = run_with_progress(console, lab, exp, quiet=args.quiet)
+    demonstrations = None
+    if args.demos_from:
+        from hfdlab.saves.container import SessionError
+        from hfdlab.saves.minari import DatasetError
+        from hfdlab.saves.sources import demonstrations_from
+
+        try:
+            demonstrations = demonstrations_from(args.demos_from, lab)
+        except (SessionError, DatasetError) as exc:
+            raise UsageError(f"hfdlab train: --demos-from {exc}") from None
+        if not args.quiet:
+            kinds = ", ".join(sorted({d.source for d in demonstrations}))
+            console.print(Text(f"HfDAQL's demonstrations: {len(demonstrations)} ({kinds}) from "
+                               f"{args.demos_from}"))  # fmt: skip
+    results = run_with_progress(console, lab, exp, quiet=args.quiet,
+                                demonstrations=demonstrations)  # fmt: skip
     print_results(console, lab, results, plots=not args.no_plots)
     if args.csv:
         from hfdlab.core.results import write_csv

@@ -1,0 +1,30 @@
+"""Where HfDAQL's demonstrations can come from, named by one string: a saved session
+(``FILE.hfd``) or a Minari dataset (``minari:DATASET_ID``, under Minari's root)."""
+
+from __future__ import annotations
+
+from hfdlab.core.demonstrations import Demonstration
+from hfdlab.sim.lab import Lab
+from hfdlab.sim.maps import same_room
+
+from .container import SessionError
+
+MINARI = "minari:"
+
+
+def demonstrations_from(spec: str, lab: Lab) -> list[Demonstration]:
+    """The demonstrations that `spec` names, checked against `lab`'s map. A session file
+    that cannot be used raises SessionError, a dataset DatasetError (one line each)."""
+    if spec.startswith(MINARI):
+        from .minari import load_dataset_demonstrations
+
+        return load_dataset_demonstrations(spec[len(MINARI):], lab)
+    from .session import load_session
+
+    session = load_session(spec)
+    if not same_room(session.lab.map, lab.map):
+        raise SessionError(f"{spec}: recorded on another map ({session.lab.map.name}), not on "
+                           f"this lab's ({lab.map.name}); give that map with --map")  # fmt: skip
+    if not session.demonstrations:
+        raise SessionError(f"{spec}: holds no demonstrations")
+    return session.demonstrations

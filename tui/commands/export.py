@@ -1,0 +1,68 @@
+"""``hfdlab export FILE.hfd --minari DATASET_ID``: a session's demonstrations as a Minari
+dataset of ``hfdlab/FEILab-v0`` episodes, in a local folder (no hub)."""
+
+from __future__ import annotations
+
+import argparse
+
+from . import UsageError, console
+
+SOURCES = ("all", "keyboard", "teacher")
+
+
+def add(commands) -> None:
+    export = commands.add_parser(
+        "export", help="write a session's demonstrations as a Minari dataset",
+        description="Write the demonstrations of a saved session (recorded at the keyboard "
+        "and/or the scripted teacher's) as a Minari dataset of hfdlab/FEILab-v0 episodes, "
+        "in Minari's local root ($MINARI_DATASETS_PATH or ~/.minari/datasets) or --path DIR. "
+        "Nothing is uploaded.",
+    )  # fmt: skip
+    export.add_argument("file", metavar="FILE.hfd")
+    export.add_argument("--minari", metavar="DATASET_ID", required=True,
+                        help="the dataset's id, NAMESPACE/NAME-vN (e.g. hfdlab/teacher-v0)")
+    export.add_argument("--path", metavar="DIR",
+                        help="Minari's root folder for this dataset (sets MINARI_DATASETS_PATH)")
+    export.add_argument("--source", choices=SOURCES, default="all",
+                        help="which demonstrations: all (default), the keyboard's or the "
+                        "teacher's")  # fmt: skip
+    export.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from rich.text import Text
+
+    from hfdlab.saves.minari import DatasetError, check_id, export_dataset
+    from hfdlab.saves.session import app_version, load_session
+
+    try:
+        check_id(args.minari)
+    except DatasetError as exc:
+        raise UsageError(f"hfdlab export: --minari {exc}") from None
+    if args.path is not None:
+        root = Path(args.path).expanduser()
+        if root.exists() and not root.is_dir():
+            raise UsageError(f"hfdlab export: --path {args.path}: not a folder")
+        if not root.exists() and not root.parent.is_dir():
+            raise UsageError(f"hfdlab export: --path {args.path}: no such folder {root.parent}")
+    session = load_session(args.file)
+    demos = [d for d in session.demonstrations
+             if args.source == "all" or d.source == args.source]  # fmt: skip
+    if not demos:
+        which = "" if args.source == "all" else f"{args.source} "
+        raise UsageError(f"hfdlab export: {args.file} holds no {which}demonstrations")
+    try:
+        path = export_dataset(session.lab, demos, args.minari, root=args.path,
+                              seed=session.experiment.seed, origin=Path(args.file).name,
+                              app_version=app_version())  # fmt: skip
+    except DatasetError as exc:
+        raise UsageError(f"hfdlab export: {exc}") from None
+    except OSError as exc:
+        raise UsageError(f"hfdlab export: {args.minari}: cannot write ({exc.strerror or exc})"
+                         ) from None  # fmt: skip
+    steps = sum(len(d) for d in demos)
+    console.print(Text(f"wrote {len(demos)} demonstrations ({steps:,} steps) as the Minari "
+                       f"dataset {args.minari} in {path}"))  # fmt: skip
+    return 0
