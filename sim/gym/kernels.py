@@ -57,24 +57,41 @@ def sonar_table() -> np.ndarray:
     return table
 
 
+def rects_by_distance(world: FastWorld) -> tuple[np.ndarray, np.ndarray]:
+    """Per cell, every rectangle nearest first, and its distance from the cell: a sonar
+    ray can stop looking once the rest lie farther than what it has seen."""
+    r = world.rects[None, :, :]
+    cells = np.arange(world.nx * world.ny)
+    lo_x = (cells % world.nx * world.cell)[:, None]
+    lo_y = (cells // world.nx * world.cell)[:, None]
+    gx = np.maximum(0.0, np.maximum(r[..., 0] - (lo_x + world.cell), lo_x - r[..., 1]))
+    gy = np.maximum(0.0, np.maximum(r[..., 2] - (lo_y + world.cell), lo_y - r[..., 3]))
+    gap = np.hypot(gx, gy)  # (cells, rects)
+    order = np.argsort(gap, axis=1, kind="stable").astype(np.int64)
+    return order, np.take_along_axis(gap, order, axis=1)
+
+
 def pack(world: FastWorld, sonars: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The world and the sonar table as one float64 and one int64 array."""
+    """The world, the sonar table and rects_by_distance as one float64 and one int64
+    array."""
+    order, gaps = rects_by_distance(world)
     floats = np.concatenate([
         [world.cell], world.rects.ravel(), world.near_gap, world.dirs.ravel(),
-        world.sensors.ravel(), sonars.ravel(),
+        world.sensors.ravel(), sonars.ravel(), gaps.ravel(),
     ]).astype(np.float64)  # fmt: skip
     header = [len(world.rects), world.nx * world.ny, len(world.near_items),
               len(world.start_cells), world.nx, world.ny]  # fmt: skip
     ints = np.concatenate([
         header, world.near_start, world.near_items, world.start_cells,
-        world.goal.astype(np.int64),
+        world.goal.astype(np.int64), order.ravel(),
     ]).astype(np.int64)  # fmt: skip
     return floats, ints
 
 
 @njit(cache=True, nogil=True, inline="always")
 def unpack(floats, ints):
-    """The (world, sonar table) that :func:`pack` packed, as views of its arrays."""
+    """The world and the sonar tables (sonars, order, gaps) that :func:`pack` packed,
+    as views of its arrays."""
     n_rects = ints[0]
     n_cells = ints[1]
     n_items = ints[2]
@@ -89,6 +106,8 @@ def unpack(floats, ints):
     sensors = floats[a:a + HEADINGS * 8 * 5].reshape((HEADINGS, 8, 5))
     a += HEADINGS * 8 * 5
     sonars = floats[a:a + HEADINGS * N_SONARS * 4].reshape((HEADINGS, N_SONARS, 4))
+    a += HEADINGS * N_SONARS * 4
+    gaps = floats[a:a + n_cells * n_rects].reshape((n_cells, n_rects))
     b = _HEADER
     near_start = ints[b:b + n_cells + 1]
     b += n_cells + 1
@@ -97,9 +116,11 @@ def unpack(floats, ints):
     start_cells = ints[b:b + n_starts]
     b += n_starts
     goal = ints[b:b + n_cells]
+    b += n_cells
+    order = ints[b:b + n_cells * n_rects].reshape((n_cells, n_rects))
     world = FastWorld(rects, near_start, near_items, near_gap, goal, start_cells, dirs,
                       sensors, floats[0], ints[4], ints[5])  # fmt: skip
-    return world, sonars
+    return world, (sonars, order, gaps)
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -123,18 +144,29 @@ def _ray_cast(ox, oy, dx, dy, x0, x1, y0, y1):
     return best
 
 
+# How far a sonar sits from the robot's centre, at most (a reading starts there).
+SONAR_OFFSET = float(np.hypot(robot.SONARS[:, 0], robot.SONARS[:, 1]).max()) + 1e-9
+
+
 @njit(cache=True, nogil=True, inline="always")
-def readings(world, sonars, x, y, k, out):
+def readings(world, tables, x, y, k, out):
     """The 16 sonar readings at (x, y, bin k) into out[0:16]: metres to the first
-    wall or obstacle along each ray, at most the sonar range."""
+    wall or obstacle along each ray, at most the sonar range. Rectangles are met
+    nearest first; once the next lies farther from the robot's cell than a ray's
+    reading plus the sonar's offset, none beyond can shorten it."""
+    sonars, order, gaps = tables
     rects = world.rects
+    c = engine.cell_of(world, x, y)
     for n in range(N_SONARS):
         ox = x + sonars[k, n, 0]
         oy = y + sonars[k, n, 1]
         dx = sonars[k, n, 2]
         dy = sonars[k, n, 3]
         best = robot.SONAR_RANGE
-        for r in range(rects.shape[0]):
+        for m in range(order.shape[1]):
+            if gaps[c, m] - SONAR_OFFSET > best:
+                break
+            r = order[c, m]
             d = _ray_cast(ox, oy, dx, dy, rects[r, 0], rects[r, 1], rects[r, 2], rects[r, 3])
             if d < best:
                 best = d
@@ -142,7 +174,7 @@ def readings(world, sonars, x, y, k, out):
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _outcome(world, sonars, x, y, k, reward, backed, seconds, terminal, with_sonar, buf):
+def _outcome(world, tables, x, y, k, reward, backed, seconds, terminal, with_sonar, buf):
     buf[X] = x
     buf[Y] = y
     buf[THETA] = k * BIN
@@ -154,7 +186,7 @@ def _outcome(world, sonars, x, y, k, reward, backed, seconds, terminal, with_son
     s = engine.state_index(world, x, y, k)
     buf[STATE] = s
     if with_sonar:
-        readings(world, sonars, x, y, k, buf[OUTCOME:])
+        readings(world, tables, x, y, k, buf[OUTCOME:])
     return s
 
 
@@ -162,32 +194,32 @@ def _outcome(world, sonars, x, y, k, reward, backed, seconds, terminal, with_son
 def reset_one(floats, ints, rng, with_sonar, buf):
     """A start pose drawn from `rng` (engine.random_start: the learning loop's draws)
     into buf; returns its state."""
-    world, sonars = unpack(floats, ints)
+    world, tables = unpack(floats, ints)
     x, y, k = engine.random_start(world, rng)
-    return _outcome(world, sonars, x, y, k, 0.0, False, 0.0, False, with_sonar, buf)
+    return _outcome(world, tables, x, y, k, 0.0, False, 0.0, False, with_sonar, buf)
 
 
 @hot_loop
 def step_one(floats, ints, action, with_sonar, buf):
     """One action from the pose in buf, its outcome written back; returns the state."""
-    world, sonars = unpack(floats, ints)
+    world, tables = unpack(floats, ints)
     x, y, k, reward, backed, seconds, terminal = engine.step(
         world, buf[X], buf[Y], int(buf[K]), action
     )
-    return _outcome(world, sonars, x, y, k, reward, backed, seconds, terminal, with_sonar, buf)
+    return _outcome(world, tables, x, y, k, reward, backed, seconds, terminal, with_sonar, buf)
 
 
 @hot_loop
 def readings_at(floats, ints, x, y, k, out):
     """The 16 sonar readings at a pose (for a pose that another engine produced)."""
-    world, sonars = unpack(floats, ints)
-    readings(world, sonars, x, y, k, out)
+    world, tables = unpack(floats, ints)
+    readings(world, tables, x, y, k, out)
 
 
 @hot_loop
 def reset_many(floats, ints, rngs, with_sonar, poses, steps, obs, readings_out):
     """Draw a start pose for every robot i from its own stream rngs[i]."""
-    world, sonars = unpack(floats, ints)
+    world, tables = unpack(floats, ints)
     for i in range(rngs.shape[0]):
         x, y, k = engine.random_start(world, rngs[i:i + 1])
         poses[i, 0] = x
@@ -196,7 +228,7 @@ def reset_many(floats, ints, rngs, with_sonar, poses, steps, obs, readings_out):
         steps[i] = 0
         obs[i] = engine.state_index(world, x, y, k)
         if with_sonar:
-            readings(world, sonars, x, y, k, readings_out[i])
+            readings(world, tables, x, y, k, readings_out[i])
 
 
 @hot_loop
@@ -217,7 +249,7 @@ def step_many(
     for i in range(actions.shape[0]):
         if actions[i] < 0 or actions[i] >= engine.N_ACTIONS:
             return i
-    world, sonars = unpack(floats, ints)
+    world, tables = unpack(floats, ints)
     for i in range(rngs.shape[0]):
         if pending[i]:
             pending[i] = False
@@ -246,7 +278,7 @@ def step_many(
             final[i, 4] = dt
             final_obs[i] = engine.state_index(world, x, y, k)
             if with_sonar:
-                readings(world, sonars, x, y, k, final_readings[i])
+                readings(world, tables, x, y, k, final_readings[i])
             x, y, k = engine.random_start(world, rngs[i:i + 1])
             steps[i] = 0
             backed = False
@@ -260,5 +292,5 @@ def step_many(
         seconds[i] = dt
         obs[i] = engine.state_index(world, x, y, k)
         if with_sonar:
-            readings(world, sonars, x, y, k, readings_out[i])
+            readings(world, tables, x, y, k, readings_out[i])
     return -1
