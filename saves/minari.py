@@ -256,6 +256,19 @@ def _dataset_map(meta: dict, spec: dict, fail: str):
         raise DatasetError(str(exc)) from None
 
 
+def dataset_lab(dataset_id: str, *, root: str | Path | None = None) -> Lab:
+    """The lab of the map a dataset of FEILab-v0 was recorded on."""
+    fail = f"minari:{dataset_id}"
+    check_id(dataset_id)
+    with minari_root(root):
+        meta = _metadata(dataset_id, dataset_path(dataset_id))
+        room = _dataset_map(meta, _env_spec(meta, fail), fail)
+    try:
+        return Lab.from_map(room)
+    except MapError as exc:
+        raise DatasetError(str(exc)) from None
+
+
 def load_dataset_demonstrations(dataset_id: str, lab: Lab, *,
                                 root: str | Path | None = None) -> list[Demonstration]:  # fmt: skip
     """The episodes of a Minari dataset of FEILab-v0 on `lab`'s map, as demonstrations.

@@ -3,11 +3,17 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 from hfdlab.core.demonstrations import Demonstration
+from hfdlab.core.params import Experiment
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.maps import same_room
 
 from .container import SessionError
+
+if TYPE_CHECKING:
+    from .session import Session
 
 MINARI = "minari:"
 
@@ -28,3 +34,18 @@ def demonstrations_from(spec: str, lab: Lab) -> list[Demonstration]:
     if not session.demonstrations:
         raise SessionError(f"{spec}: holds no demonstrations")
     return session.demonstrations
+
+
+def session_from(spec: str, experiment: Experiment) -> Session:
+    """What the app opens: a session file as it was saved, or a Minari dataset as a
+    session of its own map whose demonstrations are its episodes, with `experiment`
+    (the app's protocol, seed and parameters) and no results."""
+    from .session import Session, load_session
+
+    if not spec.startswith(MINARI):
+        return load_session(spec)
+    from .minari import dataset_lab, load_dataset_demonstrations
+
+    dataset_id = spec[len(MINARI):]
+    lab = dataset_lab(dataset_id)
+    return Session(lab, experiment, load_dataset_demonstrations(dataset_id, lab))

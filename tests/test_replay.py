@@ -376,3 +376,52 @@ def test_a_session_file_given_alone_means_replay():
                                                                    "a/b.hfd"]  # fmt: skip
     assert _session_file_as_command(["info", "s.hfd"]) == ["info", "s.hfd"]
     assert _session_file_as_command(["--map", "x.hfd"]) == ["--map", "x.hfd"]
+
+
+def test_ctrl_o_takes_a_minari_dataset_as_the_labs_demonstrations(lab, tmp_path, monkeypatch):
+    from hfdlab.core.demonstrations import teacher_demonstration
+    from hfdlab.saves.minari import export_dataset
+
+    from .conftest import ROOM, make_lab
+
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "datasets"))
+    teacher = teacher_demonstrations(lab, 3, 11)
+    export_dataset(lab, teacher, "class/lab-v0")
+    room = make_lab(ROOM)
+    export_dataset(room, [teacher_demonstration(room, 4)], "class/room-v0")
+
+    async def scenario():
+        app = HfdLabApp(lab=lab, start=start_pose(lab), seed=5, speed=32.0)
+        async with app.run_test(size=(120, 40)) as pilot:
+            await settle(pilot)
+            params = app.model.params
+            await pilot.press("ctrl+o")
+            await answer(pilot, "minari:class/lab-v0")
+            screen = await replaying(pilot)
+            assert [t.kind for t in screen.tracks] == ["demonstration"] * 3
+            assert same_demonstrations([r.demonstration for r in app.model.demonstrations],
+                                       teacher)  # fmt: skip
+            assert app.model.params == params and app.model.seed == 5 and app.model.path is None
+            await pilot.press("escape")
+            await settle(pilot)
+            # A dataset of another map brings that map, as a session file does.
+            await pilot.press("ctrl+o")
+            await answer(pilot, "minari:class/room-v0")
+            await replaying(pilot)
+            assert app.model.lab.map.name == "test room" and len(app.model.demonstrations) == 1
+            await pilot.press("escape")
+            await settle(pilot)
+            demos = app.model.demonstrations
+            await pilot.press("ctrl+o")
+            await answer(pilot, "minari:class/[bold]none-v0")
+            await settle(pilot)
+            (note,) = [n for n in app._notifications if "none-v0" in n.message]
+            assert "is not a Minari dataset id" in note.message and "[bold]" in note.message
+            assert note.markup is False  # the id is shown as typed, not as markup
+            await pilot.press("ctrl+o")
+            await answer(pilot, "minari:class/none-v0")
+            await settle(pilot)
+            (message,) = [m for m in notifications(app) if "class/none-v0: no such" in m]
+            assert app.model.demonstrations == demos and app.screen is app.screen_stack[0]
+
+    run(scenario())

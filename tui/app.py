@@ -12,6 +12,7 @@ comes from `sim`, `core` and `saves`; the screens wire keys, workers and widgets
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -39,6 +40,7 @@ from .screens.lab import LabScreen
 from .screens.replay import ReplayScreen
 
 if TYPE_CHECKING:
+    from hfdlab.core.params import Experiment
     from hfdlab.saves.session import Session
     from hfdlab.sim.lab import Lab
 
@@ -283,45 +285,59 @@ class HfdLabApp(App[None]):
                 f"{message.seconds:.2f} s)")  # fmt: skip
         self.lab_screen.write_log(line + (f"; {message.note}" if message.note else ""))
         self.notify(f"{message.path.name}: {what} saved" + (f"; {message.note}"
-                    if message.note else ""), title="saved")  # fmt: skip
+                    if message.note else ""), title="saved", markup=False)  # fmt: skip
         self.refresh_bindings()
 
     def action_open_session(self) -> None:
         default = str(self.model.path or DEFAULT_SESSION)
-        hint = "A .hfd file: it replaces the session in the lab (save it first)."
-        self.push_screen(PathScreen("Open a session file", default, hint), self._open_from)
+        hint = ("A .hfd file, or minari:DATASET_ID for a Minari dataset's demonstrations "
+                "($MINARI_DATASETS_PATH or ~/.minari/datasets): it replaces the session in "
+                "the lab (save it first).")  # fmt: skip
+        self.push_screen(PathScreen("Open a session file or dataset", default, hint),
+                         self._open_from)  # fmt: skip
 
     def _open_from(self, answer: str | None) -> None:
+        from hfdlab.saves.sources import MINARI
+
         if answer is None:
             return
-        path = Path(answer).expanduser()
+        dataset = answer.startswith(MINARI)
+        spec = answer if dataset else str(Path(answer).expanduser())
+        # A dataset brings demonstrations only: the app's protocol, seed and parameters stay.
+        experiment = replace(self.model.current_session()[0].experiment, seed=self.model.seed,
+                             params=self.model.params)  # fmt: skip
         self.session_busy = True
         self.refresh_bindings()
-        self.lab_screen.write_log(f"opening {path} …")
-        self._read_session(path)
+        self.lab_screen.write_log(f"opening {spec} …")
+        self._read_session(spec, experiment)
 
     @work(thread=True, exclusive=True, group="session")
-    def _read_session(self, path: Path) -> None:
+    def _read_session(self, spec: str, experiment: Experiment) -> None:
         from hfdlab.saves.container import SessionError
-        from hfdlab.saves.session import load_session
+        from hfdlab.saves.minari import DatasetError
+        from hfdlab.saves.sources import MINARI, session_from
 
         started = time.perf_counter()
         try:
-            session = load_session(path)
-        except SessionError as exc:
+            session = session_from(spec, experiment)
+        except (SessionError, DatasetError) as exc:
             self.post_message(SessionFailed(str(exc), "open"))
             return
         except Exception as exc:  # a hole in the checks: say so, and lose nothing
-            self.post_message(SessionFailed(f"{path}: cannot be read ({type(exc).__name__}: "
+            self.post_message(SessionFailed(f"{spec}: cannot be read ({type(exc).__name__}: "
                                             f"{exc})", "open"))  # fmt: skip
             return
-        self.post_message(SessionOpened(session, path, time.perf_counter() - started))
+        path = None if spec.startswith(MINARI) else Path(spec)
+        self.post_message(SessionOpened(session, path, time.perf_counter() - started, spec))
 
     def on_session_opened(self, message: SessionOpened) -> None:
         self.session_busy = False
         self.adopt_session(message.session, message.path)
-        self.lab_screen.write_log(f"opened {message.path} in {message.seconds:.2f} s")
-        self.open_replay(message.session, message.path)
+        what = message.name or str(message.path)
+        if message.path is None:
+            what += f": {len(message.session.demonstrations)} demonstrations"
+        self.lab_screen.write_log(f"opened {what} in {message.seconds:.2f} s")
+        self.open_replay(message.session, message.path or message.name)
 
     def on_session_failed(self, message: SessionFailed) -> None:
         self._session_failed(message.error, message.doing)
@@ -330,7 +346,7 @@ class HfdLabApp(App[None]):
         """One line, as a notification and in the log; the session in the app is as it was."""
         self.session_busy = False
         title = "cannot save" if doing == "save" else "cannot open"
-        self.notify(error, title=title, severity="error", timeout=10)
+        self.notify(error, title=title, severity="error", timeout=10, markup=False)
         self.lab_screen.write_log(f"{title}: {error}")
         self.refresh_bindings()
 

@@ -65,7 +65,7 @@ LONG = {
     "speed(-1)": "slower animation (0.5× … 32× robot time)",
     "speed(1)": "faster animation",
     "save_session": "save the session (lab, demonstrations, results) to a .hfd file",
-    "open_session": "open a saved session (.hfd) and replay it",
+    "open_session": "open a saved session (.hfd) or a Minari dataset (minari:ID), replay it",
     "training": "training: Q-learning, HAQL and HfDAQL, their curves, t tests and policy",
     "help": "this screen",
     "quit": "quit",

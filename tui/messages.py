@@ -77,11 +77,13 @@ class SessionSaved(Message):
 
 @dataclass
 class SessionOpened(Message):
-    """A session file was read and checked (in `seconds`); nothing has changed yet."""
+    """A session file (or a Minari dataset, `path` None) was read and checked (in
+    `seconds`); nothing has changed yet. `name` is what the user typed."""
 
     session: Session
-    path: Path
+    path: Path | None
     seconds: float
+    name: str = ""
 
 
 @dataclass

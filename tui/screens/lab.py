@@ -176,7 +176,7 @@ class LabScreen(Screen[None]):
             self.map.show_lab(m.lab.free, m.lab.reachable)
         self.recorder, self.number = None, 0
         results = "with results" if m.results is not None else "without results"
-        self.write_log(f"session {m.path.name if m.path else ''}: {m.room.name}, "
+        self.write_log(f"session{' ' + m.path.name if m.path else ''}: {m.room.name}, "
                        f"{len(m.demonstrations)} demonstrations, {results}")  # fmt: skip
         self.start_demonstration(*m.next_start())
         self._trails_changed()
