@@ -9,7 +9,8 @@
   robot-steps/s), for both observations.
 
 Actions are uniformly random, drawn before the clock starts; each figure is the best
-of three runs. The machine's load average is printed too: the figures are wall-clock.
+of three runs, by the wall clock and by the process's CPU time (on a machine shared
+with other work, the second says more; the load average is printed too).
 
     .venv/bin/python benchmarks/gym.py [--steps N] [--robots N] [--vector-steps N]
 """
@@ -28,23 +29,28 @@ from hfdlab.sim import engine
 from hfdlab.sim.rng import seed_state
 
 
-def best_of(runs: int, work) -> float:
-    """The shortest of `runs` timings of work() (seconds)."""
-    best = float("inf")
+def best_of(runs: int, work) -> tuple[float, float]:
+    """The shortest wall-clock and the shortest CPU time of `runs` runs of work() (s)."""
+    wall = cpu = float("inf")
     for _ in range(runs):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         work()
-        best = min(best, time.perf_counter() - t)
-    return best
+        wall = min(wall, time.perf_counter() - t)
+        cpu = min(cpu, time.process_time() - c)
+    return wall, cpu
 
 
-def engine_rate(n: int) -> float:
+def rates(n: int, times: tuple[float, float]) -> tuple[float, float]:
+    return n / times[0], n / times[1]
+
+
+def engine_rate(n: int) -> tuple[float, float]:
     lab = gym.make(lab_gym.ENV_ID).unwrapped.lab
     engine.random_walk(lab.world, 1000, seed_state(0))
-    return n / best_of(3, lambda: engine.random_walk(lab.world, n, seed_state(1)))
+    return rates(n, best_of(3, lambda: engine.random_walk(lab.world, n, seed_state(1))))
 
 
-def single_rate(env, n: int) -> float:
+def single_rate(env, n: int) -> tuple[float, float]:
     actions = np.random.default_rng(0).integers(0, 3, n).tolist()
     env.reset(seed=0)
 
@@ -56,10 +62,10 @@ def single_rate(env, n: int) -> float:
                 reset()
 
     work()  # warm
-    return n / best_of(3, work)
+    return rates(n, best_of(3, work))
 
 
-def vector_rate(env_id: str, robots: int, steps: int) -> float:
+def vector_rate(env_id: str, robots: int, steps: int) -> tuple[float, float]:
     env = gym.make_vec(env_id, num_envs=robots, vectorization_mode="vector_entry_point")
     actions = np.random.default_rng(0).integers(0, 3, (steps, robots))
     env.reset(seed=0)
@@ -70,7 +76,7 @@ def vector_rate(env_id: str, robots: int, steps: int) -> float:
             step(a)
 
     work()
-    return steps * robots / best_of(3, work)
+    return rates(steps * robots, best_of(3, work))
 
 
 def main() -> None:
@@ -87,12 +93,17 @@ def main() -> None:
     vector = vector_rate(lab_gym.ENV_ID, args.robots, args.vector_steps)
     vector_sonar = vector_rate(lab_gym.SONAR_ENV_ID, args.robots, args.vector_steps // 3)
 
-    def line(name: str, rate: float, target: float | None = None) -> None:
-        goal = "" if target is None else (f"   target ≥ {target / 1e6:g} M: "
-                                          + ("met" if rate >= target else "NOT met"))  # fmt: skip
-        print(f"{name:<44} {rate / 1e6:8.3f} M steps/s  {rate / own:7.1%} of the engine{goal}")
+    def line(name: str, rate: tuple[float, float], target: float | None = None) -> None:
+        (wall, cpu), (own_wall, own_cpu) = rate, own
+        goal = "" if target is None else (f"   target ≥ {target / 1e6:g} M: wall "
+                                          + ("met" if wall >= target else "NOT met") + ", cpu "
+                                          + ("met" if cpu >= target else "NOT met"))  # fmt: skip
+        print(f"{name:<42} {wall / 1e6:7.3f} {cpu / 1e6:7.3f}   {wall / own_wall:6.1%} "
+              f"{cpu / own_cpu:6.1%}{goal}")
 
-    print(f"load average {load:.1f} on {os.cpu_count()} cores (wall-clock figures, best of 3)")
+    print(f"load average {load:.1f} on {os.cpu_count()} cores; best of 3 runs")
+    print(f"{'':<42} {'M steps/s':>15}   {'of the engine':>13}")
+    print(f"{'':<42} {'wall':>7} {'cpu':>7}   {'wall':>6} {'cpu':>6}")
     line("fast engine (compiled random walk)", own)
     line("FEILab-v0 env.step (gymnasium.make)", wrapped, 100_000)
     line("FEILab-v0 env.step (unwrapped)", bare)
