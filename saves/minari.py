@@ -36,8 +36,10 @@ import numpy as np
 
 from hfdlab.core.demonstrations import Demonstration
 from hfdlab.core.experiment import STREAM_TEACHER
+from hfdlab.core.limits import MAX_DEMONSTRATION_ACTIONS, MAX_DEMONSTRATIONS
 from hfdlab.sim import engine
 from hfdlab.sim.engine import HEADINGS
+from hfdlab.sim.files import NotARegularFile, kind_problem, read_regular
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.maps import MapError, load_map, parse_map, same_room
 from hfdlab.sim.rng import derive_seed, seed_state
@@ -47,8 +49,11 @@ ROOT_VARIABLE = "MINARI_DATASETS_PATH"  # the variable Minari reads for its root
 FORMAT = "hfdlab-demonstrations"
 SCHEMA = 1
 MAX_METADATA_BYTES = 16 * 2**20
-MAX_EPISODES = 1_000  # as many demonstrations as a session file holds
-MAX_STEPS = 10_000_000
+MAX_EPISODES = MAX_DEMONSTRATIONS  # as many as a session holds, and as many actions
+MAX_STEPS = MAX_DEMONSTRATION_ACTIONS
+# The data file of at most MAX_STEPS steps: observations, actions, rewards, flags and
+# infos come to about 60 bytes a step in HDF5, so twice that is ample.
+MAX_DATA_BYTES = 120 * MAX_STEPS + 2**20
 BIN = 2.0 * np.pi / HEADINGS
 # Minari's own form of an id, with the version it needs: (namespace/)name-vN.
 _ID = re.compile(r"^(?:[-_\w][-_\w/]*[-_\w]+/)?[-_\w]+?-v\d+$")
@@ -159,9 +164,9 @@ def export_dataset(
     demos = [d for d in demonstrations if len(d) > 0]
     if not demos:
         raise DatasetError(f"{dataset_id}: no demonstration to export")
-    if len(demos) > MAX_EPISODES:
-        raise DatasetError(f"{dataset_id}: {len(demos):,} demonstrations, more than "
-                           f"{MAX_EPISODES:,}")  # fmt: skip
+    if len(demos) > MAX_EPISODES or sum(len(d) for d in demos) > MAX_STEPS:
+        raise DatasetError(f"{dataset_id}: more than {MAX_EPISODES:,} demonstrations or "
+                           f"{MAX_STEPS:,} actions")  # fmt: skip
     with minari_root(root):
         path = dataset_path(dataset_id)
         if path.exists():
@@ -210,14 +215,14 @@ def export_dataset(
 def _metadata(dataset_id: str, path: Path) -> dict:
     file = path / "data" / "metadata.json"
     fail = f"minari:{dataset_id}"
-    if not file.is_file():
+    if not file.exists():
         raise DatasetError(f"{fail}: no such dataset under {root_dir()} (Minari's root: "
                            f"${ROOT_VARIABLE}, else ~/.minari/datasets)")  # fmt: skip
     try:
-        if file.stat().st_size > MAX_METADATA_BYTES:
-            raise DatasetError(f"{fail}: metadata.json is larger than a dataset's")
-        meta = json.loads(file.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        meta = json.loads(read_regular(file, MAX_METADATA_BYTES).decode("utf-8"))
+    except NotARegularFile as exc:
+        raise DatasetError(f"{fail}: metadata.json {exc}") from None
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
         raise DatasetError(f"{fail}: metadata.json cannot be read ({exc})") from None
     if not isinstance(meta, dict):
         raise DatasetError(f"{fail}: metadata.json is not a JSON object")
@@ -240,6 +245,21 @@ def _env_spec(meta: dict, fail: str) -> dict:
     return spec
 
 
+def _check_data_files(folder: Path, fail: str) -> None:
+    """Every file Minari will open is a regular file of a bounded size (a FIFO would
+    block it for ever, a device never end)."""
+    try:
+        for item in folder.iterdir():
+            problem = kind_problem(item.stat().st_mode)
+            if problem:
+                raise DatasetError(f"{fail}: data/{item.name} {problem}")
+            if item.stat().st_size > MAX_DATA_BYTES:
+                raise DatasetError(f"{fail}: data/{item.name} is larger than a dataset of "
+                                   f"{MAX_STEPS:,} steps")  # fmt: skip
+    except OSError as exc:
+        raise DatasetError(f"{fail}: cannot be read ({exc.strerror or exc})") from None
+
+
 def _dataset_map(meta: dict, spec: dict, fail: str):
     """The map the dataset's episodes were recorded on."""
     ours = meta.get("hfdlab")
@@ -249,8 +269,10 @@ def _dataset_map(meta: dict, spec: dict, fail: str):
             return parse_map(ours["map"], f"{fail} (its map)")
         if isinstance(kwargs.get("map_toml"), str):
             return parse_map(kwargs["map_toml"], f"{fail} (its map)")
-        if isinstance(kwargs.get("map"), str):
-            return load_map(kwargs["map"])
+        if kwargs.get("map") is not None:
+            # A path on the machine that wrote it: hfdlab reads no file a dataset names.
+            raise DatasetError(f"{fail}: names its map by a path, not by its text "
+                               "(export it with hfdlab, which carries the map)")  # fmt: skip
         return load_map()
     except MapError as exc:
         raise DatasetError(str(exc)) from None
@@ -292,6 +314,7 @@ def load_dataset_demonstrations(dataset_id: str, lab: Lab, *,
             raise DatasetError(f"{fail}: holds no episodes, or more than {MAX_EPISODES:,}")
         if not isinstance(meta.get("total_steps"), int) or meta["total_steps"] > MAX_STEPS:
             raise DatasetError(f"{fail}: holds more than {MAX_STEPS:,} steps")
+        _check_data_files(path / "data", fail)
         try:
             import minari
 
@@ -348,5 +371,5 @@ def _demonstration(lab: Lab, episode, source, fail: str) -> Demonstration:
     if not np.array_equal(states, obs):
         t = int(np.flatnonzero(states != obs)[0])
         raise DatasetError(f"{fail}: observation {t} is not the state of its pose")
-    name = source if isinstance(source, str) and source in _SOURCES else "minari"
+    name = source if isinstance(source, str) and source in _SOURCES else "minari"  # a known word
     return Demonstration(obs[:-1].astype(np.int64), actions.astype(np.int64), poses, name)

@@ -2,6 +2,7 @@
 Minari itself reads back, and one line + exit 2 for a dataset that does not fit."""
 
 import json
+import os
 import shutil
 
 import gymnasium as gym
@@ -188,6 +189,18 @@ def test_a_dataset_that_does_not_fit_is_one_line_and_exit_2(capsys, tmp_path, ro
                            "env_spec": json.dumps(spec)})  # fmt: skip
 
     broken("hostile", hostile)
+
+    def by_path(m):
+        spec = json.loads(m["env_spec"])
+        spec["kwargs"] = {"map": "/etc/passwd"}
+        return json.dumps({**{k: v for k, v in m.items() if k != "hfdlab"},
+                           "env_spec": json.dumps(spec)})  # fmt: skip
+
+    broken("bypath", by_path)
+    broken("fifo", json.dumps)
+    fifo = root / "lab" / "fifo-v0" / "data" / "main_data.hdf5"
+    fifo.unlink()
+    os.mkfifo(fifo)  # h5py would wait on it for ever
     shutil.copytree(good.parent, root / "lab" / "moved-v0")  # poses that are not its states
     import h5py
 
@@ -201,6 +214,8 @@ def test_a_dataset_that_does_not_fit_is_one_line_and_exit_2(capsys, tmp_path, ro
         ("minari:lab/garbage-v0", "metadata.json cannot be read"),
         ("minari:lab/renamed-v0", "a dataset of os:system, not of hfdlab/FEILab-v0"),
         ("minari:lab/hostile-v0", "lacks its action_space"),
+        ("minari:lab/bypath-v0", "names its map by a path"),
+        ("minari:lab/fifo-v0", "data/main_data.hdf5 is a FIFO (named pipe), not a file"),
         ("minari:lab/moved-v0", "observation 1 is not the state of its pose"),
         ("minari:bad id", "is not a Minari dataset id"),
     ):

@@ -32,10 +32,10 @@ def add(commands) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from rich.text import Text
-
     from hfdlab.saves.minari import DatasetError, check_id, export_dataset
     from hfdlab.saves.session import app_version, load_session
+
+    from ..safe_text import safe_text
 
     try:
         check_id(args.minari)
@@ -63,6 +63,6 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"hfdlab export: {args.minari}: cannot write ({exc.strerror or exc})"
                          ) from None  # fmt: skip
     steps = sum(len(d) for d in demos)
-    console.print(Text(f"wrote {len(demos)} demonstrations ({steps:,} steps) as the Minari "
-                       f"dataset {args.minari} in {path}"))  # fmt: skip
+    console.print(safe_text(f"wrote {len(demos)} demonstrations ({steps:,} steps) as the "
+                            f"Minari dataset {args.minari} in {path}"))  # fmt: skip
     return 0
