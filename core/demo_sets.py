@@ -59,11 +59,16 @@ class NoSetError(ValueError):
     """The teacher stream holds too few sets at the target coverage."""
 
 
+def teacher_seed(seed: int, size: int, index: int, t: int) -> int:
+    """The seed of demonstration t of set `index` of `size` in the stream of `seed`."""
+    return derive_seed(seed, STREAM_TEACHER, size, index, t)
+
+
 def teacher_set(lab: Lab, seed: int, size: int, index: int,
                 dist: np.ndarray | None = None) -> list[Demonstration]:  # fmt: skip
     """Set `index` of `size` demonstrations in the teacher stream of `seed`."""
     dist = goal_distances(lab) if dist is None else dist
-    return [teacher_demonstration(lab, derive_seed(seed, STREAM_TEACHER, size, index, t), dist)
+    return [teacher_demonstration(lab, teacher_seed(seed, size, index, t), dist)
             for t in range(size)]  # fmt: skip
 
 

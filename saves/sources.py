@@ -1,71 +1,64 @@
-"""Demonstrations from a source string, e.g. ``hfdlab train --demos-from SOURCE``.
+"""Where HfDAQL's demonstrations can come from, named by one string: a saved session
+(``FILE.hfd``) or a Minari dataset (``minari:DATASET_ID``, under Minari's root).
 
-A small dispatcher: ``scheme:rest`` goes to the loader of that scheme in LOADERS, and
-anything else is a saved session (``FILE.hfd``), whose demonstrations are taken if it
-was saved on the same map. A problem is one :class:`SourceError` line.
-"""
+A small dispatcher: ``scheme:rest`` goes to the loader of its scheme, anything else is
+a session file; an unknown scheme is one line. A source that cannot be used raises
+SessionError or DatasetError, one line each, naming it."""
 
 from __future__ import annotations
 
 import re
-from collections.abc import Callable
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from hfdlab.core.demonstrations import Demonstration
+from hfdlab.core.params import Experiment
 from hfdlab.sim.lab import Lab
-from hfdlab.sim.maps import Map
+from hfdlab.sim.maps import same_room
 
 from .container import SessionError
 
+if TYPE_CHECKING:
+    from .session import Session
 
-class SourceError(ValueError):
-    """A source of demonstrations that cannot be used; the message names it."""
-
-
-Loader = Callable[[str, Lab], list[Demonstration]]
-# scheme → loader of what follows "scheme:"; a session file needs no scheme.
-LOADERS: dict[str, Loader] = {}
-_SCHEME = re.compile(r"[A-Za-z][A-Za-z0-9+.-]+")  # two letters at least: "C:" is a drive
+MINARI = "minari:"
+SCHEMES = ("minari",)  # every scheme demonstrations_from knows
+# A scheme is two letters at least ("C:" is a drive, not a scheme).
+_SCHEME = re.compile(r"[A-Za-z][A-Za-z0-9+.-]+")
 
 
 def demonstrations_from(spec: str, lab: Lab) -> list[Demonstration]:
-    """The demonstrations that `spec` names, for `lab`."""
-    scheme, colon, rest = spec.partition(":")
-    if colon and scheme in LOADERS:
-        return LOADERS[scheme](rest, lab)
+    """The demonstrations that `spec` names, checked against `lab`'s map. A session file
+    that cannot be used raises SessionError, a dataset DatasetError (one line each)."""
+    if spec.startswith(MINARI):
+        from .minari import load_dataset_demonstrations
+
+        return load_dataset_demonstrations(spec[len(MINARI):], lab)
+    scheme, colon, _ = spec.partition(":")
     if colon and _SCHEME.fullmatch(scheme) and not Path(spec).exists():
-        known = ", ".join(f"{name}:..." for name in LOADERS)
-        raise SourceError(f"{spec}: unknown source {scheme!r} (give a session file FILE.hfd"
-                          f"{', or ' + known if known else ''})")  # fmt: skip
-    return from_session(spec, lab)
-
-
-def same_room(a: Map, b: Map) -> bool:
-    """The same geometry (size, cells, goal, obstacles in any order); names may differ."""
-
-    def box(r) -> tuple[float, float, float, float]:
-        return (r.x0, r.x1, r.y0, r.y1)
-
-    return ((a.width, a.height, a.cell, box(a.goal)) == (b.width, b.height, b.cell, box(b.goal))
-            and sorted(map(box, a.obstacles)) == sorted(map(box, b.obstacles)))  # fmt: skip
-
-
-def from_session(path: str, lab: Lab) -> list[Demonstration]:
-    """A saved session's demonstrations (every set's, set after set)."""
+        raise SessionError(f"{spec}: unknown source {scheme!r} (give a session file FILE.hfd "
+                           f"or {', '.join(f'{s}:...' for s in SCHEMES)})")  # fmt: skip
     from .session import load_session
 
-    try:
-        session = load_session(path)
-    except SessionError as exc:
-        raise SourceError(str(exc)) from None
+    session = load_session(spec)
     if not same_room(session.lab.map, lab.map):
-        raise SourceError(f"{path}: its demonstrations were made on another map "
-                          f"({_printable(session.lab.map.name)!r}, not "
-                          f"{_printable(lab.map.name)!r})")  # fmt: skip
+        raise SessionError(f"{spec}: recorded on another map ({session.lab.map.name}), not on "
+                           f"this lab's ({lab.map.name}); give that map with --map")  # fmt: skip
     if not session.demonstrations:
-        raise SourceError(f"{path}: the session holds no demonstrations")
-    return list(session.demonstrations)
+        raise SessionError(f"{spec}: holds no demonstrations")
+    return session.demonstrations
 
 
-def _printable(text: str) -> str:
-    return "".join(c if c.isprintable() else "?" for c in text)[:80]
+def session_from(spec: str, experiment: Experiment) -> Session:
+    """What the app opens: a session file as it was saved, or a Minari dataset as a
+    session of its own map whose demonstrations are its episodes, with `experiment`
+    (the app's protocol, seed and parameters) and no results."""
+    from .session import Session, load_session
+
+    if not spec.startswith(MINARI):
+        return load_session(spec)
+    from .minari import dataset_lab, load_dataset_demonstrations
+
+    dataset_id = spec[len(MINARI):]
+    lab = dataset_lab(dataset_id)
+    return Session(lab, experiment, load_dataset_demonstrations(dataset_id, lab))

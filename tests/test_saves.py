@@ -421,19 +421,19 @@ def test_bad_new_fields_are_refused(saved, tmp_path, edit, words):
 
 
 def test_demonstrations_from_a_saved_session(saved, lab, room, tmp_path):
-    from hfdlab.saves.sources import SourceError, demonstrations_from
+    from hfdlab.saves.sources import demonstrations_from
 
     path, session = saved
     demos = demonstrations_from(str(path), lab)
     assert [d.pairs() for d in demos] == [d.pairs() for d in session.demonstrations]
-    with pytest.raises(SourceError, match="made on another map") as info:
+    with pytest.raises(SessionError, match="recorded on another map") as info:
         demonstrations_from(str(path), room)
     assert "\n" not in str(info.value)
-    with pytest.raises(SourceError, match="unknown source 'xyz'"):
+    with pytest.raises(SessionError, match="unknown source 'xyz'"):
         demonstrations_from("xyz:whatever", lab)
-    with pytest.raises(SourceError, match="no such file"):
+    with pytest.raises(SessionError, match="no such file"):
         demonstrations_from(str(tmp_path / "none.hfd"), lab)
     empty = tmp_path / "empty.hfd"
     save_session(empty, Session(lab, Experiment()))
-    with pytest.raises(SourceError, match="holds no demonstrations"):
+    with pytest.raises(SessionError, match="holds no demonstrations"):
         demonstrations_from(str(empty), lab)

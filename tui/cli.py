@@ -22,6 +22,7 @@ from .commands import (
     UsageError,
     app,
     err_console,
+    export,
     lab,
     reproduce,
     sessions,
@@ -31,7 +32,7 @@ from .commands import (
 )
 from .safe_text import printable
 
-COMMANDS = (lab, train, sessions, study, reproduce, verify)
+COMMANDS = (lab, train, sessions, export, study, reproduce, verify)
 DESCRIPTION = ("hfdlab: a terminal teaching lab for reinforcement learning accelerated by "
                "heuristics from demonstrations (HfDAQL). With no command: open the lab in "
                "the terminal (the Textual app).")  # fmt: skip

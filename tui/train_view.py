@@ -22,6 +22,7 @@ from .figures import learning_curves, t_statistics
 
 def run_with_progress(console: Console, lab: Lab, exp: Experiment, quiet: bool = False,
                       sets: Sequence[DemoSet] | None = None) -> Results:  # fmt: skip
+    """`sets` for HfDAQL (None: the scripted teacher's, as run_experiment draws them)."""
     if quiet:
         return run_experiment(lab, exp, sets=sets)
     columns = (TextColumn("{task.description:<14}"), BarColumn(), MofNCompleteColumn(),

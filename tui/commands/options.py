@@ -75,8 +75,8 @@ def add_demonstrations(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--coverage-tolerance", type=float, default=exp.coverage_tolerance,
                        metavar="SHARE", help="(default 0.02)")
     group.add_argument("--demos-from", metavar="SOURCE",
-                       help="learn from these demonstrations instead of the teacher's: a "
-                       "saved session FILE.hfd")
+                       help="HfDAQL's demonstrations from a saved session FILE.hfd or a "
+                       "Minari dataset minari:DATASET_ID (instead of the teacher's)")
 
 
 def add_evaluation(parser: argparse.ArgumentParser) -> None:
@@ -135,14 +135,16 @@ def demonstration_sets(args: argparse.Namespace, lab, exp: Experiment, command: 
     from hfdlab.core.demo_sets import NoSetError, make_set, teacher_sets
 
     if args.demos_from:
-        from hfdlab.saves.sources import SourceError, demonstrations_from
+        from hfdlab.saves.container import SessionError
+        from hfdlab.saves.minari import DatasetError
+        from hfdlab.saves.sources import demonstrations_from
 
         if exp.demo_sets != 1:
             raise UsageError(f"hfdlab {command}: --demos-from gives one demonstration set; "
                              f"--demo-sets must be 1")  # fmt: skip
         try:
             demos = demonstrations_from(args.demos_from, lab)
-        except SourceError as exc:
+        except (SessionError, DatasetError) as exc:
             raise UsageError(f"hfdlab {command}: --demos-from {exc}") from None
         origin = "".join(c for c in args.demos_from if c.isprintable())
         return [make_set(lab, exp.params, demos, None, origin, "hfdaql" in exp.algorithms)]
