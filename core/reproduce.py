@@ -212,7 +212,8 @@ def _coverage(lab: Lab, exp: Experiment, coverages: np.ndarray) -> Claim:
         f"(sd {coverages.std(ddof=1):.0%}); {within:.0%} of sets within 64 ± {tol:.0%}",
         _verdict(target in mean, coverages.min() <= target <= coverages.max()),
         f"the first {len(coverages)} sets of 5 of the teacher stream, none skipped; the "
-        f"spreading radius {exp.params.radius} was chosen to give this mean (README)",
+        f"spreading radius {exp.params.radius} was chosen when 20 sets gave this mean "
+        f"64 % (README)",
     )  # fmt: skip
 
 
@@ -335,7 +336,7 @@ def _choices(lab: Lab, base: Results, n_sets: int, test: str,
             "(silent: \"spread H(s, a) to the similar state-action pairs\")",
             "--spread-blocked",
             f"{_blocked_share(lab, base.sets):.0%} of the demonstrated pairs lie in cells that "
-            f"are not free; {cover}; {on}: {_effects(base, v)}",
+            f"are not free; {cover}. {on[1:-1].capitalize()}: {_effects(base, v)}",
         ))  # fmt: skip
 
         status("measuring the coverage rules …")
