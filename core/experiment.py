@@ -163,7 +163,8 @@ def demonstration_sets(lab: Lab, exp: Experiment,
     if demonstrations is not None:
         if exp.demo_sets != 1:
             raise ValueError("given demonstrations make one set: demo_sets must be 1")
-        return [make_set(lab, exp.params, demonstrations, None, "given", hfdaql)]
+        return [make_set(lab, exp.params, demonstrations, None, "the given demonstrations",
+                         hfdaql)]  # fmt: skip
     if hfdaql:
         return teacher_sets(lab, exp)
     return [DemoSet([], None) for _ in range(exp.demo_sets)]

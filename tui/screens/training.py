@@ -320,7 +320,12 @@ class TrainingScreen(Screen[None]):
         best: Results | None = None
         results: Results | None = None
         plan = stages(exp)
-        sets = None  # the demonstration set, once the first stage has drawn or made it
+        sets = None  # the demonstration set: the lab's, or the teacher's once drawn
+        if demonstrations:
+            from hfdlab.core.demo_sets import make_set
+
+            sets = [make_set(self.lab, exp.params, demonstrations, None,
+                             "the lab's demonstrations", "hfdaql" in exp.algorithms)]
         for n, sessions in enumerate(plan):
             stage = replace(exp, sessions=sessions)
             progress = _Progress(self, run, n, stage)
