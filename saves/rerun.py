@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hfdlab.core.demo_sets import make_set
 from hfdlab.core.experiment import Progress, Results, run_experiment
 
 from .session import Session
@@ -27,9 +28,12 @@ def rerun(session: Session, progress: Progress | None = None,
     outcome with the saved results; a set `cancel` stops it early (then it differs)."""
     if session.results is None:
         raise ValueError("this session holds no results to reproduce")
-    saved = session.results
-    again = run_experiment(session.lab, session.experiment, session.demonstrations, progress,
-                           cancel)  # fmt: skip
+    saved, exp = session.results, session.experiment
+    # Every demonstration set's heuristic is spread again from its demonstrations (the
+    # saved one is what the re-run is compared with).
+    sets = [make_set(session.lab, exp.params, s.demonstrations, s.index, s.origin,
+                     "hfdaql" in exp.algorithms) for s in saved.sets]  # fmt: skip
+    again = run_experiment(session.lab, exp, progress=progress, cancel=cancel, sets=sets)
     diffs = []
     if not np.array_equal(again.records, saved.records):
         cells = int((again.records != saved.records).sum())
@@ -40,8 +44,14 @@ def rerun(session: Session, progress: Progress | None = None,
         not np.array_equal(saved.paths[key], again.paths[key]) for key in saved.paths
     ):
         diffs.append("a first-episode path differs")
-    if (saved.heuristic is None) != (again.heuristic is None) or (
-        saved.heuristic is not None and not np.array_equal(saved.heuristic, again.heuristic)
+    for a, b in zip(saved.sets, again.sets, strict=True):
+        if (a.heuristic is None) != (b.heuristic is None) or (
+            a.heuristic is not None and not np.array_equal(a.heuristic, b.heuristic)
+        ):
+            diffs.append("the heuristic differs")
+            break
+    if (saved.evaluation is None) != (again.evaluation is None) or (
+        saved.evaluation is not None and not np.array_equal(saved.evaluation, again.evaluation)
     ):
-        diffs.append("the heuristic differs")
+        diffs.append("the greedy evaluation differs")
     return Reproduction(again, not diffs, tuple(diffs))

@@ -437,3 +437,17 @@ def test_demonstrations_from_a_saved_session(saved, lab, room, tmp_path):
     save_session(empty, Session(lab, Experiment()))
     with pytest.raises(SessionError, match="holds no demonstrations"):
         demonstrations_from(str(empty), lab)
+
+
+def test_a_run_over_two_sets_with_an_evaluation_reruns_bit_for_bit(lab, tmp_path):
+    exp = Experiment(episodes=4, sessions=2, demo_sets=2, params=Params(max_steps=20_000),
+                     eval_every=2, eval_episodes=2, eval_max_steps=200)  # fmt: skip
+    results = run_experiment(lab, exp)
+    path = tmp_path / "two.hfd"
+    save_session(path, Session.from_results(lab, results))
+    loaded = load_session(path)
+    assert [s.index for s in loaded.results.sets] == [s.index for s in results.sets]
+    assert np.array_equal(loaded.results.evaluation, results.evaluation)
+    assert rerun(loaded).identical
+    loaded.results.sets[1].heuristic[0, 0] += 1.0  # the second set's H, as if tampered
+    assert "the heuristic differs" in rerun(loaded).differences
