@@ -18,9 +18,9 @@ def add(commands) -> None:
         "reproduce", help="the paper's protocol over many demonstration sets: every claim "
         "of the paper beside ours, with confidence intervals and a verdict",
         description="Run the paper's protocol (Q-learning, HAQL, HfDAQL; 500 episodes, 10 "
-        "sessions, 5 teacher demonstrations at 64 %% coverage) over 20 independent "
+        "sessions, 5 teacher demonstrations at 64 % coverage) over 20 independent "
         "demonstration sets, the demonstration study and each open choice, and print a "
-        "table of the paper's claims beside our measurements (95 %% bootstrap intervals in "
+        "table of the paper's claims beside our measurements (95 % bootstrap intervals in "
         "brackets) with a verdict, the measured effect of each open choice, and where we "
         "differ from the paper and why.",
     )  # fmt: skip
