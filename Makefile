@@ -5,6 +5,10 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
+# The browser test drives Debian's Chromium (Playwright's own browser download is not
+# used). As root (CI) it is installed when missing; otherwise the test says what to do.
+CHROMIUM := /usr/bin/chromium
+
 .PHONY: run test lint bench clean
 
 $(BIN)/python:
@@ -23,7 +27,15 @@ $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 run: $(VENV)/.installed
 	$(BIN)/hfdlab
 
-test: $(VENV)/.installed-test
+$(CHROMIUM):
+	@if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+		apt-get update -q && DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium; \
+	else \
+		echo "warning: no $(CHROMIUM): tests/test_serve.py will fail; install it with" \
+			"'sudo apt-get install -y chromium'" >&2; \
+	fi
+
+test: $(VENV)/.installed-test | $(CHROMIUM)
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest
 

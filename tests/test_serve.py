@@ -1,0 +1,259 @@
+"""`hfdlab serve`: the lab in a real browser, the server's answers, and its refusals."""
+
+from __future__ import annotations
+
+import http.client
+import shlex
+import socket
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+
+from hfdlab.tui.cli import main
+from hfdlab.tui.glyphs import ARROWS
+from hfdlab.tui.web import Tab, is_loopback
+
+from .browser import PageTerminal, Served, launch_chromium
+
+ROOT = Path(__file__).resolve().parent.parent
+ARTIFACTS = ROOT / "tests" / "artifacts"
+BOUND = 60.0  # seconds any one wait in a browser may take before the test fails
+
+
+@pytest.fixture(scope="module")
+def served(tmp_path_factory):
+    saves = tmp_path_factory.mktemp("saves")
+    server = Served("--port", "0", "--save-dir", str(saves), cwd=saves)
+    yield server
+    server.stop()
+
+
+def _request(server: Served, path: str = "/", headers: dict | None = None):
+    connection = http.client.HTTPConnection("127.0.0.1", server.port, timeout=10)
+    try:
+        connection.request("GET", path, headers=headers or {})
+        response = connection.getresponse()
+        return response.status, response.read().decode("utf-8", "replace")
+    finally:
+        connection.close()
+
+
+def test_serve_answers_a_get_with_the_page_on_loopback_only(served):
+    assert served.url == f"http://127.0.0.1:{served.port}/"
+    status, body = _request(served)
+    assert status == 200
+    assert "hfdlab · FEI robotics lab" in body and "/static/js/textual.js" in body
+    assert "googleapis" not in body  # a classroom may have no internet
+    status, _ = _request(served, "/static/js/textual.js")
+    assert status == 200
+    listening = [c for c in psutil.Process(served.process.pid).net_connections("tcp")
+                 if c.status == psutil.CONN_LISTEN]  # fmt: skip
+    assert [(c.laddr.ip, c.laddr.port) for c in listening] == [("127.0.0.1", served.port)]
+
+
+def test_only_the_labs_own_page_opens_a_tab(served):
+    upgrade = {"Connection": "Upgrade", "Upgrade": "websocket", "Sec-WebSocket-Version": "13",
+               "Sec-WebSocket-Key": "dGhlIHNhbXBsZSBub25jZQ=="}  # fmt: skip
+    # Another web site's page (cross-site websocket), and none at all.
+    assert _request(served, "/ws", {**upgrade, "Origin": "http://evil.example"})[0] == 403
+    assert _request(served, "/ws", upgrade)[0] == 403
+    # A name re-bound to 127.0.0.1 by another site's DNS: not this lab's name.
+    assert _request(served, "/", {"Host": f"evil.example:{served.port}"})[0] == 421
+    rebound = {**upgrade, "Host": f"evil.example:{served.port}",
+               "Origin": f"http://evil.example:{served.port}"}  # fmt: skip
+    assert _request(served, "/ws", rebound)[0] == 421
+    assert served.tabs() == []
+    # The page's websocket follows the name the browser used.
+    status, body = _request(served, "/", {"Host": f"localhost:{served.port}"})
+    assert status == 200 and f"ws://localhost:{served.port}/ws" in body
+    assert f"ws://127.0.0.1:{served.port}/ws" in _request(served)[1]
+
+
+def test_a_browser_tab_drives_the_lab_and_the_server_stops_cleanly(tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    saves = tmp_path / "saves"
+    saves.mkdir()
+    server = Served("--port", "0", "--save-dir", str(saves), cwd=tmp_path)
+    seen: set[int] = set()
+    try:
+        with sync_playwright() as playwright:
+            browser = launch_chromium(playwright, tmp_path / "profile")
+            page = browser.new_page()
+            terminal = PageTerminal(page)
+            page.goto(server.url)
+            terminal.wait_for(lambda t: "lab ready" in t and "start at" in t, BOUND, "the lab")
+            seen |= {p.pid for p in server.tabs()}
+            assert len(seen) == 1  # this tab's own app
+
+            # Keys reach the app without a click first; ← turns, ↑ drives.
+            x, y, theta, *_ = terminal.status()
+            page.keyboard.press("ArrowLeft")
+            terminal.wait_for(lambda t: "steps 1" in t, BOUND, "the turn")
+            assert terminal.status()[2] == pytest.approx((theta + 22.5) % 360)
+            page.keyboard.press("ArrowUp")
+            terminal.wait_for(lambda t: "steps 2" in t, BOUND, "the forward")
+            assert terminal.status()[:2] != (x, y)
+
+            # A click on a free cell of the map starts a demonstration there.
+            row, column = _a_free_cell_far_from_the_robot(terminal.lines())
+            left, top, width, height = terminal.cell_box()
+            page.mouse.click(left + (column + 0.5) * width, top + (row + 0.5) * height)
+            terminal.wait_for(lambda t: "demonstration 2: start" in t, BOUND, "the click")
+            robot_row = terminal.lines()[row]
+            assert any(ch in ARROWS for ch in robot_row[column - 1:column + 2]), robot_row
+            ARTIFACTS.mkdir(exist_ok=True)
+            page.screenshot(path=str(ARTIFACTS / "serve-lab.png"))
+
+            # A second tab gets its own app, which ends when the tab closes.
+            other = browser.new_page()
+            other_terminal = PageTerminal(other)
+            other.goto(server.url)
+            other_terminal.wait_for(lambda t: "lab ready" in t, BOUND, "the second lab")
+            both = {p.pid for p in server.tabs()}
+            assert len(both) == 2
+            seen |= both
+            other.close()
+            _wait(lambda: len(server.tabs()) == 1, "the closed tab's app to end")
+
+            # Ctrl+C with a tab open: every app ends, then the server; the page says so.
+            assert server.stop() == 0
+            page.wait_for_function("document.body.classList.contains('-closed')",
+                                   timeout=BOUND * 1000)  # fmt: skip
+            browser.close()
+    finally:
+        if server.process.poll() is None:
+            server.process.kill()
+    assert "server stopped" in server.lines
+    alive = [pid for pid in seen if psutil.pid_exists(pid)
+             and psutil.Process(pid).status() != psutil.STATUS_ZOMBIE]  # fmt: skip
+    assert alive == [], f"tab processes left running: {alive}"
+
+
+def _a_free_cell_far_from_the_robot(lines: list[str]) -> tuple[int, int]:
+    """(row, column) of a free cell's dot on the map, away from the robot's row."""
+    robot = next(n for n, line in enumerate(lines) if any(ch in ARROWS for ch in line[:80]))
+    for distance in range(4, 12):
+        for row in (robot + distance, robot - distance):
+            if 0 <= row < len(lines) and "· · · ·" in lines[row][:80]:
+                column = lines[row].index("· · · ·") + 2
+                return row, column
+    raise AssertionError("no free cell in view:\n" + "\n".join(lines))
+
+
+def _wait(condition, what: str, timeout: float = BOUND) -> None:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if condition():
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"waited {timeout:.0f} s for {what}")
+
+
+def test_paths_reach_the_tab_quoted_never_run_by_the_shell(tmp_path):
+    """A map and a save folder whose names are shell code: the tab opens that map, saves
+    there, and the shell runs nothing of them."""
+    import asyncio
+
+    import aiohttp
+    import pyte
+
+    hostile = tmp_path / "lab $(touch PWNED1); `touch PWNED2` 'q\" & touch PWNED3"
+    hostile.mkdir()
+    room = hostile / "-m; touch PWNED4.toml"
+    room.write_text('name = "quoted lab"\nwidth = 5.0\nheight = 4.0\ncell = 0.25\n'
+                    "[goal]\nx = [4.0, 5.0]\ny = [0.0, 1.0]\n")  # fmt: skip
+    server = Served("--port", "0", f"--map={room}", "--save-dir", str(hostile), cwd=tmp_path)
+    screen = pyte.Screen(120, 40)
+    stream = pyte.ByteStream(screen)
+
+    async def open_a_tab() -> str:
+        origin = f"http://127.0.0.1:{server.port}"
+        async with aiohttp.ClientSession() as session, session.ws_connect(
+            f"ws://127.0.0.1:{server.port}/ws?width=120&height=40", origin=origin
+        ) as websocket:
+            end = time.monotonic() + BOUND
+            while time.monotonic() < end:
+                message = await websocket.receive(timeout=BOUND)
+                if message.type == aiohttp.WSMsgType.BINARY:
+                    stream.feed(message.data)
+                    text = "\n".join(screen.display)
+                    if "lab ready" in text:
+                        return text
+                elif message.type != aiohttp.WSMsgType.TEXT:
+                    break
+        return "\n".join(screen.display)
+
+    try:
+        text = asyncio.run(open_a_tab())
+    finally:
+        assert server.stop() == 0
+    assert "quoted lab" in text and "lab ready" in text, text
+    assert not [p for p in tmp_path.rglob("PWNED*")]
+    command = Tab(save_dir=hostile, map_path=room).command()
+    assert shlex.split(command) == ["exec", *Tab(save_dir=hostile, map_path=room).argv()]
+
+
+@pytest.fixture
+def busy_port():
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        sock.listen(1)
+        yield sock.getsockname()[1]
+
+
+def _serve(capsys, *argv):
+    code = main(["serve", *argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_a_port_in_use_is_one_line_and_exit_2(capsys, busy_port, tmp_path):
+    code, out, err = _serve(capsys, "--port", str(busy_port), "--save-dir", str(tmp_path))
+    assert code == 2 and "serves" not in out
+    assert f"port {busy_port} on 127.0.0.1 is in use" in err
+    assert len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("make, argv, words", [
+    (lambda d: (d / "bad.toml").write_text("width = ["), ["--map", "{d}/bad.toml"],
+     "bad.toml: not valid TOML"),
+    (lambda d: (d / "shut.toml").write_text(
+        'name = "shut"\nwidth = 5.0\nheight = 4.0\ncell = 0.25\n[goal]\nx = [4.5, 5.0]\n'
+        'y = [0.0, 0.25]\n'), ["--map", "{d}/shut.toml"], "shut.toml"),
+    (lambda d: (d / "s.hfd").write_bytes(b"not a session"), ["{d}/s.hfd"], "s.hfd"),
+    (lambda d: None, ["{d}/missing.hfd"], "missing.hfd"),
+    (lambda d: None, ["--save-dir", "{d}/nowhere"], "--save-dir {d}/nowhere: no such folder"),
+    (lambda d: (d / "f").write_text(""), ["--save-dir", "{d}/f"], "not a folder"),
+    (lambda d: None, ["--port", "70000"], "--port 70000"),
+    (lambda d: None, ["--host", "no-such-host.invalid"], "--host no-such-host.invalid"),
+    (lambda d: (d / "m.toml").write_text(""), ["--map", "{d}/m.toml", "{d}/x.hfd"],
+     "exclude each other"),
+])  # fmt: skip
+def test_bad_input_is_one_line_and_exit_2_before_the_server_starts(capsys, tmp_path, make,
+                                                                   argv, words):  # fmt: skip
+    make(tmp_path)
+    argv = [word.format(d=tmp_path) for word in argv]
+    code, out, err = _serve(capsys, "--port", "0", *argv)
+    assert code == 2, (out, err)
+    assert words.format(d=tmp_path) in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert "serves" not in out
+
+
+def test_only_loopback_addresses_count_as_this_machine_alone():
+    assert is_loopback("127.0.0.1") and is_loopback("localhost") and is_loopback("::1")
+    assert is_loopback("127.0.0.2")
+    assert not is_loopback("0.0.0.0") and not is_loopback("::")
+    assert not is_loopback("no-such-host.invalid")
+
+
+def test_the_tab_command_quotes_every_word_and_reads_no_path_as_a_flag(tmp_path):
+    odd = tmp_path / "-rf $(x)"
+    tab = Tab(save_dir=odd, map_path=odd / "--help.toml", session_path=odd / "-s.hfd")
+    words = shlex.split(tab.command())
+    assert words[0] == "exec" and words[1:] == tab.argv()
+    assert f"--save-dir={odd}" in words and f"--map={odd}/--help.toml" in words
+    assert words[-2:] == ["--", f"{odd}/-s.hfd"]
