@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path[:0] = [str(ROOT), str(ROOT / "benchmarks")]
+sys.path.insert(0, str(ROOT))
 
 from tests.browser import PageTerminal, Served, launch_chromium  # noqa: E402
 
@@ -93,8 +93,11 @@ def main() -> None:
     parser.add_argument("--tabs", type=int, default=3)
     parser.add_argument("--presses", type=int, default=10)
     args = parser.parse_args()
-    import tui
+    import importlib.util
 
+    spec = importlib.util.spec_from_file_location("bench_tui", ROOT / "benchmarks" / "tui.py")
+    tui = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tui)
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     browser = in_a_browser(args.tabs, args.presses)
     terminal = tui.in_a_terminal(cold=False, presses=args.presses)

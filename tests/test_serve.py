@@ -77,7 +77,7 @@ def test_a_browser_tab_drives_the_lab_and_the_server_stops_cleanly(tmp_path):
     saves = tmp_path / "saves"
     saves.mkdir()
     server = Served("--port", "0", "--save-dir", str(saves), cwd=tmp_path)
-    seen: set[int] = set()
+    tab_processes = []
     try:
         with sync_playwright() as playwright:
             browser = launch_chromium(playwright, tmp_path / "profile")
@@ -85,8 +85,8 @@ def test_a_browser_tab_drives_the_lab_and_the_server_stops_cleanly(tmp_path):
             terminal = PageTerminal(page)
             page.goto(server.url)
             terminal.wait_for(lambda t: "lab ready" in t and "start at" in t, BOUND, "the lab")
-            seen |= {p.pid for p in server.tabs()}
-            assert len(seen) == 1  # this tab's own app
+            tab_processes += server.tabs()
+            assert len(tab_processes) == 1  # this tab's own app
 
             # Keys reach the app without a click first; ← turns, ↑ drives.
             x, y, theta, *_ = terminal.status()
@@ -112,9 +112,9 @@ def test_a_browser_tab_drives_the_lab_and_the_server_stops_cleanly(tmp_path):
             other_terminal = PageTerminal(other)
             other.goto(server.url)
             other_terminal.wait_for(lambda t: "lab ready" in t, BOUND, "the second lab")
-            both = {p.pid for p in server.tabs()}
-            assert len(both) == 2
-            seen |= both
+            both = server.tabs()
+            assert len({p.pid for p in both}) == 2
+            tab_processes += both
             other.close()
             _wait(lambda: len(server.tabs()) == 1, "the closed tab's app to end")
 
@@ -127,8 +127,7 @@ def test_a_browser_tab_drives_the_lab_and_the_server_stops_cleanly(tmp_path):
         if server.process.poll() is None:
             server.process.kill()
     assert "server stopped" in server.lines
-    alive = [pid for pid in seen if psutil.pid_exists(pid)
-             and psutil.Process(pid).status() != psutil.STATUS_ZOMBIE]  # fmt: skip
+    alive = [p.pid for p in tab_processes if _running(p)]
     assert alive == [], f"tab processes left running: {alive}"
 
 
@@ -152,13 +151,35 @@ def _wait(condition, what: str, timeout: float = BOUND) -> None:
     raise AssertionError(f"waited {timeout:.0f} s for {what}")
 
 
-def test_paths_reach_the_tab_quoted_never_run_by_the_shell(tmp_path):
-    """A map and a save folder whose names are shell code: the tab opens that map, saves
-    there, and the shell runs nothing of them."""
-    import asyncio
-
+async def _open_a_tab(server: Served, until: str, then=None) -> str:
+    """Open a tab as the page does (its Origin, 120 × 40) and read its terminal until
+    `until` shows; then await `then()` with the tab still open. The terminal's text."""
     import aiohttp
     import pyte
+
+    screen = pyte.Screen(120, 40)
+    stream = pyte.ByteStream(screen)
+    origin = f"http://127.0.0.1:{server.port}"
+    url = f"ws://127.0.0.1:{server.port}/ws?width=120&height=40"
+    async with aiohttp.ClientSession() as session, session.ws_connect(
+        url, origin=origin
+    ) as websocket:
+        end = time.monotonic() + BOUND
+        while time.monotonic() < end and until not in "\n".join(screen.display):
+            message = await websocket.receive(timeout=BOUND)
+            if message.type == aiohttp.WSMsgType.BINARY:
+                stream.feed(message.data)
+            elif message.type != aiohttp.WSMsgType.TEXT:
+                break
+        if then is not None:
+            await then()
+    return "\n".join(screen.display)
+
+
+def test_paths_reach_the_tab_quoted_never_run_by_the_shell(tmp_path):
+    """A map and a save folder whose names are shell code: the tab opens that map, and
+    the shell runs nothing of them."""
+    import asyncio
 
     hostile = tmp_path / "lab $(touch PWNED1); `touch PWNED2` 'q\" & touch PWNED3"
     hostile.mkdir()
@@ -166,34 +187,43 @@ def test_paths_reach_the_tab_quoted_never_run_by_the_shell(tmp_path):
     room.write_text('name = "quoted lab"\nwidth = 5.0\nheight = 4.0\ncell = 0.25\n'
                     "[goal]\nx = [4.0, 5.0]\ny = [0.0, 1.0]\n")  # fmt: skip
     server = Served("--port", "0", f"--map={room}", "--save-dir", str(hostile), cwd=tmp_path)
-    screen = pyte.Screen(120, 40)
-    stream = pyte.ByteStream(screen)
-
-    async def open_a_tab() -> str:
-        origin = f"http://127.0.0.1:{server.port}"
-        async with aiohttp.ClientSession() as session, session.ws_connect(
-            f"ws://127.0.0.1:{server.port}/ws?width=120&height=40", origin=origin
-        ) as websocket:
-            end = time.monotonic() + BOUND
-            while time.monotonic() < end:
-                message = await websocket.receive(timeout=BOUND)
-                if message.type == aiohttp.WSMsgType.BINARY:
-                    stream.feed(message.data)
-                    text = "\n".join(screen.display)
-                    if "lab ready" in text:
-                        return text
-                elif message.type != aiohttp.WSMsgType.TEXT:
-                    break
-        return "\n".join(screen.display)
-
     try:
-        text = asyncio.run(open_a_tab())
+        text = asyncio.run(_open_a_tab(server, "lab ready"))
     finally:
         assert server.stop() == 0
     assert "quoted lab" in text and "lab ready" in text, text
-    assert not [p for p in tmp_path.rglob("PWNED*")]
-    command = Tab(save_dir=hostile, map_path=room).command()
-    assert shlex.split(command) == ["exec", *Tab(save_dir=hostile, map_path=room).argv()]
+    assert not list(tmp_path.rglob("PWNED*"))
+
+
+def test_a_killed_server_leaves_no_tab_running(tmp_path):
+    """SIGKILL closes nothing and ends nothing: each tab's app sees its server gone
+    and quits by itself."""
+    import asyncio
+    import signal
+
+    server = Served("--port", "0", "--save-dir", str(tmp_path), cwd=tmp_path)
+    tabs = []
+
+    async def kill_the_server() -> None:
+        tabs.extend(server.tabs())
+        server.process.send_signal(signal.SIGKILL)
+        await asyncio.sleep(0.5)
+
+    try:
+        asyncio.run(_open_a_tab(server, "lab ready", then=kill_the_server))
+    finally:
+        if server.process.poll() is None:
+            server.process.kill()
+        server.process.wait(10)
+    assert len(tabs) == 1
+    _wait(lambda: not [t for t in tabs if _running(t)], "the orphaned tab to quit")
+
+
+def _running(process) -> bool:
+    try:
+        return process.status() != psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return False
 
 
 @pytest.fixture

@@ -3,23 +3,47 @@ textual-serve, which runs it with Textual's web driver). Not a command for peopl
 ``hfdlab serve`` checks the map, the session and the save folder before it starts, and
 quotes them into this module's command line.
 
-``python -m hfdlab.tui.tab --save-dir=DIR [--seed=N] [--map=FILE] [-- FILE.hfd]``
+``python -m hfdlab.tui.tab --server-pid=N --save-dir=DIR [--seed=N] [--map=FILE]
+[-- FILE.hfd]``
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
+import threading
+import time
+
+WATCH = 0.5  # seconds between looks at the server
+QUIT_GRACE = 5.0  # seconds the app has to quit once its server is gone
+
+
+def follow_the_server(server_pid: int) -> None:
+    """End this tab's app with its server, even one killed without a word (SIGKILL)
+    that closed nothing: once the process's parent is no longer the server, the app
+    gets SIGTERM (Textual's web driver quits on it), and after QUIT_GRACE it is gone."""
+
+    def watch() -> None:
+        while os.getppid() == server_pid:
+            time.sleep(WATCH)
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(QUIT_GRACE)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="follow-the-server", daemon=True).start()
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="hfdlab-tab", description=__doc__)
+    parser.add_argument("--server-pid", type=int, required=True, metavar="PID")
     parser.add_argument("--save-dir", required=True, metavar="DIR")
     parser.add_argument("--map", metavar="FILE")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("file", nargs="?", metavar="FILE.hfd")
     args = parser.parse_args(argv)
+    follow_the_server(args.server_pid)
 
     from hfdlab.saves.container import SessionError
     from hfdlab.sim.maps import MapError, load_map

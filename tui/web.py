@@ -15,11 +15,12 @@ import asyncio
 import contextlib
 import ipaddress
 import logging
+import os
 import shlex
 import signal
 import socket
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import urlsplit
 
@@ -48,11 +49,12 @@ class Tab:
     map_path: Path | None = None
     session_path: Path | None = None
     seed: int = 0
+    server_pid: int = field(default_factory=os.getpid)  # the tab's app ends with it
 
     def argv(self) -> list[str]:
         """The tab's command as words; values are glued to their flags, and the session
         follows ``--``, so that no path is ever read as a flag."""
-        words = [sys.executable, "-m", "hfdlab.tui.tab",
+        words = [sys.executable, "-m", "hfdlab.tui.tab", f"--server-pid={self.server_pid}",
                  f"--save-dir={self.save_dir}", f"--seed={self.seed}"]  # fmt: skip
         if self.map_path is not None:
             words.append(f"--map={self.map_path}")
