@@ -75,12 +75,11 @@ def in_a_browser(tabs: int, presses: int) -> dict[str, list[float]]:
                 page.wait_for_timeout(500)
                 for n in range(presses):
                     before = len(frames)
-                    steps = f"steps {n + 1}"
                     sent = time.perf_counter()
                     page.keyboard.press("ArrowUp" if n % 3 else "ArrowLeft")
                     shown = _poll(page, lambda b=before: len(frames) > b, 10, 1)
                     note("key to motion on the page's websocket (ms)", 1000 * (shown - sent))
-                    _poll(page, lambda s=steps, t=terminal: s in t.text(), 30)
+                    _poll(page, lambda n=n, t=terminal: t.steps() == n + 1, 30)
                     page.wait_for_timeout(300)
                 browser.close()
         finally:

@@ -26,7 +26,11 @@ CHROMIUM_FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic
                   "--disable-component-update", "--disable-sync"]  # fmt: skip
 STARTUP = 180.0  # seconds a server may take to check its map and listen (cold numba)
 URL = re.compile(r"at (http://\S+/)")
-STATUS = re.compile(r"x (\d+\.\d\d) y (\d+\.\d\d) θ (\d+\.\d)° \((\d+),(\d+),(\d+)\)")
+# The robot in the status panel, three lines (compact) or tall (beside the map).
+COMPACT = re.compile(r"x (\d+\.\d\d) y (\d+\.\d\d) θ (\d+\.\d)° \((\d+),(\d+),(\d+)\)")
+TALL = re.compile(r"pose +x (\d+\.\d\d) +y (\d+\.\d\d) +θ (\d+\.\d)°.*\n.*state +i (\d+) +j (\d+) "
+                  r"+k (\d+)")
+STEPS = re.compile(r"steps +(\d+)")
 
 
 class Served:
@@ -162,10 +166,16 @@ class PageTerminal:
 
     def status(self) -> tuple[float, float, float, int, int, int]:
         """The robot's pose in the status panel: x, y, θ in degrees, cell i, j, bin k."""
-        found = STATUS.search(self.text())
-        assert found, f"no pose in the status panel:\n{self.text()}"
+        text = self.text()
+        found = COMPACT.search(text) or TALL.search(text)
+        assert found, f"no pose in the status panel:\n{text}"
         x, y, theta, i, j, k = found.groups()
         return float(x), float(y), float(theta), int(i), int(j), int(k)
+
+    def steps(self) -> int | None:
+        """The actions of the demonstration under way, as the status panel counts them."""
+        found = STEPS.search(self.text())
+        return None if found is None else int(found.group(1))
 
     def cell_box(self) -> tuple[float, float, float, float]:
         """Left, top, width and height in pixels of one character cell of the terminal."""

@@ -11,6 +11,7 @@ from pathlib import Path
 import psutil
 import pytest
 
+from hfdlab.saves.session import load_session
 from hfdlab.tui.cli import main
 from hfdlab.tui.glyphs import ARROWS
 from hfdlab.tui.web import Tab, is_loopback
@@ -91,10 +92,10 @@ def test_a_browser_tab_drives_the_lab_and_the_server_stops_cleanly(tmp_path):
             # Keys reach the app without a click first; ← turns, ↑ drives.
             x, y, theta, *_ = terminal.status()
             page.keyboard.press("ArrowLeft")
-            terminal.wait_for(lambda t: "steps 1" in t, BOUND, "the turn")
+            terminal.wait_for(lambda t: terminal.steps() == 1, BOUND, "the turn")
             assert terminal.status()[2] == pytest.approx((theta + 22.5) % 360)
             page.keyboard.press("ArrowUp")
-            terminal.wait_for(lambda t: "steps 2" in t, BOUND, "the forward")
+            terminal.wait_for(lambda t: terminal.steps() == 2, BOUND, "the forward")
             assert terminal.status()[:2] != (x, y)
 
             # A click on a free cell of the map starts a demonstration there.
@@ -104,6 +105,23 @@ def test_a_browser_tab_drives_the_lab_and_the_server_stops_cleanly(tmp_path):
             terminal.wait_for(lambda t: "demonstration 2: start" in t, BOUND, "the click")
             robot_row = terminal.lines()[row]
             assert any(ch in ARROWS for ch in robot_row[column - 1:column + 2]), robot_row
+
+            # The footer shows the letters a browser leaves to the page; S saves, into
+            # the save folder.
+            footer = terminal.lines()[-1]
+            assert "Q quit" in footer and "S save" in footer and "^" not in footer, footer
+            page.keyboard.press("t")  # the teacher's demonstrations, for the heat map
+            terminal.wait_for(lambda t: "teacher: 5 demonstrations" in t, BOUND, "the teacher")
+            page.keyboard.press("S")
+            terminal.wait_for(lambda t: "Save the session to" in t, BOUND, "the save dialog")
+            page.keyboard.press("Enter")
+            terminal.wait_for(lambda t: "saved the session to session.hfd" in t, BOUND,
+                              "the save")  # fmt: skip
+            assert [p.name for p in saves.iterdir()] == ["session.hfd"]
+            assert len(load_session(saves / "session.hfd").demonstrations) == 5
+            page.keyboard.press("o")  # the heat map, for the screenshot
+            terminal.wait_for(lambda t: "##" in t, BOUND, "the heat map")
+            page.wait_for_timeout(6000)  # the save's notification fades
             ARTIFACTS.mkdir(exist_ok=True)
             page.screenshot(path=str(ARTIFACTS / "serve-lab.png"))
 

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 
 from textual import events, work
 from textual.app import App
+from textual.binding import Binding
 from textual.screen import ModalScreen, Screen
 
 from hfdlab.sim.maps import Map, MapError
@@ -44,8 +45,11 @@ if TYPE_CHECKING:
 
     from .screens.training import TrainingScreen
 
-# Wide layout from this size on: the 82 × 31 map beside the panel, the log below.
-WIDE = (110, 36)
+# Wide layout from this size on: the 82 × 31 map beside the 38-column panel, the log
+# below. Medium from MEDIUM_HEIGHT rows (a browser window at its default text size is
+# about 140 × 34): the map unframed beside the panel, no header. Compact otherwise.
+WIDE = (120, 36)
+MEDIUM_HEIGHT = 32
 DEFAULT_SESSION = "session.hfd"  # what ctrl+s offers first, in the current folder
 SUFFIX = ".hfd"
 
@@ -70,11 +74,15 @@ class HfdLabApp(App[None]):
         launched: float | None = None,
         session: Session | None = None,
         session_path: str | Path | None = None,
+        save_dir: str | Path | None = None,
+        browser: bool = False,
     ):
         """`room` is the map to open (or the lab itself, ready made); `start` the pose
         (x, y, heading bin) of the first demonstration, else a seeded random one. A
         `session` (loaded from `session_path`) is adopted once the lab is ready and
-        opens in replay mode; pass its lab as `lab`."""
+        opens in replay mode; pass its lab as `lab`. With `save_dir` (a served lab),
+        sessions are saved and opened in that folder only; `browser` shows the keys
+        that a browser leaves to the page (S save, O open, Q quit) in the footer."""
         super().__init__()
         if room is None and lab is None:
             raise ValueError("HfdLabApp needs a map or a lab")
@@ -83,6 +91,8 @@ class HfdLabApp(App[None]):
         self.metrics: dict[str, float | list[float]] = {"key_to_motion": []}
         self.error: str | None = None  # why the map was refused, for the command line
         self.session_busy = False  # saving or opening in a worker
+        self.save_dir = None if save_dir is None else Path(save_dir).resolve()
+        self.browser = browser
         self._given_lab = lab
         self._start, self._speed = start, speed
         self._launched = time.perf_counter() if launched is None else launched
@@ -118,8 +128,10 @@ class HfdLabApp(App[None]):
         self._layout_for(event.size.width, event.size.height)
 
     def _layout_for(self, width: int, height: int) -> None:
-        compact = width < WIDE[0] or height < WIDE[1]
+        medium = width >= WIDE[0] and MEDIUM_HEIGHT <= height < WIDE[1]
+        compact = not medium and (width < WIDE[0] or height < WIDE[1])
         self.set_class(compact, "compact")
+        self.set_class(medium, "medium")
         self.lab_screen.compact = compact
 
     def open_training(self) -> None:
@@ -151,6 +163,20 @@ class HfdLabApp(App[None]):
 
     def action_help(self) -> None:
         self.push_screen(HelpScreen(self.key_rows()))
+
+    def get_key_display(self, binding: Binding) -> str:
+        """In a browser, the footer shows the key the browser leaves to the page."""
+        if self.browser and binding.action in keys.BROWSER_KEYS:
+            return keys.BROWSER_KEYS[binding.action]
+        return super().get_key_display(binding)
+
+    def action_ask_quit(self) -> None:
+        """Q quits after a yes: one shifted letter (or caps lock) is easy to hit."""
+        if isinstance(self.screen, ModalScreen):
+            return
+        question = "Quit hfdlab? What is not saved (S) is lost."
+        self.push_screen(ConfirmScreen(question, "quit", "stay"),
+                         lambda yes: self.exit() if yes else None)  # fmt: skip
 
     def key_rows(self) -> list[tuple[str, str]]:
         """The lab's keys and the app's, for the help screen."""
@@ -215,7 +241,7 @@ class HfdLabApp(App[None]):
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         """Keys that make no sense now are greyed out in the footer and do nothing."""
-        if action == "quit":
+        if action in ("quit", "ask_quit"):
             return True
         if action in ("save_session", "open_session"):
             return self._session_keys(action)
@@ -227,23 +253,70 @@ class HfdLabApp(App[None]):
 
     # -- saved sessions: ctrl+s saves, ctrl+o opens ------------------------------------------
 
+    def _default_file(self) -> str:
+        """What the save and open dialogs offer: the file last saved or opened, else
+        session.hfd; in a save folder, named within it (the session a served lab
+        started with may lie elsewhere: then its name in the save folder)."""
+        path = self.model.path or Path(DEFAULT_SESSION)
+        if self.save_dir is None:
+            return str(path)
+        from hfdlab.saves.folder import OutsideFolder, inside
+
+        try:
+            return str(inside(self.save_dir, path).relative_to(self.save_dir))
+        except OutsideFolder:
+            return path.name
+
+    def _where(self, hint: str) -> str:
+        if self.save_dir is None:
+            return hint
+        return f"{hint} Only in this lab's save folder on the server."
+
+    def _session_file(self, answer: str, doing: str) -> Path | None:
+        """The file a dialog's answer names (a save gets .hfd when it has no suffix);
+        in a save folder only there: None, and one line, for a path out of it."""
+        path = Path(answer).expanduser()
+        if "\x00" in answer:
+            self._session_failed(f"{answer!r}: not a usable file name", doing)
+            return None
+        if path.name in ("", ".", ".."):
+            self._session_failed(f"{answer}: is a folder, not a file", doing)
+            return None
+        if doing == "save" and not path.suffix:
+            path = path.with_suffix(SUFFIX)
+        if self.save_dir is None:
+            return path
+        from hfdlab.saves.folder import OutsideFolder, inside
+
+        try:
+            return inside(self.save_dir, path)
+        except OutsideFolder as exc:
+            self._session_failed(str(exc), doing)
+            return None
+
+    def shown(self, path: Path) -> str:
+        """A session file as the user is told about it: in a save folder, relative to it."""
+        if self.save_dir is not None and path.is_relative_to(self.save_dir):
+            return str(path.relative_to(self.save_dir))
+        return str(path)
+
     def action_save_session(self) -> None:
-        default = str(self.model.path or DEFAULT_SESSION)
-        hint = "The lab, the demonstrations and any results; a .hfd file."
-        self.push_screen(PathScreen("Save the session to", default, hint), self._save_to)
+        hint = self._where("The lab, the demonstrations and any results; a .hfd file.")
+        self.push_screen(PathScreen("Save the session to", self._default_file(), hint),
+                         self._save_to)  # fmt: skip
 
     def _save_to(self, answer: str | None) -> None:
         if answer is None:
             return
-        path = Path(answer).expanduser()
-        if not path.suffix:
-            path = path.with_suffix(SUFFIX)
+        path = self._session_file(answer, "save")
+        if path is None:
+            return
         if path.is_dir():
             self._session_failed(f"{path}: is a folder, not a file", "save")
         elif not (path.parent if str(path.parent) else Path(".")).is_dir():
             self._session_failed(f"{path}: no such folder {path.parent}", "save")
         elif path.exists():
-            question = f"{path} exists. Overwrite it?"
+            question = f"{self.shown(path)} exists. Overwrite it?"
             self.push_screen(ConfirmScreen(question, "overwrite", "keep it"),
                              lambda yes: self._save(path) if yes else None)  # fmt: skip
         else:
@@ -279,25 +352,27 @@ class HfdLabApp(App[None]):
         self.model.saved_to(message.path)
         m = self.model
         what = f"{len(m.demonstrations)} demonstrations" if not m.results else "results"
-        line = (f"saved the session to {message.path} ({message.size / 1e6:.2f} MB, "
+        line = (f"saved the session to {self.shown(message.path)} ({message.size / 1e6:.2f} MB, "
                 f"{message.seconds:.2f} s)")  # fmt: skip
         self.lab_screen.write_log(line + (f"; {message.note}" if message.note else ""))
         self.notify(f"{message.path.name}: {what} saved" + (f"; {message.note}"
-                    if message.note else ""), title="saved")  # fmt: skip
+                    if message.note else ""), title="saved", markup=False)  # fmt: skip
         self.refresh_bindings()
 
     def action_open_session(self) -> None:
-        default = str(self.model.path or DEFAULT_SESSION)
-        hint = "A .hfd file: it replaces the session in the lab (save it first)."
-        self.push_screen(PathScreen("Open a session file", default, hint), self._open_from)
+        hint = self._where("A .hfd file: it replaces the session in the lab (save it first).")
+        self.push_screen(PathScreen("Open a session file", self._default_file(), hint),
+                         self._open_from)  # fmt: skip
 
     def _open_from(self, answer: str | None) -> None:
         if answer is None:
             return
-        path = Path(answer).expanduser()
+        path = self._session_file(answer, "open")
+        if path is None:
+            return
         self.session_busy = True
         self.refresh_bindings()
-        self.lab_screen.write_log(f"opening {path} …")
+        self.lab_screen.write_log(f"opening {self.shown(path)} …")
         self._read_session(path)
 
     @work(thread=True, exclusive=True, group="session")
@@ -320,7 +395,8 @@ class HfdLabApp(App[None]):
     def on_session_opened(self, message: SessionOpened) -> None:
         self.session_busy = False
         self.adopt_session(message.session, message.path)
-        self.lab_screen.write_log(f"opened {message.path} in {message.seconds:.2f} s")
+        self.lab_screen.write_log(f"opened {self.shown(message.path)} in "
+                                  f"{message.seconds:.2f} s")  # fmt: skip
         self.open_replay(message.session, message.path)
 
     def on_session_failed(self, message: SessionFailed) -> None:
@@ -330,7 +406,7 @@ class HfdLabApp(App[None]):
         """One line, as a notification and in the log; the session in the app is as it was."""
         self.session_busy = False
         title = "cannot save" if doing == "save" else "cannot open"
-        self.notify(error, title=title, severity="error", timeout=10)
+        self.notify(error, title=title, severity="error", timeout=10, markup=False)
         self.lab_screen.write_log(f"{title}: {error}")
         self.refresh_bindings()
 

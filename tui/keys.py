@@ -35,12 +35,25 @@ LAB_BINDINGS = [
 
 # The app's own keys (tui/app.py), on every screen: the footer lists them after the
 # screen's, so in an 80-column footer help stays in view.
+# Each ctrl and F key has a letter too: a browser keeps ctrl+w, ctrl+t and ctrl+n to
+# itself and may take F1, F3, F5, ctrl+s, ctrl+o or ctrl+q before the page sees them.
 APP_BINDINGS = [
     Binding("question_mark,f1", "help", "help", key_display="?"),
-    Binding("ctrl+s,f2", "save_session", "save", key_display="^s"),
-    Binding("ctrl+o,f3", "open_session", "open", key_display="^o"),
+    Binding("ctrl+s,f2,S", "save_session", "save", key_display="^s"),
+    Binding("ctrl+o,f3,O", "open_session", "open", key_display="^o"),
     Binding("ctrl+q", "quit", "quit", key_display="^q"),
+    Binding("Q", "ask_quit", "quit (asks first)", show=False),
 ]
+
+# What the footer shows in a browser (`hfdlab serve`): the letters, for every screen.
+BROWSER_KEYS = {"save_session": "S", "open_session": "O", "quit": "Q", "app.quit": "Q",
+                "training": "T", "start": "r", "stop": "s", "help": "?"}  # fmt: skip
+BROWSER_NOTE = (
+    "In a browser: the browser keeps ctrl+w, ctrl+t and ctrl+n, and may take F1, F3, F5 "
+    "(reload), ctrl+s, ctrl+o or ctrl+q. The letters always reach the lab: S saves, O "
+    "opens, Q quits (after a yes: it ends this tab's lab), T trains (there r starts, s "
+    "stops), ? helps. Sessions are saved on the server, in its save folder."
+)
 
 BINDINGS = LAB_BINDINGS + APP_BINDINGS  # what the lab's help screen lists
 
@@ -69,6 +82,7 @@ LONG = {
     "training": "training: Q-learning, HAQL and HfDAQL, their curves, t tests and policy",
     "help": "this screen",
     "quit": "quit",
+    "ask_quit": "quit, after a yes (the browser's way: ctrl+q may close the browser)",
 }
 
 

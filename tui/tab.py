@@ -50,17 +50,18 @@ def main(argv: list[str] | None = None) -> int:
 
     from .app import HfdLabApp
 
+    served = {"save_dir": args.save_dir, "browser": True}
     try:
-        # The tab works in its save folder: "session.hfd" lands there.
+        # The tab works in its save folder, and saves and opens nothing outside it.
         os.chdir(args.save_dir)
         if args.file is not None:
             from hfdlab.saves.session import load_session
 
             session = load_session(args.file)
-            app = HfdLabApp(lab=session.lab, seed=session.experiment.seed,
-                            session=session, session_path=args.file)  # fmt: skip
+            app = HfdLabApp(lab=session.lab, seed=session.experiment.seed, session=session,
+                            session_path=args.file, **served)  # fmt: skip
         else:
-            app = HfdLabApp(load_map(args.map), seed=args.seed)
+            app = HfdLabApp(load_map(args.map), seed=args.seed, **served)
     except (MapError, SessionError, OSError) as exc:
         # The file changed since the server checked it: the server's log says why.
         print(f"hfdlab tab: {exc}", file=sys.stderr)

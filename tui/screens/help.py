@@ -9,6 +9,8 @@ from textual.containers import VerticalScroll
 from textual.screen import ModalScreen
 from textual.widgets import Static
 
+from ..keys import BROWSER_NOTE
+
 ABOUT = (
     "Drive the Pioneer to the goal (lower right) to record a demonstration; each key "
     "press is one action. HfDAQL spreads the demonstrated (state, action) pairs over "
@@ -39,6 +41,8 @@ class HelpScreen(ModalScreen[None]):
         for keys, description in self.rows:
             table.add_row(keys, description)
         with VerticalScroll(id="help-body"):
+            if getattr(self.app, "browser", False):
+                yield Static(BROWSER_NOTE, id="help-browser")
             yield Static(self.about, id="help-about")
             yield Static(table)
             yield Static(self.foot, id="help-foot")
