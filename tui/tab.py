@@ -64,7 +64,9 @@ def main(argv: list[str] | None = None) -> int:
             app = HfdLabApp(load_map(args.map), seed=args.seed, **served)
     except (MapError, SessionError, OSError) as exc:
         # The file changed since the server checked it: the server's log says why.
-        print(f"hfdlab tab: {exc}", file=sys.stderr)
+        from .safe_text import printable
+
+        print(f"hfdlab tab: {printable(exc)}", file=sys.stderr)
         return 2
     app.run()
     return app.return_code or 0

@@ -46,6 +46,7 @@ def add(commands) -> None:
 def run(args: argparse.Namespace) -> int:
     from hfdlab.sim.maps import load_map
 
+    from ..safe_text import printable
     from ..web import LabServer, Tab, is_loopback, url_host
 
     host = DEFAULT_HOST if args.host is None else args.host
@@ -78,18 +79,25 @@ def run(args: argparse.Namespace) -> int:
     url = f"http://{shown}:{port}/"
     server = LabServer(tab, sock, loopback=loopback, title=f"hfdlab · {name}", console=console)
     if not loopback:
-        err_console.print(Text.assemble(
-            ("warning: ", "bold red"),
-            f"listening on {host}, not on this machine alone: anyone who can reach "
-            f"{url} gets the app, and the sessions they save are written into {save_dir} "
-            "on this machine.",
-        ), soft_wrap=True)  # fmt: skip
-    console.print(Text.assemble("hfdlab serves ", (name, "bold"), " at ", (url, "bold cyan"),
-                                f"  (saves go to {save_dir}; Ctrl+C stops)"),
+        err_console.print(exposure_warning(printable(host), printable(url),
+                                           printable(save_dir)), soft_wrap=True)  # fmt: skip
+    console.print(Text.assemble("hfdlab serves ", (printable(name), "bold"), " at ",
+                                (printable(url), "bold cyan"),
+                                f"  (saves go to {printable(save_dir)}; Ctrl+C stops)"),
                   soft_wrap=True)  # fmt: skip
     server.serve()
     console.print(Text("server stopped"))
     return 0
+
+
+def exposure_warning(host: str, url: str, save_dir: str) -> Text:
+    """The one warning for a server that is not on loopback."""
+    return Text.assemble(
+        ("warning: ", "bold red"),
+        f"listening on {host}, not on this machine alone: anyone who can reach {url} "
+        f"gets the app, and the sessions they save are written into {save_dir} on this "
+        "machine.",
+    )  # fmt: skip
 
 
 def listen(host: str, port: int) -> socket.socket:
