@@ -237,6 +237,22 @@ def test_a_killed_server_leaves_no_tab_running(tmp_path):
     _wait(lambda: not [t for t in tabs if _running(t)], "the orphaned tab to quit")
 
 
+def test_a_served_session_opens_in_replay_mode_in_every_tab(tmp_path):
+    import asyncio
+
+    session = tmp_path / "lecture.hfd"
+    assert main(["train", "--episodes", "2", "--sessions", "1", "--quiet", "--no-plots",
+                 "--max-steps", "20000", "--save", str(session)]) == 0  # fmt: skip
+    saves = tmp_path / "saves"
+    saves.mkdir()
+    server = Served("--port", "0", "--save-dir", str(saves), str(session), cwd=tmp_path)
+    try:
+        text = asyncio.run(_open_a_tab(server, "track · actions"))
+    finally:
+        assert server.stop() == 0
+    assert "replay: lecture.hfd" in text and "ep. 1 HfDAQL s1" in text, text
+
+
 def _running(process) -> bool:
     try:
         return process.status() != psutil.STATUS_ZOMBIE
@@ -277,6 +293,7 @@ def test_a_port_in_use_is_one_line_and_exit_2(capsys, busy_port, tmp_path):
     (lambda d: (d / "f").write_text(""), ["--save-dir", "{d}/f"], "not a folder"),
     (lambda d: None, ["--port", "70000"], "--port 70000"),
     (lambda d: None, ["--host", "no-such-host.invalid"], "--host no-such-host.invalid"),
+    (lambda d: None, ["--host", "192.0.2.1"], "cannot listen on 192.0.2.1"),  # not ours
     (lambda d: (d / "m.toml").write_text(""), ["--map", "{d}/m.toml", "{d}/x.hfd"],
      "exclude each other"),
 ])  # fmt: skip
@@ -289,6 +306,15 @@ def test_bad_input_is_one_line_and_exit_2_before_the_server_starts(capsys, tmp_p
     assert words.format(d=tmp_path) in err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert "serves" not in out
+
+
+def test_a_server_for_the_network_says_who_gets_the_app():
+    from hfdlab.tui.commands.serve import exposure_warning
+
+    line = exposure_warning("0.0.0.0", "http://lab:8000/", "/srv/class").plain
+    assert line.startswith("warning: ") and "\n" not in line
+    assert "anyone who can reach http://lab:8000/ gets the app" in line
+    assert "written into /srv/class on this machine" in line
 
 
 def test_only_loopback_addresses_count_as_this_machine_alone():
