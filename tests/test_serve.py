@@ -291,7 +291,8 @@ def test_a_port_in_use_is_one_line_and_exit_2(capsys, busy_port, tmp_path):
     (lambda d: None, ["{d}/missing.hfd"], "missing.hfd"),
     (lambda d: None, ["--save-dir", "{d}/nowhere"], "--save-dir {d}/nowhere: no such folder"),
     (lambda d: (d / "f").write_text(""), ["--save-dir", "{d}/f"], "not a folder"),
-    (lambda d: None, ["--port", "70000"], "--port 70000"),
+    (lambda d: None, ["--port", "70000"], "--port: 70000 is not between 0 and 65,535"),
+    (lambda d: None, ["--seed", "-1"], "--seed: -1 is not between 0 and 2**63 - 1"),
     (lambda d: None, ["--host", "no-such-host.invalid"], "--host no-such-host.invalid"),
     (lambda d: None, ["--host", "192.0.2.1"], "cannot listen on 192.0.2.1"),  # not ours
     (lambda d: (d / "m.toml").write_text(""), ["--map", "{d}/m.toml", "{d}/x.hfd"],

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from rich.text import Text
 
-from . import UsageError, add_map, console, err_console
+from . import UsageError, add_map, console, err_console, seed, whole
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8000
@@ -30,10 +30,10 @@ def add(commands) -> None:
     )  # fmt: skip
     serve.add_argument("--host", help=f"address to listen on (default {DEFAULT_HOST}: this "
                        "machine only); any other lets whoever reaches it use the app")
-    serve.add_argument("--port", type=int, default=DEFAULT_PORT,
+    serve.add_argument("--port", type=whole(0, 65535), default=DEFAULT_PORT,
                        help=f"TCP port (default {DEFAULT_PORT}; 0 picks a free one)")
     add_map(serve)
-    serve.add_argument("--seed", type=int, default=0,
+    serve.add_argument("--seed", type=seed, default=0,
                        help="the tabs' seed for start poses and the teacher (default 0)")
     serve.add_argument("--save-dir", default=".", metavar="DIR",
                        help="the folder that saves from the browser go to, and the only one "
@@ -50,8 +50,6 @@ def run(args: argparse.Namespace) -> int:
     from ..web import LabServer, Tab, is_loopback, url_host
 
     host = DEFAULT_HOST if args.host is None else args.host
-    if not 0 <= args.port <= 65535:
-        raise UsageError(f"--port {args.port}: a TCP port is 0 … 65535")
     save_dir = _save_dir(args.save_dir)
     if args.file is not None:
         if args.map is not None:
