@@ -125,6 +125,15 @@ def test_a_browser_tab_drives_the_lab_and_the_server_stops_cleanly(tmp_path):
             ARTIFACTS.mkdir(exist_ok=True)
             page.screenshot(path=str(ARTIFACTS / "serve-lab.png"))
 
+            # Closing (or reloading) the page while its lab runs asks first: ctrl+w and
+            # F5 belong to the browser, and leaving ends the lab.
+            with page.expect_event("dialog", timeout=BOUND * 1000) as leaving:
+                page.close(run_before_unload=True)
+            assert leaving.value.type == "beforeunload"
+            leaving.value.dismiss()
+            page.wait_for_timeout(200)
+            assert not page.is_closed() and len(server.tabs()) == 1
+
             # A second tab gets its own app, which ends when the tab closes.
             other = browser.new_page()
             other_terminal = PageTerminal(other)
