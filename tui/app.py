@@ -12,6 +12,7 @@ comes from `sim`, `core` and `saves`; the screens wire keys, workers and widgets
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -40,6 +41,7 @@ from .screens.lab import LabScreen
 from .screens.replay import ReplayScreen
 
 if TYPE_CHECKING:
+    from hfdlab.core.params import Experiment
     from hfdlab.saves.session import Session
     from hfdlab.sim.lab import Lab
 
@@ -360,44 +362,64 @@ class HfdLabApp(App[None]):
         self.refresh_bindings()
 
     def action_open_session(self) -> None:
-        hint = self._where("A .hfd file: it replaces the session in the lab (save it first).")
-        self.push_screen(PathScreen("Open a session file", self._default_file(), hint),
+        hint = self._where("A .hfd file, or minari:DATASET_ID for a Minari dataset's "
+                           "demonstrations ($MINARI_DATASETS_PATH or ~/.minari/datasets): it "
+                           "replaces the session in the lab (save it first).")  # fmt: skip
+        self.push_screen(PathScreen("Open a session file or dataset", self._default_file(),
+                                    hint),  # fmt: skip
                          self._open_from)  # fmt: skip
 
     def _open_from(self, answer: str | None) -> None:
+        from hfdlab.saves.sources import MINARI
+
         if answer is None:
             return
-        path = self._session_file(answer, "open")
-        if path is None:
-            return
+        # A dataset (the server's own, in a served lab: its id names no path) is read as
+        # it is; a file only where _session_file allows.
+        dataset = answer.startswith(MINARI)
+        if dataset:
+            spec = shown = answer
+        else:
+            path = self._session_file(answer, "open")
+            if path is None:
+                return
+            spec, shown = str(path), self.shown(path)
+        # A dataset brings demonstrations only: the app's protocol, seed and parameters stay.
+        experiment = replace(self.model.current_session()[0].experiment, seed=self.model.seed,
+                             params=self.model.params)  # fmt: skip
         self.session_busy = True
         self.refresh_bindings()
-        self.lab_screen.write_log(f"opening {self.shown(path)} …")
-        self._read_session(path)
+        self.lab_screen.write_log(f"opening {shown} …")
+        self._read_session(spec, experiment)
 
     @work(thread=True, exclusive=True, group="session")
-    def _read_session(self, path: Path) -> None:
+    def _read_session(self, spec: str, experiment: Experiment) -> None:
         from hfdlab.saves.container import SessionError
-        from hfdlab.saves.session import load_session
+        from hfdlab.saves.minari import DatasetError
+        from hfdlab.saves.sources import MINARI, session_from
 
         started = time.perf_counter()
         try:
-            session = load_session(path)
-        except SessionError as exc:
+            session = session_from(spec, experiment)
+        except (SessionError, DatasetError) as exc:
             self.post_message(SessionFailed(str(exc), "open"))
             return
         except Exception as exc:  # a hole in the checks: say so, and lose nothing
-            self.post_message(SessionFailed(f"{path}: cannot be read ({type(exc).__name__}: "
+            self.post_message(SessionFailed(f"{spec}: cannot be read ({type(exc).__name__}: "
                                             f"{exc})", "open"))  # fmt: skip
             return
-        self.post_message(SessionOpened(session, path, time.perf_counter() - started))
+        path = None if spec.startswith(MINARI) else Path(spec)
+        self.post_message(SessionOpened(session, path, time.perf_counter() - started, spec))
 
     def on_session_opened(self, message: SessionOpened) -> None:
         self.session_busy = False
         self.adopt_session(message.session, message.path)
-        self.lab_screen.write_log(f"opened {self.shown(message.path)} in "
-                                  f"{message.seconds:.2f} s")  # fmt: skip
-        self.open_replay(message.session, message.path)
+        if message.path is None:
+            what = f"{message.name}: {len(message.session.demonstrations)} demonstrations"
+        else:
+            what = self.shown(message.path)
+        self.lab_screen.write_log(f"opened {what} in {message.seconds:.2f} s")
+        self.open_replay(message.session, message.path or message.name)
 
     def on_session_failed(self, message: SessionFailed) -> None:
         self._session_failed(message.error, message.doing)

@@ -1,0 +1,116 @@
+"""Steps per second through Gymnasium's API beside the fast engine's own rate, in one run.
+
+- the fast engine itself: engine.random_walk, compiled, random actions;
+- one environment, `gymnasium.make("hfdlab/FEILab-v0")` with its wrappers (TimeLimit,
+  OrderEnforcing, PassiveEnvChecker), `env.step(a)` from a Python loop that resets at
+  the end of each episode (target ≥ 100 k steps/s), and the same unwrapped, and the
+  sonar environment;
+- the vector environment, `gymnasium.make_vec(..., num_envs=1024)` (target ≥ 5 M
+  robot-steps/s), for both observations.
+
+Actions are uniformly random, drawn before the clock starts; each figure is the best
+of three runs, by the wall clock and by the process's CPU time (on a machine shared
+with other work, the second says more; the load average is printed too).
+
+    .venv/bin/python benchmarks/gym.py [--steps N] [--robots N] [--vector-steps N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import gymnasium as gym
+import numpy as np
+
+import hfdlab.sim.gym as lab_gym
+from hfdlab.sim import engine
+from hfdlab.sim.rng import seed_state
+
+
+def best_of(runs: int, work) -> tuple[float, float]:
+    """The shortest wall-clock and the shortest CPU time of `runs` runs of work() (s)."""
+    wall = cpu = float("inf")
+    for _ in range(runs):
+        t, c = time.perf_counter(), time.process_time()
+        work()
+        wall = min(wall, time.perf_counter() - t)
+        cpu = min(cpu, time.process_time() - c)
+    return wall, cpu
+
+
+def rates(n: int, times: tuple[float, float]) -> tuple[float, float]:
+    return n / times[0], n / times[1]
+
+
+def engine_rate(n: int) -> tuple[float, float]:
+    lab = gym.make(lab_gym.ENV_ID).unwrapped.lab
+    engine.random_walk(lab.world, 1000, seed_state(0))
+    return rates(n, best_of(3, lambda: engine.random_walk(lab.world, n, seed_state(1))))
+
+
+def single_rate(env, n: int) -> tuple[float, float]:
+    actions = np.random.default_rng(0).integers(0, 3, n).tolist()
+    env.reset(seed=0)
+
+    def work():
+        step, reset = env.step, env.reset
+        for a in actions:
+            _, _, terminated, truncated, _ = step(a)
+            if terminated or truncated:
+                reset()
+
+    work()  # warm
+    return rates(n, best_of(3, work))
+
+
+def vector_rate(env_id: str, robots: int, steps: int) -> tuple[float, float]:
+    env = gym.make_vec(env_id, num_envs=robots, vectorization_mode="vector_entry_point")
+    actions = np.random.default_rng(0).integers(0, 3, (steps, robots))
+    env.reset(seed=0)
+
+    def work():
+        step = env.step
+        for a in actions:
+            step(a)
+
+    work()
+    return rates(steps * robots, best_of(3, work))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--steps", type=int, default=300_000, help="single-env steps per run")
+    parser.add_argument("--robots", type=int, default=1024)
+    parser.add_argument("--vector-steps", type=int, default=1_000, help="vector steps per run")
+    args = parser.parse_args()
+    load = os.getloadavg()[0]
+    own = engine_rate(args.robots * args.vector_steps)
+    wrapped = single_rate(gym.make(lab_gym.ENV_ID), args.steps)
+    bare = single_rate(gym.make(lab_gym.ENV_ID).unwrapped, args.steps)
+    sonar = single_rate(gym.make(lab_gym.SONAR_ENV_ID), args.steps // 3)
+    vector = vector_rate(lab_gym.ENV_ID, args.robots, args.vector_steps)
+    vector_sonar = vector_rate(lab_gym.SONAR_ENV_ID, args.robots, args.vector_steps // 3)
+
+    def line(name: str, rate: tuple[float, float], target: float | None = None) -> None:
+        (wall, cpu), (own_wall, own_cpu) = rate, own
+        goal = "" if target is None else (f"   target ≥ {target / 1e6:g} M: wall "
+                                          + ("met" if wall >= target else "NOT met") + ", cpu "
+                                          + ("met" if cpu >= target else "NOT met"))  # fmt: skip
+        print(f"{name:<42} {wall / 1e6:7.3f} {cpu / 1e6:7.3f}   {wall / own_wall:6.1%} "
+              f"{cpu / own_cpu:6.1%}{goal}")
+
+    print(f"load average {load:.1f} on {os.cpu_count()} cores; best of 3 runs")
+    print(f"{'':<42} {'M steps/s':>15}   {'of the engine':>13}")
+    print(f"{'':<42} {'wall':>7} {'cpu':>7}   {'wall':>6} {'cpu':>6}")
+    line("fast engine (compiled random walk)", own)
+    line("FEILab-v0 env.step (gymnasium.make)", wrapped, 100_000)
+    line("FEILab-v0 env.step (unwrapped)", bare)
+    line("FEILabSonar-v0 env.step (gymnasium.make)", sonar)
+    line(f"FEILab-v0 vector env, {args.robots:,} robots", vector, 5_000_000)
+    line(f"FEILabSonar-v0 vector env, {args.robots:,} robots", vector_sonar)
+
+
+if __name__ == "__main__":
+    main()
