@@ -25,6 +25,7 @@ from .commands import (
     export,
     lab,
     reproduce,
+    serve,
     sessions,
     study,
     train,
@@ -32,7 +33,7 @@ from .commands import (
 )
 from .safe_text import printable
 
-COMMANDS = (lab, train, sessions, export, study, reproduce, verify)
+COMMANDS = (lab, train, sessions, export, study, reproduce, verify, serve)
 DESCRIPTION = ("hfdlab: a terminal teaching lab for reinforcement learning accelerated by "
                "heuristics from demonstrations (HfDAQL). With no command: open the lab in "
                "the terminal (the Textual app).")  # fmt: skip
