@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import http.client
+import re
 import shlex
 import socket
 import time
@@ -111,7 +112,9 @@ def test_a_browser_tab_drives_the_lab_and_the_server_stops_cleanly(tmp_path):
             footer = terminal.lines()[-1]
             assert "Q quit" in footer and "S save" in footer and "^" not in footer, footer
             page.keyboard.press("t")  # the teacher's demonstrations, for the heat map
-            terminal.wait_for(lambda t: "teacher: 5 demonstrations" in t, BOUND, "the teacher")
+            # The log names the teacher's default set: "teacher set 2: 5 demonstrations of ...".
+            terminal.wait_for(lambda t: re.search(r"teacher set \d+: 5 demonstrations", t),
+                              BOUND, "the teacher")  # fmt: skip
             page.keyboard.press("S")
             terminal.wait_for(lambda t: "Save the session to" in t, BOUND, "the save dialog")
             page.keyboard.press("Enter")
