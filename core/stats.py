@@ -44,6 +44,13 @@ def t_curves(results: Results) -> dict[str, np.ndarray]:
             if a != "hfdaql"}  # fmt: skip
 
 
+def exceedances(t: np.ndarray, critical: float, episodes: int) -> tuple[int, int]:
+    """In how many of the first `episodes` episodes t lies above the critical value
+    (HfDAQL significantly better), and how many episodes were counted."""
+    first = np.asarray(t)[:episodes]
+    return int(np.count_nonzero(first > critical)), len(first)
+
+
 @dataclass(frozen=True)
 class EarlyTest:
     """The early-episode claim tested once: per-session mean steps over the first

@@ -13,8 +13,6 @@ Extra panes (TabPane) given to the constructor become more tabs.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 from rich import box
 from rich.console import Group
@@ -28,6 +26,7 @@ from textual_plotext import PlotextPlot
 
 from hfdlab.core import stats
 from hfdlab.core.experiment import Results
+from hfdlab.core.figures import PAPER_FIRST_EPISODE, finished_part, visits
 from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
 
@@ -37,39 +36,6 @@ from .map_view import LabMap, Robot
 from .train_view import summary_cells, summary_table
 
 FIGURES = ("curves", "t", "footprint", "summary")
-# The paper's robot time of the first episode (its section 6).
-PAPER_FIRST_EPISODE = {"q": "3.5 h", "haql": "33 min", "hfdaql": "< 5 min"}
-
-
-def finished_part(results: Results) -> tuple[Results | None, str]:
-    """The part of `results` that the figures can show, and a note when it is not all:
-    all of a finished run; of a stopped one, the sessions that every algorithm
-    finished, else the episodes that every session reached, else nothing."""
-    if results.complete:
-        return results, ""
-    exp, done = results.experiment, results.done
-    ran = f"stopped after {int(done.sum()):,} of {done.size * exp.episodes:,} episodes"
-    whole = np.flatnonzero((done == exp.episodes).all(axis=0))
-    if len(whole):
-        part = replace(results, experiment=replace(exp, sessions=len(whole)),
-                       records=results.records[:, whole], done=done[:, whole])  # fmt: skip
-        return part, f"{ran}: figures of the {len(whole)} sessions that finished"
-    reached = int(done.min())
-    if reached:
-        part = replace(results, experiment=replace(exp, episodes=reached),
-                       records=results.records[:, :, :reached],
-                       done=np.minimum(done, reached))  # fmt: skip
-        return part, f"{ran}: figures of the first {reached} episodes, which every session ran"
-    return None, f"{ran}: no session finished an episode yet"
-
-
-def visits(lab: Lab, path: np.ndarray) -> np.ndarray:
-    """(ny, nx) how many actions the robot took from each cell along `path`."""
-    counts = np.zeros((lab.ny, lab.nx))
-    i = np.clip(np.floor(path[:-1, 0] / lab.cell).astype(np.int64), 0, lab.nx - 1)
-    j = np.clip(np.floor(path[:-1, 1] / lab.cell).astype(np.int64), 0, lab.ny - 1)
-    np.add.at(counts, (j, i), 1.0)
-    return counts
 
 
 class ResultsView(Widget):

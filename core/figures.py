@@ -1,0 +1,98 @@
+"""The numbers behind the paper's figures that are not statistics: smoothed learning
+curves, the window of early episodes, and the footprint of a first episode (how often
+the robot acted in each cell, in integer buckets). The terminal figures (tui) and the
+publication figures (saves.figures) draw the same numbers from here."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from hfdlab.sim.lab import Lab
+
+from . import stats
+from .experiment import Results
+
+SMOOTHING = 10  # episodes in the moving mean of Figure 3's smoothed curves
+EARLY = 50  # Figure 3's zoom and Figure 4's counts: the first episodes, where the claim lives
+
+# The paper's robot time of the first episode (its section 6).
+PAPER_FIRST_EPISODE = {"q": "3.5 h", "haql": "33 min", "hfdaql": "< 5 min"}
+
+# Short names for sentences ("31 of 50 (HAQL)").
+SHORT = {"q": "Q-learning", "haql": "HAQL", "hfdaql": "HfDAQL"}
+
+# Figure 5's common scale: visits (actions taken in a cell) in doubling buckets.
+VISIT_BUCKETS = ("1", "2–3", "4–7", "8–15", "≥ 16")
+
+
+def moving_mean(y: np.ndarray, window: int = SMOOTHING) -> np.ndarray:
+    """The mean of each episode and the `window - 1` before it (fewer at the start), so
+    that the smoothed curve starts at episode 1 and never looks ahead."""
+    y = np.asarray(y, dtype=np.float64)
+    if window <= 1 or len(y) == 0:
+        return y.copy()
+    sums = np.cumsum(np.concatenate([[0.0], y]))
+    n = np.arange(1, len(y) + 1)
+    lo = np.maximum(n - window, 0)
+    return (sums[n] - sums[lo]) / (n - lo)
+
+
+def visits(lab: Lab, path: np.ndarray) -> np.ndarray:
+    """(ny, nx) how many actions the robot took from each cell along `path` (poses
+    x, y, k; the last pose is where it ended, no action is taken from it)."""
+    counts = np.zeros((lab.ny, lab.nx), dtype=np.int64)
+    if len(path) < 2:
+        return counts
+    i = np.clip(np.floor(path[:-1, 0] / lab.cell).astype(np.int64), 0, lab.nx - 1)
+    j = np.clip(np.floor(path[:-1, 1] / lab.cell).astype(np.int64), 0, lab.ny - 1)
+    np.add.at(counts, (j, i), 1)
+    return counts
+
+
+def visit_buckets(counts: np.ndarray) -> np.ndarray:
+    """The bucket of each count on the common scale: -1 for none, then 0 for 1 visit,
+    1 for 2–3, 2 for 4–7, 3 for 8–15, 4 for 16 or more."""
+    counts = np.asarray(counts)
+    out = np.full(counts.shape, -1, dtype=np.int64)
+    seen = counts >= 1
+    out[seen] = np.minimum(np.floor(np.log2(counts[seen])).astype(np.int64),
+                           len(VISIT_BUCKETS) - 1)  # fmt: skip
+    return out
+
+
+
+def finished_part(results: Results) -> tuple[Results | None, str]:
+    """The part of `results` that the figures can show, and a note when it is not all:
+    all of a finished run; of a stopped one, the sessions that every algorithm
+    finished, else the episodes that every session reached, else nothing."""
+    if results.complete:
+        return results, ""
+    exp, done = results.experiment, results.done
+    ran = f"stopped after {int(done.sum()):,} of {done.size * exp.episodes:,} episodes"
+    whole = np.flatnonzero((done == exp.episodes).all(axis=0))
+    if len(whole):
+        part = replace(results, experiment=replace(exp, sessions=len(whole)),
+                       records=results.records[:, whole], done=done[:, whole])  # fmt: skip
+        return part, f"{ran}: figures of the {len(whole)} sessions that finished"
+    reached = int(done.min())
+    if reached:
+        part = replace(results, experiment=replace(exp, episodes=reached),
+                       records=results.records[:, :, :reached],
+                       done=np.minimum(done, reached))  # fmt: skip
+        return part, f"{ran}: figures of the first {reached} episodes, which every session ran"
+    return None, f"{ran}: no session finished an episode yet"
+
+
+def exceedance_sentence(curves: dict[str, np.ndarray], critical: float, episodes: int) -> str:
+    """The paper's reading of Figure 4 in numbers: 't > t* in 47 of the first 50
+    episodes (Q-learning), 31 of 50 (HAQL)'."""
+    first = min(EARLY, episodes)
+    scope = f"the first {first}" if first < episodes else f"the {first}"
+    parts = []
+    for n, (name, t) in enumerate(curves.items()):
+        above, counted = stats.exceedances(t, critical, first)
+        of = f"{scope} episodes" if n == 0 else f"{counted}"
+        parts.append(f"{above} of {of} ({SHORT.get(name, name)})")
+    return f"t > t* in {', '.join(parts)}" if parts else ""
