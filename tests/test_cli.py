@@ -3,6 +3,7 @@
 import csv
 
 import pytest
+import scipy.stats
 
 from hfdlab.tui.cli import main
 
@@ -26,7 +27,9 @@ def test_train_prints_the_summary_and_writes_tidy_csv(capsys, tmp_path):
                          "--csv", str(target), "--quiet", "--max-steps", "20000")
     assert code == 0, err
     assert "Q-learning" in out and "HAQL (ad hoc)" in out and "HfDAQL" in out
-    assert "Figure 3" in out and "Figure 4" in out
+    assert "Fig. 3: steps per episode" in out and "Fig. 4: Student's t" in out
+    critical = scipy.stats.t.ppf(0.975, 2)  # two sessions of two groups: 2 degrees of freedom
+    assert f"±t* = {critical:.2f} (df 2)" in out and "t > t* in" in out
     rows = list(csv.DictReader(target.open()))
     assert len(rows) == 3 * 2 * 4
     assert set(rows[0]) == {"algorithm", "session", "episode", "steps", "return", "backoffs",

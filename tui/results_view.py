@@ -121,7 +121,7 @@ class ResultsView(Widget):
         self.query_one(TabbedContent).active = f"results-{name}"
 
     def action_spread(self) -> None:
-        self.spread = figures.SPREADS[(figures.SPREADS.index(self.spread) + 1) % 3]
+        self.spread = "band" if self.spread == "mean" else "mean"
         if self.shown is not None:
             self._draw_curves()
         self.action_figure("curves")
@@ -155,10 +155,10 @@ class ResultsView(Widget):
         widget = self.query_one("#results-curves-plot", PlotextPlot)
         plt = widget.plt
         plt.clear_figure()
-        spread = {"mean": "", "band": ", least and most", "sessions": ", every session"}[
-            self.spread]
-        plt.title(f"Fig. 3: mean steps per episode over sessions (log){spread}")
-        self.curves = figures.plot_learning_curves(plt, self.shown, self.spread)
+        band = self.shown.experiment.algorithms[0] if self.spread == "band" else None
+        drawn = figures.plot_learning_curves(plt, self.shown, figures.CurvesView(band=band))
+        plt.title(drawn.title)
+        self.curves = drawn.values
         widget.refresh()
 
     def _draw_t(self) -> None:
@@ -166,15 +166,8 @@ class ResultsView(Widget):
         plt = widget.plt
         plt.clear_figure()
         drawn = figures.plot_t_statistics(plt, self.shown)
-        if drawn is None:
-            self.t, self.critical = {}, None
-            why = ("it needs HfDAQL" if "hfdaql" not in self.shown.experiment.algorithms
-                   else "it needs at least 2 sessions")  # fmt: skip
-            plt.title(f"Fig. 4: Student's t against HfDAQL: {why}")
-        else:
-            self.t, self.critical = drawn
-            plt.title(f"Fig. 4: t against HfDAQL (> 0: HfDAQL better); |t| > "
-                      f"{self.critical:.2f}: significant at 5%")  # fmt: skip
+        self.t, self.critical = drawn.values, drawn.critical
+        plt.title(drawn.title)
         widget.refresh()
 
     def _draw_footprint(self) -> None:

@@ -8,7 +8,6 @@ import time
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
-from rich.text import Text
 
 from hfdlab.core import stats
 from hfdlab.core.experiment import Experiment, Results, run_experiment
@@ -86,7 +85,7 @@ def print_results(console: Console, lab: Lab, results: Results, plots: bool = Tr
         )
     if plots:
         width = max(60, min(console.width, 120))
-        console.print(Text.from_ansi(learning_curves(results, width)))
+        console.print(learning_curves(results, width))
         figure = t_statistics(results, width)
         if figure:
-            console.print(Text.from_ansi(figure))
+            console.print(figure)
