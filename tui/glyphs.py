@@ -86,3 +86,15 @@ def ray_glyph(dx: float, dy: float) -> str:
     """The line glyph nearest to a ray's direction."""
     sector = math.floor(math.degrees(math.atan2(dy, dx)) / 45.0 + 0.5) % 4
     return RAY_GLYPHS[sector]
+
+# Figure 5's footprints: visits (actions taken in a cell) on one common scale of
+# doubling buckets (1, 2–3, 4–7, 8–15, ≥ 16), braille of growing density over a
+# sequential palette (viridis): it looks unlike the heat map of H above, and reads
+# without colour. One character a cell, so that three rooms fit side by side.
+VISIT_GLYPHS = ("⠁", "⠃", "⠛", "⠿", "⣿")
+VISIT_COLOURS = ("#3b528b", "#21918c", "#5ec962", "#b5de2b", "#fde725")
+VISIT_FOREGROUND = ("white", "white", "black", "black", "black")
+VISIT_STYLES = tuple(
+    Style(color=fg, bgcolor=bg) for fg, bg in zip(VISIT_FOREGROUND, VISIT_COLOURS, strict=True)
+)
+FOOTPRINT_END = ("●", Style(color="black", bgcolor="bright_white", bold=True))
