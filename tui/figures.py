@@ -31,7 +31,7 @@ GUIDE = (240, 228, 66)  # ±t*: Okabe and Ito's yellow, over every curve
 # round dots, half blocks. SAMPLES show them in the legend.
 MARKERS = {"q": "braille", "haql": "•", "hfdaql": "hd"}
 SAMPLES = {"braille": "⠤⠤⠤", "•": "•••", "hd": "▄▄▄"}
-DASH = "╌"
+DASH = "╍"
 # A terminal plot is at most a few hundred dots wide: longer lines are thinned to this
 # many points, keeping each stretch's least and greatest value, so the plot looks the
 # same and draws in milliseconds.
@@ -233,8 +233,8 @@ def plot_t_statistics(p, results: Results, zoom: bool = False, height: int = 20)
         marker = MARKERS[name]
         p.plot(*thinned(y), marker=marker, color=COLORS[name])
         keys.append(Key(SAMPLES[marker], COLORS[name], f"{ALGORITHMS[name]} against HfDAQL"))
-    for sign in (1, -1):  # drawn last: over the data, along the whole width
-        p.plot([1, max(last, 2)], [sign * crit] * 2, marker=DASH, color=GUIDE)
+    for sign in (1, -1):  # drawn last: over the data, past both ends (the axes cut it)
+        p.plot([1 - last, 2 * last], [sign * crit] * 2, marker=DASH, color=GUIDE)
     keys.append(Key(DASH * 3, GUIDE, f"±t* = {crit:.2f} (df {df}): significant at 5%, two-sided"))
     _t_ticks(p, lo, hi, crit, height)
     episode_ticks(p, last)

@@ -1,0 +1,154 @@
+"""Figure 5 on screen: the first episode of each algorithm in one session, side by side
+when the pane is wide enough (else one under the other), as `tui.footprints` draws
+it; it scrolls with ↑ ↓ PageUp PageDown, and `play` animates the three episodes
+together, step by step, with their step counters.
+
+    view = FootprintsView(lab)
+    view.show(results, session=0)
+    view.play()                      # again: stop, back to the whole episodes
+"""
+
+from __future__ import annotations
+
+from rich.text import Text
+from textual.geometry import Size
+from textual.scroll_view import ScrollView
+from textual.strip import Strip
+
+from hfdlab.core.experiment import Results
+from hfdlab.sim.lab import Lab
+
+from .. import footprints
+
+FPS = 20
+PLAY_SECONDS = 20.0  # the longest first episode plays in about this long
+MIN_RATE = 2  # but at least this many actions a frame
+
+
+class FootprintsView(ScrollView, can_focus=True):
+    """The first episodes of one session on the room, one panel per algorithm."""
+
+    DEFAULT_CSS = """
+    FootprintsView {
+        height: 1fr;
+        scrollbar-size: 1 1;
+    }
+    """
+
+    def __init__(self, lab: Lab, **kwargs):
+        super().__init__(**kwargs)
+        self.lab = lab
+        self.episodes: list[footprints.Episode] = []
+        self.session = 0
+        self.step: int | None = None  # None: the whole episodes; else the animation's step
+        self.error = ""
+        self._strips: list[Strip] = []
+        self._drawn_for: tuple | None = None
+        self._timer = None
+
+    def on_mount(self) -> None:
+        self._timer = self.set_interval(1 / FPS, self._tick, pause=True)
+
+    # -- what the host calls ------------------------------------------------------------
+
+    def show(self, results: Results | None, session: int = 0) -> None:
+        self.stop()
+        self.session = session
+        self.episodes = footprints.first_episodes(results, session) if results else []
+        self._invalidate()
+
+    def set_lab(self, lab: Lab) -> None:
+        self.lab = lab
+        self._invalidate()
+
+    @property
+    def playing(self) -> bool:
+        return self.step is not None
+
+    @property
+    def longest(self) -> int:
+        return max((e.steps for e in self.episodes), default=0)
+
+    def play(self) -> None:
+        """Start the animation from the first action, or stop it if it runs."""
+        if self.playing:
+            self.stop()
+            return
+        if not self.longest:
+            return
+        self.step = 0
+        self._invalidate()
+        if self._timer is not None:
+            self._timer.resume()
+
+    def stop(self) -> None:
+        if self._timer is not None:
+            self._timer.pause()
+        if self.step is not None:
+            self.step = None
+            self._invalidate()
+
+    @property
+    def rate(self) -> int:
+        """Actions a frame while playing."""
+        return max(MIN_RATE, round(self.longest / (PLAY_SECONDS * FPS)))
+
+    def _tick(self) -> None:
+        if self.step is None:
+            return
+        self.step += self.rate
+        if self.step >= self.longest:
+            self.stop()
+        else:
+            self._invalidate()
+
+    # -- drawing --------------------------------------------------------------------------
+
+    def _invalidate(self) -> None:
+        self._drawn_for = None
+        self._ensure()
+        self.refresh()
+
+    def _ensure(self) -> None:
+        # The whole width, scrollbar included: the layout must not depend on whether a
+        # scrollbar shows, which depends on the layout. If the figure is taller than
+        # the pane, the scrollbar takes its column and the figure is drawn narrower.
+        full, rows = max(self.region.width, 1), self.region.height
+        key = (full, rows, self.step, id(self.lab), len(self.episodes))
+        if self._drawn_for == key:
+            return
+        self._drawn_for = key
+        if not self.episodes:
+            self._strips = []
+        else:
+            try:
+                width = full
+                if footprints.height(self.lab, len(self.episodes), width) > rows:
+                    width = max(full - self.styles.scrollbar_size_vertical, 1)
+                self._strips = footprints.draw(self.lab, self.episodes, width, self.step)
+                self.error = ""
+            except Exception as exc:  # a figure must never take the app down with it
+                self.error = f"{type(exc).__name__}: {exc}"
+                self.log.error(f"Figure 5: {self.error}")
+                line = Text(f"Figure 5 could not be drawn: {self.error}", style="bold red")
+                self._strips = [Strip(line.render(self.app.console))]
+        widest = max((s.cell_length for s in self._strips), default=0)
+        self.virtual_size = Size(widest, len(self._strips))
+
+    def on_resize(self) -> None:
+        self._invalidate()
+
+    def render_line(self, y: int) -> Strip:
+        self._ensure()
+        scroll_x, scroll_y = self.scroll_offset
+        row = y + scroll_y
+        width = self.size.width
+        if not 0 <= row < len(self._strips):
+            return Strip.blank(width, self.rich_style)
+        strip = self._strips[row].apply_style(self.rich_style)  # the pane's background
+        return strip.crop_extend(scroll_x, scroll_x + width, self.rich_style)
+
+    def text(self) -> str:
+        """The figure as plain text (for tests and for whoever reads the screen)."""
+        self._ensure()
+        return "\n".join(strip.text for strip in self._strips)
