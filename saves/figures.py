@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from hfdlab.core import stats
+from hfdlab.core.experiment import Results
 from hfdlab.core.figures import (
     PAPER_FIRST_EPISODE,
     VISIT_BUCKETS,
@@ -31,6 +32,7 @@ from hfdlab.core.figures import (
     visits,
 )
 from hfdlab.core.params import ALGORITHMS
+from hfdlab.sim.lab import Lab
 
 from .session import Session
 
@@ -76,13 +78,13 @@ def publication_figures(session: Session, session_index: int = 0) -> tuple[dict[
     files: dict[str, bytes] = {}
     notes: list[str] = []
     drawn = {3: learning_curves(shown, note), 4: t_statistics(shown, note),
-             5: first_episodes(session, session_index)}  # fmt: skip
+             5: first_episodes(session.lab, results, session_index)}  # fmt: skip
     for number, figure in drawn.items():
         if figure is None:
             notes.append(f"Figure {number} needs HfDAQL and at least 2 sessions: not drawn")
             continue
         for fmt in FORMATS:
-            files[f"{NAMES[number]}.{fmt}"] = _render(figure, fmt)
+            files[f"{NAMES[number]}.{fmt}"] = render(figure, fmt)
     return files, notes
 
 
@@ -98,7 +100,21 @@ def _new_figure(width: float, height: float):
     return Figure(figsize=(width, height), layout="constrained")
 
 
-def _render(figure, fmt: str) -> bytes:
+def figure_of(number: int, lab: Lab, results: Results, session_index: int = 0):
+    """Figure 3, 4 or 5 of `results` (the part that can be shown), or None if it cannot
+    be drawn (Figure 4 without HfDAQL or with one session)."""
+    shown, note = finished_part(results)
+    if shown is None:
+        return None
+    if number == 3:
+        return learning_curves(shown, note)
+    if number == 4:
+        return t_statistics(shown, note)
+    return first_episodes(lab, results, session_index)
+
+
+def render(figure, fmt: str) -> bytes:
+    """A figure as the bytes of a `fmt` file (png, pdf)."""
     out = io.BytesIO()
     metadata = {"CreationDate": None} if fmt == "pdf" else {}
     figure.savefig(out, format=fmt, dpi=DPI, metadata=metadata)
@@ -193,14 +209,13 @@ def t_statistics(results, note: str = ""):
     return fig
 
 
-def first_episodes(session: Session, session_index: int = 0):
+def first_episodes(lab: Lab, results: Results, session_index: int = 0):
     """Figure 5: each algorithm's first episode of one session on the room's plan: the
     cells it acted in, on one common scale of visits, its path, start and end."""
     from matplotlib.colors import BoundaryNorm, ListedColormap
     from matplotlib.lines import Line2D
     from matplotlib.patches import Patch, Rectangle
 
-    lab, results = session.lab, session.results
     exp = results.experiment
     room = lab.map
     n = len(exp.algorithms)

@@ -15,13 +15,14 @@ from textual.worker import WorkerCancelled
 from hfdlab.core import policy, stats
 from hfdlab.core.demonstrations import teacher_demonstrations
 from hfdlab.core.experiment import Experiment, run_experiment
+from hfdlab.core.figures import finished_part, visit_buckets, visits
 from hfdlab.core.params import Params
+from hfdlab.tui import footprints, glyphs
 from hfdlab.tui.app import HfdLabApp
 from hfdlab.tui.screens.training import TrainingScreen, stages
 from hfdlab.tui.train_view import summary_cells
-from hfdlab.tui.widgets.map_view import LabMap
 from hfdlab.tui.widgets.policy_view import PolicyView
-from hfdlab.tui.widgets.results_view import ResultsView, finished_part, visits
+from hfdlab.tui.widgets.results_view import ResultsView
 from hfdlab.tui.widgets.settings_panel import SETTINGS, SettingsPanel, stepped
 
 from .test_app import settle, start_pose
@@ -89,6 +90,22 @@ def assert_shows(view: ResultsView, results) -> None:
     assert (view.headers, view.rows) == summary_cells(results)
 
 
+def footprint_buckets(view, lab, a: int) -> np.ndarray:
+    """(ny, nx) the visit bucket that Figure 5 shows in each cell of panel `a` (-1: none),
+    read back from the text on screen."""
+    shape = footprints.layout(view._width, len(view.episodes), lab.nx)
+    assert shape.side_by_side and shape.cell == 1
+    left = a * (shape.panel_width(lab.nx) + shape.gap) + (1 if shape.walls else 0)
+    lines = view.text().splitlines()
+    out = np.full((lab.ny, lab.nx), -1)
+    for row in range(lab.ny):
+        text = lines[1 + row][left:left + lab.nx]
+        for i, ch in enumerate(text):
+            if ch in glyphs.VISIT_GLYPHS:
+                out[lab.ny - 1 - row, i] = glyphs.VISIT_GLYPHS.index(ch)
+    return out
+
+
 def assert_same_results(shown, expected) -> None:
     assert shown.experiment == expected.experiment
     np.testing.assert_array_equal(shown.records, expected.records)
@@ -122,17 +139,29 @@ def test_the_figures_and_the_table_are_exactly_the_experiments_results(lab):
             assert_same_results(app.model.results, expected)
             assert [len(d) for d in app.model.results.demonstrations] == [len(d) for d in demos]
             assert_shows(screen.view, expected)
-            # Figure 5: each algorithm's first episode, as core recorded it.
-            await pilot.press("3", "a", "right_square_bracket")
+            # Figure 5: each algorithm's first episode of session 2, as core recorded it,
+            # side by side: the settings' column makes room for them.
+            await pilot.press("3", "right_square_bracket")
+            await pilot.pause()
+            await pilot.pause()
             view = screen.view
-            assert view.figure == "footprint" and view.footprint == (1, 1)
-            footprint = view.query_one("#results-footprint-map", LabMap)
-            np.testing.assert_array_equal(footprint.heat_values,
-                                          visits(lab, expected.paths[(1, 1)]))  # fmt: skip
-            # The band and every session are there on request, the mean stays the same.
+            assert view.figure == "footprint" and view.session == 1
+            assert not screen.query_one("#train-side").display
+            for a in range(3):
+                shown = footprint_buckets(view.footprints, lab, a)
+                path = expected.paths[(a, 1)]
+                counted = visit_buckets(visits(lab, path))
+                marked = {lab.cell_of(*path[0, :2])[::-1], lab.cell_of(*path[-1, :2])[::-1]}
+                for j, i in np.ndindex(counted.shape):
+                    if (j, i) not in marked:
+                        assert shown[j, i] == counted[j, i], (a, i, j)
+            # The band of one algorithm after another; the mean stays the same.
             await pilot.press("b")
-            assert view.spread == "band" and view.figure == "curves"
+            assert view.curves_view.band == "q" and view.figure == "curves"
+            assert screen.query_one("#train-side").display, "the settings come back"
             np.testing.assert_array_equal(view.curves["hfdaql"], stats.mean_curve(expected)[2])
+            await pilot.press("b", "b", "b")
+            assert view.curves_view.band is None
 
     run(scenario())
 

@@ -12,7 +12,7 @@ from textual.pilot import Pilot
 from hfdlab.core.experiment import Results
 from hfdlab.sim.lab import Lab
 
-from .results_view import ResultsView
+from .widgets.results_view import ResultsView
 
 # The results view's figures and the files they are saved to, without the suffix.
 FIGURE_FILES = {

@@ -221,10 +221,10 @@ def _legend(width: int) -> list[Strip]:
     scale = [("visits", TITLE)]
     for b, label in enumerate(VISIT_BUCKETS):
         scale += [(" ", Style()), (glyphs.VISIT_GLYPHS[b], glyphs.VISIT_STYLES[b]),
-                  (f" {label}", Style())]  # fmt: skip
-    scale.append((" (actions taken in a cell)", Style(italic=True)))
+                  (label.replace(" ", ""), Style())]  # fmt: skip
+    scale.append((" (actions in a cell)", Style(italic=True)))
     entries.append(scale)
-    entries.append([(glyphs.ARROWS[0], glyphs.ROBOT), (" start (its heading)", Style())])
+    entries.append([(glyphs.ARROWS[0], glyphs.ROBOT), (" start", Style())])
     entries.append([glyphs.FOOTPRINT_END, (" end", Style())])
     for kind in ("desk", "locker", "goal", "free"):
         look, style = glyphs.ROOM[kind]
@@ -232,12 +232,12 @@ def _legend(width: int) -> list[Strip]:
     lines, current, used = [], [], 0
     for entry in entries:
         size = sum(len(t) for t, _ in entry)
-        if used and used + 3 + size > width:
+        if used and used + 2 + size > width:
             lines.append(Strip([Segment(t, s) for t, s in current]))
             current, used = [], 0
         if used:
-            current.append(("   ", Style()))
-            used += 3
+            current.append(("  ", Style()))
+            used += 2
         current.extend(entry)
         used += size
     if current:

@@ -501,6 +501,9 @@ class ReplayScreen(Screen[None]):
             keys = " ".join(KEY_NAMES.get(k, k) for k in binding.key.split(","))
             rows.append((keys, self.LONG.get(binding.action, binding.description)))
         rows.append(("↑ ↓ Enter", "choose a demonstration or episode in the list and jump to it"))
+        from ..widgets.results_view import ResultsView
+
+        rows.extend((keys, f"the results (v): {what}") for keys, what in ResultsView.KEYS)
         rows.append(("ctrl+s / ctrl+o", "save the session / open another one"))
         self.app.push_screen(HelpScreen(rows, about=HELP_ABOUT, foot="Esc, ? or F1 closes this "
                                         "screen."))  # fmt: skip

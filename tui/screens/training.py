@@ -78,6 +78,12 @@ class TrainingScreen(Screen[None]):
         Binding("4", "figure('summary')", "summary", group=FIGURE_KEYS),
         Binding("5", "figure('policy')", "policy", group=FIGURE_KEYS),
         Binding("b", "spread", "band", show=False),
+        Binding("m", "smooth", "moving mean", show=False),
+        Binding("z", "zoom", "zoom", show=False),
+        Binding("p", "play", "play", show=False),
+        Binding("f", "save_figure", "save figure"),
+        Binding("pageup", "scroll('pageup')", "scroll", show=False),
+        Binding("pagedown", "scroll('pagedown')", "scroll", show=False),
         Binding("a", "algorithm(1)", "algorithm", show=False),
         Binding("left_square_bracket", "session(-1)", "previous session", show=False),
         Binding("right_square_bracket", "session(1)", "next session", show=False),
@@ -97,8 +103,15 @@ class TrainingScreen(Screen[None]):
         "figure('footprint')": "Figure 5: the footprint of each algorithm's first episode",
         "figure('summary')": "the summary table of hfdlab train",
         "figure('policy')": "the greedy policy and V = max Q learned in one session",
-        "spread": "Figure 3: the mean, the least and most over sessions, every session",
-        "algorithm(1)": "Figure 5 and the policy: the next algorithm",
+        "spread": "Figure 3: the band (least to most over sessions) of one algorithm after "
+                  "another, then none",
+        "smooth": "Figure 3: a moving mean over 10 episodes, or the plain mean",
+        "zoom": "Figures 3 and 4: episodes 1-50 (where the paper's claim lives), or all",
+        "play": "Figure 5: play the first episodes together, step by step (again: stop)",
+        "save_figure": "save the figure shown: SVG of the screen; PNG and PDF with matplotlib",
+        "scroll('pageup')": "scroll the figure shown (↑ ↓ too, once a figure has the keys)",
+        "scroll('pagedown')": "scroll the figure shown",
+        "algorithm(1)": "Figure 5 one under the other, and the policy: the next algorithm",
         "session(-1)": "Figure 5 and the policy: the previous session",
         "session(1)": "Figure 5 and the policy: the next session",
         "heading(-1)": "the policy: the previous heading",
@@ -168,6 +181,7 @@ class TrainingScreen(Screen[None]):
         self.offered: Results | None = None  # results the app holds, shown when mounted
         self._pending: Results | None = None
         self._drawn_at = 0.0
+        self._side_lent = False  # the settings' column hidden while Figure 5 is shown
 
     def compose(self) -> ComposeResult:
         yield Header(icon="◆")
@@ -283,7 +297,7 @@ class TrainingScreen(Screen[None]):
             return (not self.running and self.experiment is not None) or None
         if action == "stop":
             return self.running or None
-        if action in ("greedy", "heading", "mode"):
+        if action in ("greedy", "heading", "mode", "save_figure", "play"):
             return self.results is not None or None
         return True
 
@@ -304,6 +318,7 @@ class TrainingScreen(Screen[None]):
                              f"the scripted teacher's {exp.demos} demonstrations")  # fmt: skip
         if self.app.has_class("compact"):
             self.query_one("#train-side").display = False
+            self.view.focus_figure()  # ↑ ↓ scroll the figures
         self._train(self.run, exp, demos or None)
         self._redraw_timer.resume()
         self._show_progress()
@@ -432,9 +447,26 @@ class TrainingScreen(Screen[None]):
 
     def action_figure(self, name: str) -> None:
         self.view.action_figure(name)
+        if not self.query_one("#train-side").display:
+            self.view.focus_figure()  # no settings on view: ↑ ↓ scroll the figure
 
     def action_spread(self) -> None:
         self.view.action_spread()
+
+    def action_smooth(self) -> None:
+        self.view.action_smooth()
+
+    def action_zoom(self) -> None:
+        self.view.action_zoom()
+
+    def action_play(self) -> None:
+        self.view.action_play()
+
+    def action_save_figure(self) -> None:
+        self.view.action_save_figure()  # the policy: the screen only, no publication figure
+
+    def action_scroll(self, key: str) -> None:
+        self.view.action_scroll(key)
 
     def action_algorithm(self, step: int) -> None:
         if self.view.figure == "policy":
@@ -450,6 +482,18 @@ class TrainingScreen(Screen[None]):
 
     def on_tabbed_content_tab_activated(self, event) -> None:
         self.policy_view.show_now(event.pane.id == "results-policy")
+        # Figure 5 puts three rooms side by side: it takes the settings' column while
+        # it is shown (e brings the settings back).
+        side = self.query_one("#train-side")
+        if event.pane.id == "results-footprint" and side.display:
+            side.display = False
+            self._side_lent = True
+            self.view.focus_figure()
+        elif event.pane.id != "results-footprint" and self._side_lent:
+            self._side_lent = False
+            side.display = not (self.running and self.app.has_class("compact"))
+            if side.display:
+                self.query_one(SettingsPanel).focus()
 
     def action_heading(self, step: int) -> None:
         self.view.action_figure("policy")
@@ -468,8 +512,11 @@ class TrainingScreen(Screen[None]):
     def action_settings(self) -> None:
         side = self.query_one("#train-side")
         side.display = not side.display
+        self._side_lent = False
         if side.display:
             self.query_one(SettingsPanel).focus()
+        else:
+            self.view.focus_figure()
 
     def action_help(self) -> None:
         rows = []

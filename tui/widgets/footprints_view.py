@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from rich.text import Text
 from textual.geometry import Size
+from textual.message import Message
 from textual.scroll_view import ScrollView
 from textual.strip import Strip
 
@@ -35,6 +36,9 @@ class FootprintsView(ScrollView, can_focus=True):
     }
     """
 
+    class Stopped(Message):
+        """The animation ended or was stopped."""
+
     def __init__(self, lab: Lab, **kwargs):
         super().__init__(**kwargs)
         self.lab = lab
@@ -43,6 +47,7 @@ class FootprintsView(ScrollView, can_focus=True):
         self.step: int | None = None  # None: the whole episodes; else the animation's step
         self.error = ""
         self._strips: list[Strip] = []
+        self._width = 0
         self._drawn_for: tuple | None = None
         self._timer = None
 
@@ -87,6 +92,15 @@ class FootprintsView(ScrollView, can_focus=True):
         if self.step is not None:
             self.step = None
             self._invalidate()
+            self.post_message(self.Stopped())
+
+    def scroll_to_panel(self, n: int) -> None:
+        """Bring the n-th panel's top into view (one under the other; side by side they
+        are all in view)."""
+        self._ensure()
+        shape = footprints.layout(self._width, len(self.episodes), self.lab.nx)
+        if not shape.side_by_side:
+            self.scroll_to(y=n * (self.lab.ny + 3), animate=False)
 
     @property
     def rate(self) -> int:
@@ -125,6 +139,7 @@ class FootprintsView(ScrollView, can_focus=True):
                 width = full
                 if footprints.height(self.lab, len(self.episodes), width) > rows:
                     width = max(full - self.styles.scrollbar_size_vertical, 1)
+                self._width = width
                 self._strips = footprints.draw(self.lab, self.episodes, width, self.step)
                 self.error = ""
             except Exception as exc:  # a figure must never take the app down with it

@@ -1,42 +1,62 @@
 """The paper's figures of one experiment, drawn from its Results (nothing is re-run):
-Figure 3 the learning curves, Figure 4 Student's t against HfDAQL, Figure 5 the
-footprint of each algorithm's first episode on the map, and the summary table of
-`hfdlab train`.
+Figure 3 the learning curves, Figure 4 Student's t against HfDAQL, Figure 5 the first
+episode of each algorithm on the room, and the summary table of `hfdlab train`.
 
     view = ResultsView(lab)          # shows "no results yet"
     view.show(results)               # any core Results, finished or stopped
 
 A stopped run's figures come from the sessions in which every algorithm finished
 (or, if none did, from the episodes that every session reached), and say so.
-Extra panes (TabPane) given to the constructor become more tabs.
+Extra panes (TabPane) given to the constructor become more tabs. Every figure is
+drawn again from the data whenever its size changes, and a drawing that fails is a
+line in its pane. `f` saves the figure shown: the screen as SVG and, with
+matplotlib (the `figures` extra), the publication figure as PNG and PDF.
 """
 
 from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 from rich import box
 from rich.console import Group
 from rich.text import Text
+from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
-from textual.containers import Vertical, VerticalScroll
+from textual.containers import ScrollableContainer, Vertical, VerticalScroll
 from textual.widget import Widget
 from textual.widgets import Static, TabbedContent, TabPane
-from textual_plotext import PlotextPlot
 
 from hfdlab.core import stats
 from hfdlab.core.experiment import Results
-from hfdlab.core.figures import PAPER_FIRST_EPISODE, finished_part, visits
+from hfdlab.core.figures import (
+    EARLY,
+    PAPER_FIRST_EPISODE,
+    SHORT,
+    SMOOTHING,
+    finished_part,
+    visits,
+)
 from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
 
 from .. import figures
 from ..train_view import summary_cells, summary_table
-from .legend import Legend
-from .map_view import LabMap, Robot
+from .figure_plot import FigurePlot
+from .footprints_view import FootprintsView
+
+__all__ = ["FIGURES", "FIGURE_FILES", "ResultsView", "finished_part", "visits"]
 
 FIGURES = ("curves", "t", "footprint", "summary")
-
+# The figures and the files they are saved to (without the suffix); the publication
+# figure of each, by its number in the paper.
+FIGURE_FILES = {"curves": "fig3-learning-curves", "t": "fig4-t-statistics",
+                "footprint": "fig5-first-episodes", "summary": "summary", "policy": "policy"}
+PUBLISHED = {"curves": 3, "t": 4, "footprint": 5}
+SCROLLS = {"up": "scroll_up", "down": "scroll_down", "pageup": "scroll_page_up",
+           "pagedown": "scroll_page_down", "home": "scroll_home", "end": "scroll_end"}
 
 class ResultsView(Widget):
     """Figures 3, 4 and 5 and the summary of a :class:`Results`."""
@@ -47,10 +67,28 @@ class ResultsView(Widget):
         Binding("3", "figure('footprint')", "Fig. 5"),
         Binding("4", "figure('summary')", "summary"),
         Binding("b", "spread", "band", show=False),
+        Binding("m", "smooth", "moving mean", show=False),
+        Binding("z", "zoom", "zoom", show=False),
+        Binding("p", "play", "play first episodes", show=False),
         Binding("a", "algorithm(1)", "algorithm", show=False),
         Binding("left_square_bracket", "session(-1)", "previous session", show=False),
         Binding("right_square_bracket", "session(1)", "next session", show=False),
+        Binding("f", "save_figure", "save figure", show=False),
+        *(Binding(key, f"scroll('{key}')", "scroll", show=False) for key in SCROLLS),
     ]
+    # What the keys do, for the hosts' help screens.
+    KEYS = (
+        ("1 2 3 4", "Figure 3, Figure 4, Figure 5, the summary"),
+        ("b", "Figure 3: the band of one algorithm after another (least to most over "
+              "sessions), then none"),
+        ("m", f"Figure 3: a moving mean over {SMOOTHING} episodes, or the plain mean"),
+        ("z", f"Figures 3 and 4: episodes 1–{EARLY} (where the paper's claim lives), or all"),
+        ("p", "Figure 5: play the first episodes together, step by step (again: stop)"),
+        ("[ ]", "Figure 5: the previous / next session"),
+        ("a", "Figure 5, one under the other: the next algorithm"),
+        ("f", "save the figure shown: SVG of the screen; PNG and PDF with matplotlib"),
+        ("↑ ↓ PgUp PgDn", "scroll the figure shown"),
+    )
 
     def __init__(self, lab: Lab, *panes: TabPane, **kwargs):
         super().__init__(**kwargs)
@@ -60,35 +98,34 @@ class ResultsView(Widget):
         self.shown: Results | None = None  # the part the figures show
         self.note = ""
         # What the figures show, for whoever needs the numbers (tests, saving).
-        self.curves: dict[str, np.ndarray] = {}  # Figure 3: mean steps per episode
+        self.curves: dict[str, np.ndarray] = {}  # Figure 3: the curves drawn
         self.t: dict[str, np.ndarray] = {}  # Figure 4: t of each algorithm against HfDAQL
         self.critical: float | None = None
+        self.counts = ""  # Figure 4: the counts under it, in words
         self.headers: tuple[str, ...] = ()
         self.rows: list[tuple[str, ...]] = []  # the summary table
-        self.footprint: tuple[int, int] | None = None  # (algorithm, session) of Figure 5
-        self.spread = "mean"
+        self.curves_view = figures.CurvesView()
         self.algorithm = 0
         self.session = 0
+        self.save_folder: Path | None = None  # where `f` saves (None: the current folder)
+        self.saved: list[Path] = []  # the files the last save wrote
 
     def compose(self) -> ComposeResult:
         yield Static("no results yet", id="results-none")
         with TabbedContent(id="results-tabs"):
             with TabPane("Fig. 3 curves", id="results-curves"):
-                yield PlotextPlot(id="results-curves-plot")
+                yield FigurePlot(id="results-curves-plot")
             with TabPane("Fig. 4 t test", id="results-t"):
-                yield PlotextPlot(id="results-t-plot")
-            with (TabPane("Fig. 5 first episode", id="results-footprint"),
+                yield FigurePlot(id="results-t-plot")
+            with (TabPane("Fig. 5 first episodes", id="results-footprint"),
                   Vertical(id="results-footprint-box")):  # fmt: skip
-                yield LabMap(self.lab.map, id="results-footprint-map")
-                yield Legend(id="results-footprint-legend")
+                yield FootprintsView(self.lab, id="results-footprints")
                 yield Static(id="results-footprint-info")
             with TabPane("summary", id="results-summary"), VerticalScroll(id="results-summary-box"):
                 yield Static(id="results-summary-table")
             yield from self._panes
 
     def on_mount(self) -> None:
-        self.query_one("#results-footprint-map", LabMap).show_lab(self.lab.free,
-                                                                  self.lab.reachable)  # fmt: skip
         self._show_placeholder()
 
     # -- what the host calls ----------------------------------------------------------------
@@ -115,21 +152,51 @@ class ResultsView(Widget):
         """The tab on view."""
         return self.query_one(TabbedContent).active.removeprefix("results-")
 
+    @property
+    def footprints(self) -> FootprintsView:
+        return self.query_one(FootprintsView)
+
+    def focus_figure(self) -> None:
+        """Give the keys to the figures (their tabs), as a host does when they are chosen."""
+        self.query_one("#results-tabs Tabs").focus()
+
     # -- actions (bound here, and by hosts that want the keys whatever has focus) ------------
 
     def action_figure(self, name: str) -> None:
         self.query_one(TabbedContent).active = f"results-{name}"
 
     def action_spread(self) -> None:
-        self.spread = "band" if self.spread == "mean" else "mean"
+        """No band, then each algorithm's band in turn."""
+        bands = [None, *(self.shown.experiment.algorithms if self.shown else ())]
+        now = bands.index(self.curves_view.band) if self.curves_view.band in bands else 0
+        self._curves_as(band=bands[(now + 1) % len(bands)])
+
+    def action_smooth(self) -> None:
+        self._curves_as(smooth=not self.curves_view.smooth)
+
+    def action_zoom(self) -> None:
+        self._curves_as(zoom=not self.curves_view.zoom)
+        if self.shown is not None:
+            self._draw_t()
+        if self.figure not in ("curves", "t"):
+            self.action_figure("curves")
+
+    def _curves_as(self, **changes) -> None:
+        self.curves_view = replace(self.curves_view, **changes)
         if self.shown is not None:
             self._draw_curves()
-        self.action_figure("curves")
+        if "zoom" not in changes:
+            self.action_figure("curves")
+
+    def action_play(self) -> None:
+        self.action_figure("footprint")
+        self.footprints.play()
+        self._footprint_info()
 
     def action_algorithm(self, step: int) -> None:
         if self.shown is not None:
             self.algorithm = (self.algorithm + step) % len(self.shown.experiment.algorithms)
-            self._draw_footprint()
+            self.footprints.scroll_to_panel(self.algorithm)
         self.action_figure("footprint")
 
     def action_session(self, step: int) -> None:
@@ -138,77 +205,145 @@ class ResultsView(Widget):
             self._draw_footprint()
         self.action_figure("footprint")
 
-    def on_lab_map_cell_clicked(self, message: LabMap.CellClicked) -> None:
+    def action_scroll(self, key: str) -> None:
+        """Scroll what the tab on view shows (a map, a table), if it does not fit."""
+        pane = self.query_one(TabbedContent).active_pane
+        if pane is None:
+            return
+        scrollers = [w for w in pane.query(ScrollableContainer) if w.display]
+        scrollers.sort(key=lambda w: (w.max_scroll_y == 0 and w.max_scroll_x == 0))
+        if scrollers:
+            getattr(scrollers[0], SCROLLS[key])(animate=False)
+
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        if action in ("save_figure", "play") and self.shown is None:
+            return None
+        return True
+
+    def on_lab_map_cell_clicked(self, message) -> None:
         message.stop()  # a click on a figure starts nothing in the lab
+
+    # -- saving the figure shown ---------------------------------------------------------------
+
+    def action_save_figure(self) -> None:
+        """The screen as SVG now; the publication figure (PNG, PDF) in a worker."""
+        from hfdlab.core.results import atomic_write
+        from hfdlab.saves import figures as publication
+
+        if self.shown is None:
+            return
+        figure = self.figure
+        number = PUBLISHED.get(figure)
+        stem = self._free_stem(FIGURE_FILES.get(figure, figure))
+        svg = stem.with_suffix(".svg")
+        text = self.app.export_screenshot(title=f"hfdlab: {stem.name}").encode()
+        try:
+            atomic_write(svg, lambda f: f.write(text))
+        except OSError as exc:
+            self.notify(Text(f"cannot save {svg}: {exc.strerror or exc}"), severity="error")
+            return
+        self.saved = [svg]
+        if number is None:
+            self.notify(Text(f"saved {svg}"))
+        elif not publication.available():
+            self.notify(Text(f"saved {svg}; PNG and PDF need matplotlib: "
+                             f"{publication.INSTALL}"))  # fmt: skip
+        else:
+            self.notify(Text(f"saved {svg}; drawing the publication figure …"))
+            self._publish(number, stem, self.results, self.session)
+
+    def _free_stem(self, name: str) -> Path:
+        """folder/name, or name-2, name-3 ... : the first whose files are all new."""
+        folder = self.save_folder or Path.cwd()
+        for n in range(1, 10_000):
+            stem = folder / (name if n == 1 else f"{name}-{n}")
+            if not any(stem.with_suffix(s).exists() for s in (".svg", ".png", ".pdf")):
+                return stem
+        return folder / name
+
+    @work(thread=True, group="save-figure")
+    def _publish(self, number: int, stem: Path, results: Results, session: int) -> None:
+        from hfdlab.core.results import atomic_write
+        from hfdlab.saves import figures as publication
+
+        try:
+            drawn = publication.figure_of(number, self.lab, results, session)
+            if drawn is None:
+                message, severity = f"Figure {number} cannot be drawn for these results", "warning"
+            else:
+                written = []
+                for fmt in publication.FORMATS:
+                    data = publication.render(drawn, fmt)
+                    target = stem.with_suffix(f".{fmt}")
+                    atomic_write(target, lambda f, data=data: f.write(data))
+                    written.append(target)
+                self.saved = [stem.with_suffix(".svg"), *written]
+                message, severity = f"saved {', '.join(str(p) for p in written)}", "information"
+        except OSError as exc:
+            message, severity = f"cannot save {stem}: {exc.strerror or exc}", "error"
+        self.app.call_from_thread(self.notify, Text(message), severity=severity)
 
     # -- drawing ------------------------------------------------------------------------------
 
     def _show_placeholder(self, note: str = "") -> None:
         self.curves, self.t, self.critical, self.headers, self.rows = {}, {}, None, (), []
-        self.footprint = None
+        self.counts = ""
+        self.footprints.show(None)
         none = self.query_one("#results-none", Static)
         none.update("no results yet" + (f"\n{note}" if note else ""))
         none.display = True
         self.query_one("#results-tabs").display = False
 
     def _draw_curves(self) -> None:
-        widget = self.query_one("#results-curves-plot", PlotextPlot)
-        plt = widget.plt
-        plt.clear_figure()
-        band = self.shown.experiment.algorithms[0] if self.spread == "band" else None
-        drawn = figures.plot_learning_curves(plt, self.shown, figures.CurvesView(band=band))
-        plt.title(drawn.title)
-        self.curves = drawn.values
-        widget.refresh()
+        shown, view = self.shown, self.curves_view
+
+        def draw(p, width: int, height: int) -> figures.Drawn:
+            drawn = figures.plot_learning_curves(p, shown, view, width=width)
+            keys = "b band · m moving mean · z zoom · f save"
+            drawn.notes.append(keys)
+            return drawn
+
+        plot = self.query_one("#results-curves-plot", FigurePlot)
+        plot.draw_with(draw)
+        self.curves = plot.drawn.values if plot.drawn else {}
 
     def _draw_t(self) -> None:
-        widget = self.query_one("#results-t-plot", PlotextPlot)
-        plt = widget.plt
-        plt.clear_figure()
-        drawn = figures.plot_t_statistics(plt, self.shown)
-        self.t, self.critical = drawn.values, drawn.critical
-        plt.title(drawn.title)
-        widget.refresh()
+        shown, zoom = self.shown, self.curves_view.zoom
+
+        def draw(p, width: int, height: int) -> figures.Drawn:
+            drawn = figures.plot_t_statistics(p, shown, zoom=zoom, height=height)
+            drawn.notes.append("z zoom · f save")
+            return drawn
+
+        plot = self.query_one("#results-t-plot", FigurePlot)
+        plot.draw_with(draw)
+        drawn = plot.drawn
+        self.t = drawn.values if drawn else {}
+        self.critical = drawn.critical if drawn else None
+        self.counts = drawn.notes[0] if drawn and drawn.critical is not None else ""
 
     def _draw_footprint(self) -> None:
+        self.footprints.show(self.results, self.session)
+        self._footprint_info()
+
+    def _footprint_info(self) -> None:
         results = self.results
         exp = results.experiment
-        view = self.query_one("#results-footprint-map", LabMap)
-        legend = self.query_one("#results-footprint-legend", Legend)
-        info = self.query_one("#results-footprint-info", Static)
-        a, s = self.algorithm, self.session
-        name = exp.algorithms[a]
-        path = results.paths.get((a, s))
-        self.footprint = (a, s) if path is not None else None
-        head = Text(f"{ALGORITHMS[name]} · session {s + 1} of {exp.sessions} · ", style="bold")
-        if path is None:
-            view.show_heat(None, 1.0)
-            view.show_robot(None)
-            legend.heat = ""
-            info.update(head + Text("its first episode did not run"))
-            return
-        counts = visits(self.lab, path)
-        top = float(counts.max()) or 1.0
-        view.follow = False
-        view.show_heat(counts, top)
-        x, y, k = path[0]
-        view.show_robot(Robot(float(x), float(y), float(k) * np.pi / 8))
-        legend.symbol, legend.eta = "actions", top
-        legend.heat = "from each cell; the arrow: the start"
         seconds = results.field("robot_seconds")
-        steps = len(path) - 1
-        ended = "reached the goal" if not results.field("truncated")[a, s, 0] else "was cut"
-        head.append(f"first episode: {steps:,} actions, "
-                    f"{stats.format_duration(float(seconds[a, s, 0]))} of robot time, "
-                    f"{ended}", style="")  # fmt: skip
-        mean = Text("episode 1, mean robot time over sessions: ")
-        for n, other in enumerate(exp.algorithms):
+        mean = Text(f"session {self.session + 1} of {exp.sessions} · episode 1, robot time "
+                    "(mean over sessions): ")  # fmt: skip
+        for n, name in enumerate(exp.algorithms):
             done = results.done[n] > 0
             value = float(seconds[n, done, 0].mean()) if done.any() else float("nan")
-            mean.append(f"{ALGORITHMS[other]} {stats.format_duration(value)} "
-                        f"(paper {PAPER_FIRST_EPISODE[other]})  ")  # fmt: skip
-        keys = Text("a: next algorithm · [ ]: previous / next session", style="dim")
-        info.update(Group(head, mean, keys))
+            mean.append(f"{SHORT.get(name, name)} {stats.format_duration(value)} "
+                        f"(paper {PAPER_FIRST_EPISODE[name]})  ")  # fmt: skip
+        play = "p stop" if self.footprints.playing else "p play the first episodes"
+        keys = Text(f"[ ] session · {play} · ↑ ↓ PgUp PgDn scroll · f save", style="dim")
+        self.query_one("#results-footprint-info", Static).update(Group(mean, keys))
+
+    def on_footprints_view_stopped(self, message: FootprintsView.Stopped) -> None:
+        message.stop()
+        self._footprint_info()
 
     def _draw_summary(self) -> None:
         results = self.shown
