@@ -27,10 +27,10 @@ from hfdlab.core.params import ALGORITHMS
 # Okabe and Ito's colour-blind-safe palette (the light blue, for a dark background).
 COLORS = {"q": (213, 94, 0), "haql": (86, 180, 233), "hfdaql": (0, 158, 115)}
 GUIDE = (240, 228, 66)  # ±t*: Okabe and Ito's yellow, over every curve
-# A marker each, so that the curves differ without colour too: fine braille dots,
-# round dots, half blocks. SAMPLES show them in the legend.
-MARKERS = {"q": "braille", "haql": "•", "hfdaql": "hd"}
-SAMPLES = {"braille": "⠤⠤⠤", "•": "•••", "hd": "▄▄▄"}
+# Every curve is a fine braille line; a mark of its own every few columns (as
+# matplotlib's markevery) tells them apart without colour too.
+MARKS = {"q": "■", "haql": "▲", "hfdaql": "●"}
+MARKS_ACROSS = 14  # about this many marks along a curve
 DASH = "╍"
 # A terminal plot is at most a few hundred dots wide: longer lines are thinned to this
 # many points, keeping each stretch's least and greatest value, so the plot looks the
@@ -136,19 +136,37 @@ def thinned(y: np.ndarray, max_points: int = MAX_POINTS,
 
 
 def _band(low: np.ndarray, high: np.ndarray, columns: int) -> tuple[list[float], list[float]]:
-    """A zigzag between the least and the greatest value of each of `columns` stretches:
-    drawn as a line, it fills the band."""
+    """A zigzag between the least and the greatest value at each of `columns` places
+    across the episodes (each place takes its stretch of episodes, or the episode under
+    it): drawn as a line, it fills the band, however few or many the episodes."""
     n = len(low)
-    edges = np.linspace(0, n, min(n, columns) + 1).astype(np.int64)
-    xs, ys = [], []
-    for c, (lo, hi) in enumerate(zip(edges[:-1], edges[1:], strict=True)):
-        if hi <= lo:
-            continue
-        x = float(lo + 1 + (hi - lo - 1) / 2)
-        bottom, top = float(low[lo:hi].min()), float(high[lo:hi].max())
-        ys.extend((bottom, top) if c % 2 == 0 else (top, bottom))
-        xs.extend((x, x))
-    return xs, ys
+    places = max(columns, 2)
+    if n > places:
+        edges = np.linspace(0, n, places + 1).astype(np.int64)
+        spans = [(lo, hi) for lo, hi in zip(edges[:-1], edges[1:], strict=True) if hi > lo]
+        xs = [1 + (lo + hi - 1) / 2 for lo, hi in spans]
+        bottoms = [float(low[lo:hi].min()) for lo, hi in spans]
+        tops = [float(high[lo:hi].max()) for lo, hi in spans]
+    else:
+        xs = np.linspace(1, n, places).tolist()
+        under = np.clip(np.rint(xs).astype(np.int64) - 1, 0, n - 1)
+        bottoms, tops = low[under].tolist(), high[under].tolist()
+    out_x, out_y = [], []
+    for c, (x, bottom, top) in enumerate(zip(xs, bottoms, tops, strict=True)):
+        out_x.extend((x, x))
+        out_y.extend((bottom, top) if c % 2 == 0 else (top, bottom))
+    return out_x, out_y
+
+
+def _marks(p, y: np.ndarray, name: str, index: int) -> None:
+    """The algorithm's mark on its curve every few episodes, each algorithm's shifted by
+    a third of the spacing so that marks of different curves do not fall together."""
+    n = len(y)
+    every = max(1, round(n / MARKS_ACROSS))
+    first = 1 + (index * every) // 3
+    x = np.arange(first, n + 1, every)
+    if len(x):
+        p.scatter(x.tolist(), y[x - 1].tolist(), marker=MARKS[name], color=COLORS[name])
 
 
 def log_ticks(p, lo: float, hi: float) -> None:
@@ -193,9 +211,10 @@ def plot_learning_curves(p, results: Results, view: CurvesView = CurvesView(),
         curve = curve[:last]
         shown[name] = curve
         lo, hi = min(lo, float(curve.min())), max(hi, float(curve.max()))
-        marker = MARKERS[name]
-        p.plot(*thinned(np.log10(np.maximum(curve, 1))), marker=marker, color=COLORS[name])
-        keys.insert(a, Key(SAMPLES[marker], COLORS[name], ALGORITHMS[name]))
+        p.plot(*thinned(np.log10(np.maximum(curve, 1))), marker="braille", color=COLORS[name])
+        keys.insert(a, Key(f"⠒{MARKS[name]}⠒", COLORS[name], ALGORITHMS[name]))
+    for a, name in enumerate(exp.algorithms):  # the marks over every line
+        _marks(p, np.log10(np.maximum(shown[name], 1)), name, a)
     log_ticks(p, lo, hi)
     episode_ticks(p, last)
     p.xlabel("episode")
@@ -227,12 +246,15 @@ def plot_t_statistics(p, results: Results, zoom: bool = False, height: int = 20)
     finite = np.concatenate([t[np.isfinite(t)] for t in curves.values()])
     cap = max(float(np.abs(finite).max()) if finite.size else 0.0, crit)
     keys, lo, hi = [], -crit, crit
+    shown_t: dict[str, np.ndarray] = {}
     for name, t in curves.items():
         y = np.nan_to_num(t, nan=0.0, posinf=cap, neginf=-cap)[:last]
         lo, hi = min(lo, float(y.min())), max(hi, float(y.max()))
-        marker = MARKERS[name]
-        p.plot(*thinned(y), marker=marker, color=COLORS[name])
-        keys.append(Key(SAMPLES[marker], COLORS[name], f"{ALGORITHMS[name]} against HfDAQL"))
+        p.plot(*thinned(y), marker="braille", color=COLORS[name])
+        shown_t[name] = y
+        keys.append(Key(f"⠒{MARKS[name]}⠒", COLORS[name], f"{ALGORITHMS[name]} against HfDAQL"))
+    for n, (name, y) in enumerate(shown_t.items()):
+        _marks(p, y, name, n)
     for sign in (1, -1):  # drawn last: over the data, past both ends (the axes cut it)
         p.plot([1 - last, 2 * last], [sign * crit] * 2, marker=DASH, color=GUIDE)
     keys.append(Key(DASH * 3, GUIDE, f"±t* = {crit:.2f} (df {df}): significant at 5%, two-sided"))
@@ -259,8 +281,10 @@ def _t_ticks(p, lo: float, hi: float, crit: float, height: int) -> None:
     while span / step > 8:
         step *= 2.5 if str(step)[0] == "2" else 2.0
     ticks = np.arange(math.ceil(lo / step) * step, hi + step / 2, step)
-    row = span / max(height - 4, 1)  # the plot's rows, about
-    kept = [float(t) for t in ticks if abs(abs(t) - crit) > 0.75 * row]
+    # A row of the plot, at least: `height` is the pane's, the plot has fewer rows
+    # (title, legend, notes, axes), so a row is taken as larger than it may be.
+    row = span / max(height - 10, 4)
+    kept = [float(t) for t in ticks if abs(abs(t) - crit) > 1.5 * row]
     places = [*kept, crit, -crit]
     labels = [f"{t:g}" for t in kept] + [f"{crit:.2f}", f"{-crit:.2f}"]
     order = np.argsort(places)

@@ -54,6 +54,18 @@ HEAT_STYLES = tuple(
 )
 HEAT_LEVELS = len(HEAT_GLYPHS)
 
+# The heat map of V = max Q (the policy): the same buckets, drawn as bars of growing
+# height over a blue ramp, so that V never looks like H (or like Figure 5's visits).
+VALUE_GLYPHS = ("▁▁", "▂▂", "▃▃", "▄▄", "▅▅", "▆▆", "▇▇")
+VALUE_COLOURS = ("#08306b", "#08519c", "#2171b5", "#4292c6", "#6baed6", "#9ecae1", "#c6dbef")
+VALUE_FOREGROUND = ("white", "white", "white", "black", "black", "black", "black")
+VALUE_STYLES = tuple(
+    Style(color=fg, bgcolor=bg) for fg, bg in zip(VALUE_FOREGROUND, VALUE_COLOURS, strict=True)
+)
+# A heat map's look: (glyphs, styles), lowest bucket first.
+HEAT = (HEAT_GLYPHS, HEAT_STYLES)
+VALUE = (VALUE_GLYPHS, VALUE_STYLES)
+
 # The greedy policy at one heading: FORWARD is the heading's arrow, the turns are
 # circle arrows (TURN_CW ↻, TURN_CCW ↺); drawn in the first half of the cell.
 POLICY_TURNS = {1: "↻", 2: "↺"}

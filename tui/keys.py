@@ -31,6 +31,8 @@ LAB_BINDINGS = [
     Binding("minus,underscore", "speed(-1)", "slower", show=False),
     Binding("plus,equals_sign", "speed(1)", "faster", show=False),
     Binding("T,f5", "training", "train", key_display="T"),
+    Binding("pageup,shift+up", "scroll_map(-1)", "scroll up", show=False),
+    Binding("pagedown,shift+down", "scroll_map(1)", "scroll down", show=False),
 ]
 
 # The app's own keys (tui/app.py), on every screen: the footer lists them after the
@@ -49,7 +51,8 @@ KEY_NAMES = {"up": "↑", "left": "←", "right": "→", "down": "↓", "questio
              "full_stop": ".", "less_than_sign": "<", "greater_than_sign": ">",
              "delete": "Del", "escape": "Esc", "f1": "F1", "f2": "F2", "f5": "F5", "f3": "F3",
              "right_square_bracket": "]", "left_square_bracket": "[",
-             "backspace": "Backspace"}  # fmt: skip
+             "backspace": "Backspace", "pageup": "PgUp", "pagedown": "PgDn",
+             "shift+up": "shift+↑", "shift+down": "shift+↓"}  # fmt: skip
 
 LONG = {
     "drive('forward')": "FORWARD: drive until the cell changes",
@@ -67,6 +70,9 @@ LONG = {
     "save_session": "save the session (lab, demonstrations, results) to a .hfd file",
     "open_session": "open a saved session (.hfd) and replay it",
     "training": "training: Q-learning, HAQL and HfDAQL, their curves, t tests and policy",
+    "scroll_map(-1)": "scroll the map up (a small terminal: it follows the robot again when "
+                      "it moves)",
+    "scroll_map(1)": "scroll the map down",
     "help": "this screen",
     "quit": "quit",
 }

@@ -463,6 +463,10 @@ class LabScreen(Screen[None]):
     def action_training(self) -> None:
         self.app.open_training()
 
+    def action_scroll_map(self, pages: int) -> None:
+        view = self.map
+        (view.scroll_page_down if pages > 0 else view.scroll_page_up)(animate=False)
+
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         """Keys that make no sense now are greyed out in the footer and do nothing."""
         if not self.is_active:  # under help or a dialog: its keys, and quit, count

@@ -72,6 +72,8 @@ class ReplayScreen(Screen[None]):
         Binding("0,backspace", "restart", "to the track's start", show=False),
         Binding("minus,underscore", "speed(-1)", "slower", show=False),
         Binding("plus,equals_sign", "speed(1)", "faster", show=False),
+        Binding("shift+up", "scroll_map(-1)", "scroll the map up", show=False),
+        Binding("shift+down", "scroll_map(1)", "scroll the map down", show=False),
         Binding("v", "view", "results"),
         Binding("r", "rerun", "re-run"),
         Binding("escape,q", "close", "lab", key_display="esc"),
@@ -480,6 +482,10 @@ class ReplayScreen(Screen[None]):
         )  # fmt: skip
 
     # -- other keys ---------------------------------------------------------------------
+
+    def action_scroll_map(self, pages: int) -> None:
+        view = self.query_one("#map", LabMap)
+        (view.scroll_page_down if pages > 0 else view.scroll_page_up)(animate=False)
 
     def action_view(self) -> None:
         switcher = self.query_one(ContentSwitcher)

@@ -18,7 +18,8 @@ class Legend(Static):
 
     eta = reactive(10.0, layout=True)
     heat = reactive("", layout=True)  # what the heat map shows; "" when it is off
-    symbol = reactive("H", layout=True)  # the quantity the heat map shows: H, V, visits
+    symbol = reactive("H", layout=True)  # the quantity the heat map shows: H, V
+    look = reactive(glyphs.HEAT, layout=True)  # the heat map's glyphs and styles
 
     def render(self) -> Text:
         text = Text(no_wrap=False)
@@ -27,7 +28,7 @@ class Legend(Static):
             for b in range(glyphs.HEAT_LEVELS - 1, -1, -1):
                 floor = glyphs.heat_floor(b, self.eta)
                 label = f"≥{_number(floor)}" if b else ">0"
-                text.append(glyphs.HEAT_GLYPHS[b], glyphs.HEAT_STYLES[b])
+                text.append(self.look[0][b], self.look[1][b])
                 text.append(f"{label} ")
             text.append(f"({self.heat})", style="italic")
             return text

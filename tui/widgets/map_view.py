@@ -71,6 +71,7 @@ class LabMap(ScrollView, can_focus=False):
         self._marks: dict[Cell, tuple[str, Style]] = {}
         self._heat: np.ndarray | None = None  # (ny, nx) bucket, -1 where H = 0
         self.heat_values: np.ndarray | None = None  # (ny, nx) the values shown
+        self._look = glyphs.HEAT  # the heat map's glyphs and styles
         self._strips: dict[int, Strip] = {}  # grid row j -> its rendered strip
         self.follow = True  # keep the robot in view when it moves
         self.virtual_size = Size(self.nx * CELL_WIDTH, self.ny)
@@ -151,9 +152,15 @@ class LabMap(ScrollView, can_focus=False):
         self._marks = cells
         self._touch({c for c in old.keys() | cells.keys() if old.get(c) != cells.get(c)})
 
-    def show_heat(self, values: np.ndarray | None, eta: float) -> None:
-        """The heat map of per-cell heuristic values (ny, nx), or None to hide it."""
+    def show_heat(self, values: np.ndarray | None, eta: float,
+                  look: tuple = glyphs.HEAT) -> None:  # fmt: skip
+        """The heat map of per-cell values (ny, nx) in buckets by halvings of `eta`, drawn
+        with `look` (glyphs.HEAT for H, glyphs.VALUE for V), or None to hide it."""
         self.heat_values = values
+        if look is not self._look:
+            self._look = look
+            self._strips.clear()
+            self.refresh()
         if values is None:
             heat = None
         else:
@@ -204,7 +211,7 @@ class LabMap(ScrollView, can_focus=False):
         heat_style = None
         if self._heat is not None and self._heat[j, i] >= 0:
             b = int(self._heat[j, i])
-            text, style = glyphs.HEAT_GLYPHS[b], glyphs.HEAT_STYLES[b]
+            text, style = self._look[0][b], self._look[1][b]
             heat_style = style
         chars = [(text[0], style), (text[1], style)]
         mark = self._marks.get((i, j))

@@ -215,9 +215,9 @@ class PolicyView(Vertical):
             return
         top = float(np.nanmax(self.values)) if np.isfinite(self.values).any() else 0.0
         top = top if top > 0 else 1.0
-        self.map.show_heat(np.nan_to_num(self.values, nan=0.0), top)
-        legend.symbol, legend.eta = "V", top
-        legend.heat = f"max Q at θ {k * 22.5:g}°; blank: V ≤ 0"
+        self.map.show_heat(np.nan_to_num(self.values, nan=0.0), top, glyphs.VALUE)
+        legend.symbol, legend.eta, legend.look = "V = max Q", top, glyphs.VALUE
+        legend.heat = f"at θ {k * 22.5:g}°; blank: V ≤ 0"
 
     def _title(self) -> str:
         exp = self.results.experiment
