@@ -5,14 +5,14 @@ publication figures (saves.figures) draw the same numbers from here."""
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from hfdlab.sim.lab import Lab
 
 from . import stats
-from .experiment import Results
+from .experiment import finished_part
+
+__all__ = ["exceedance_sentence", "finished_part", "moving_mean", "visit_buckets", "visits"]
 
 SMOOTHING = 10  # episodes in the moving mean of Figure 3's smoothed curves
 EARLY = 50  # Figure 3's zoom and Figure 4's counts: the first episodes, where the claim lives
@@ -61,28 +61,6 @@ def visit_buckets(counts: np.ndarray) -> np.ndarray:
                            len(VISIT_BUCKETS) - 1)  # fmt: skip
     return out
 
-
-
-def finished_part(results: Results) -> tuple[Results | None, str]:
-    """The part of `results` that the figures can show, and a note when it is not all:
-    all of a finished run; of a stopped one, the sessions that every algorithm
-    finished, else the episodes that every session reached, else nothing."""
-    if results.complete:
-        return results, ""
-    exp, done = results.experiment, results.done
-    ran = f"stopped after {int(done.sum()):,} of {done.size * exp.episodes:,} episodes"
-    whole = np.flatnonzero((done == exp.episodes).all(axis=0))
-    if len(whole):
-        part = replace(results, experiment=replace(exp, sessions=len(whole)),
-                       records=results.records[:, whole], done=done[:, whole])  # fmt: skip
-        return part, f"{ran}: figures of the {len(whole)} sessions that finished"
-    reached = int(done.min())
-    if reached:
-        part = replace(results, experiment=replace(exp, episodes=reached),
-                       records=results.records[:, :, :reached],
-                       done=np.minimum(done, reached))  # fmt: skip
-        return part, f"{ran}: figures of the first {reached} episodes, which every session ran"
-    return None, f"{ran}: no session finished an episode yet"
 
 
 def exceedance_sentence(curves: dict[str, np.ndarray], critical: float, episodes: int) -> str:

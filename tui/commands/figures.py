@@ -47,14 +47,16 @@ def run(args: argparse.Namespace) -> int:
     from hfdlab.saves.session import load_session
 
     from ..export import screen_figures
+    from ..safe_text import printable
 
     size = _size(args.size)
     session = load_session(args.file)
     results = session.results
     if results is None:
-        raise UsageError(f"{args.file}: the session holds no results to draw (train first)")
+        raise UsageError(f"{printable(args.file)}: the session holds no results to draw "
+                         "(train first)")  # fmt: skip
     if finished_part(results)[0] is None:
-        raise UsageError(f"{args.file}: {finished_part(results)[1]}")
+        raise UsageError(f"{printable(args.file)}: {finished_part(results)[1]}")
     sessions = results.experiment.sessions
     if not 1 <= args.session <= sessions:
         raise UsageError(f"hfdlab figures: --session {args.session} must be between 1 and "
@@ -77,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
             written = figures.write_folder(args.out, made)
     except figures.FolderError as exc:
         raise UsageError(str(exc)) from None
-    console.print(Text(f"wrote {len(written)} files to {args.out}: "
+    console.print(Text(f"wrote {len(written)} files to {printable(args.out)}: "
                        f"{', '.join(p.name for p in written)}"), soft_wrap=True)  # fmt: skip
     for note in notes:
         console.print(Text(note), soft_wrap=True)
