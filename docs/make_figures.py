@@ -23,7 +23,7 @@ from hfdlab.core.experiment import Experiment, run_experiment
 from hfdlab.saves.figures import publication_figures
 from hfdlab.saves.session import Session
 from hfdlab.sim.lab import Lab
-from hfdlab.tui.export import screen_figures
+from hfdlab.tui.screen_figures import screen_figures
 
 TERMINAL = ("fig3-learning-curves", "fig4-t-statistics", "fig5-first-episodes")
 

@@ -19,7 +19,7 @@ from hfdlab.core.params import ALGORITHMS, Params
 from hfdlab.saves.session import Session, load_session, save_session
 from hfdlab.tui import figures
 from hfdlab.tui.app import HfdLabApp
-from hfdlab.tui.export import FiguresApp
+from hfdlab.tui.screen_figures import FiguresApp
 from hfdlab.tui.widgets.figure_plot import FigurePlot
 from hfdlab.tui.widgets.results_view import ResultsView
 

@@ -22,6 +22,7 @@ from .commands import (
     UsageError,
     app,
     err_console,
+    export,
     figures,
     lab,
     sessions,
@@ -31,7 +32,7 @@ from .commands import (
 )
 from .safe_text import printable
 
-COMMANDS = (lab, train, sessions, figures, study, verify)
+COMMANDS = (lab, train, sessions, figures, export, study, verify)
 DESCRIPTION = ("hfdlab: a terminal teaching lab for reinforcement learning accelerated by "
                "heuristics from demonstrations (HfDAQL). With no command: open the lab in "
                "the terminal (the Textual app).")  # fmt: skip

@@ -68,7 +68,7 @@ LONG = {
     "speed(-1)": "slower animation (0.5× … 32× robot time)",
     "speed(1)": "faster animation",
     "save_session": "save the session (lab, demonstrations, results) to a .hfd file",
-    "open_session": "open a saved session (.hfd) and replay it",
+    "open_session": "open a saved session (.hfd) or a Minari dataset (minari:ID), replay it",
     "training": "training: Q-learning, HAQL and HfDAQL, their curves, t tests and policy",
     "scroll_map(-1)": "scroll the map up (a small terminal: it follows the robot again when "
                       "it moves)",

@@ -46,8 +46,8 @@ def run(args: argparse.Namespace) -> int:
     from hfdlab.saves import figures
     from hfdlab.saves.session import load_session
 
-    from ..export import screen_figures
     from ..safe_text import printable
+    from ..screen_figures import screen_figures
 
     size = _size(args.size)
     session = load_session(args.file)
