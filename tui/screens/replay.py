@@ -510,7 +510,7 @@ class ReplayScreen(Screen[None]):
         from ..widgets.results_view import ResultsView
 
         rows.extend((keys, f"the results (v): {what}") for keys, what in ResultsView.KEYS)
-        rows.append(("ctrl+s / ctrl+o", "save the session / open another one"))
+        rows.append(("ctrl+s S / ctrl+o O", "save the session / open another one"))
         self.app.push_screen(HelpScreen(rows, about=HELP_ABOUT, foot="Esc, ? or F1 closes this "
                                         "screen."))  # fmt: skip
 
