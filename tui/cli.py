@@ -23,6 +23,7 @@ from .commands import (
     app,
     err_console,
     export,
+    figures,
     lab,
     serve,
     sessions,
@@ -32,7 +33,7 @@ from .commands import (
 )
 from .safe_text import printable
 
-COMMANDS = (lab, train, sessions, export, study, verify, serve)
+COMMANDS = (lab, train, sessions, figures, export, study, verify, serve)
 DESCRIPTION = ("hfdlab: a terminal teaching lab for reinforcement learning accelerated by "
                "heuristics from demonstrations (HfDAQL). With no command: open the lab in "
                "the terminal (the Textual app).")  # fmt: skip

@@ -54,6 +54,18 @@ HEAT_STYLES = tuple(
 )
 HEAT_LEVELS = len(HEAT_GLYPHS)
 
+# The heat map of V = max Q (the policy): the same buckets, drawn as bars of growing
+# height over a blue ramp, so that V never looks like H (or like Figure 5's visits).
+VALUE_GLYPHS = ("▁▁", "▂▂", "▃▃", "▄▄", "▅▅", "▆▆", "▇▇")
+VALUE_COLOURS = ("#08306b", "#08519c", "#2171b5", "#4292c6", "#6baed6", "#9ecae1", "#c6dbef")
+VALUE_FOREGROUND = ("white", "white", "white", "black", "black", "black", "black")
+VALUE_STYLES = tuple(
+    Style(color=fg, bgcolor=bg) for fg, bg in zip(VALUE_FOREGROUND, VALUE_COLOURS, strict=True)
+)
+# A heat map's look: (glyphs, styles), lowest bucket first.
+HEAT = (HEAT_GLYPHS, HEAT_STYLES)
+VALUE = (VALUE_GLYPHS, VALUE_STYLES)
+
 # The greedy policy at one heading: FORWARD is the heading's arrow, the turns are
 # circle arrows (TURN_CW ↻, TURN_CCW ↺); drawn in the first half of the cell.
 POLICY_TURNS = {1: "↻", 2: "↺"}
@@ -86,3 +98,15 @@ def ray_glyph(dx: float, dy: float) -> str:
     """The line glyph nearest to a ray's direction."""
     sector = math.floor(math.degrees(math.atan2(dy, dx)) / 45.0 + 0.5) % 4
     return RAY_GLYPHS[sector]
+
+# Figure 5's footprints: visits (actions taken in a cell) on one common scale of
+# doubling buckets (1, 2–3, 4–7, 8–15, ≥ 16), braille of growing density over a
+# sequential palette (viridis): it looks unlike the heat map of H above, and reads
+# without colour. One character a cell, so that three rooms fit side by side.
+VISIT_GLYPHS = ("⠁", "⠃", "⠛", "⠿", "⣿")
+VISIT_COLOURS = ("#3b528b", "#21918c", "#5ec962", "#b5de2b", "#fde725")
+VISIT_FOREGROUND = ("white", "white", "black", "black", "black")
+VISIT_STYLES = tuple(
+    Style(color=fg, bgcolor=bg) for fg, bg in zip(VISIT_FOREGROUND, VISIT_COLOURS, strict=True)
+)
+FOOTPRINT_END = ("●", Style(color="black", bgcolor="bright_white", bold=True))
