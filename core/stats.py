@@ -99,6 +99,7 @@ class EpisodeTests:
     p: np.ndarray  # two-sided
     p_fdr: np.ndarray  # Benjamini–Hochberg adjusted over the episodes
     critical: np.ndarray  # two-sided 5 % critical value of t at each episode's df
+    df: np.ndarray  # degrees of freedom at each episode (Welch's change, the others' not)
 
 
 def _compared(results: Results) -> list[tuple[int, str]]:
@@ -121,7 +122,7 @@ def episode_tests(results: Results, test: str = DEFAULT_TEST,
         df = np.broadcast_to(np.asarray(r.df, float), t.shape)
         with np.errstate(invalid="ignore"):
             critical = np.where(np.isfinite(df), stats.t.ppf(1.0 - alpha / 2.0, df), np.nan)
-        out[a] = EpisodeTests(a, test, t, p, _bh(p), critical)
+        out[a] = EpisodeTests(a, test, t, p, _bh(p), critical, df)
     return out
 
 
@@ -135,6 +136,19 @@ def critical_values(results: Results, test: str = DEFAULT_TEST,
     """The two-sided critical t of every episode (constant but for Welch's, whose
     degrees of freedom change from episode to episode)."""
     return {a: e.critical for a, e in episode_tests(results, test, alpha).items()}
+
+
+def critical_line(results: Results, test: str = DEFAULT_TEST,
+                  alpha: float = SIGNIFICANCE) -> tuple[float, float] | None:  # fmt: skip
+    """(t*, df) of Figure 4's line: the two-sided critical value of `test` over the runs
+    (for Welch's t, whose df change from episode to episode, at their median), or None
+    when there is nothing to test."""
+    tests = episode_tests(results, test, alpha)
+    if not tests:
+        return None
+    df = next(iter(tests.values())).df
+    median = float(np.nanmedian(df)) if np.isfinite(df).any() else math.nan
+    return float(stats.t.ppf(1.0 - alpha / 2.0, median)), median
 
 
 @dataclass(frozen=True)
@@ -348,6 +362,13 @@ def _effect(x: np.ndarray, y: np.ndarray, test: str) -> np.ndarray:
         else:
             scale = np.sqrt((vx + vy) / 2.0)
         return (x.mean(axis=-1) - y.mean(axis=-1)) / scale
+
+
+def exceedances(t: np.ndarray, critical: float, episodes: int) -> tuple[int, int]:
+    """In how many of the first `episodes` episodes t lies above the critical value
+    (HfDAQL significantly better), and how many episodes were counted."""
+    first = np.asarray(t)[:episodes]
+    return int(np.count_nonzero(first > critical)), len(first)
 
 
 @dataclass(frozen=True)

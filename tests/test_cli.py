@@ -3,6 +3,7 @@
 import csv
 
 import pytest
+import scipy.stats
 
 from hfdlab.tui.cli import main
 
@@ -26,7 +27,16 @@ def test_train_prints_the_summary_and_writes_tidy_csv(capsys, tmp_path):
                          "--csv", str(target), "--quiet", "--max-steps", "20000")
     assert code == 0, err
     assert "Q-learning" in out and "HAQL (ad hoc)" in out and "HfDAQL" in out
-    assert "Figure 3" in out and "Figure 4" in out
+    assert "Fig. 3: steps per episode" in out and "Fig. 4: paired t" in out
+    critical = scipy.stats.t.ppf(0.975, 1)  # two paired sessions: 1 degree of freedom
+    assert f"±t* = {critical:.2f} (df 1)" in out and "t > t* in" in out
+    assert "after Benjamini-Hochberg" in " ".join(out.split())
+    # The paper's Student's t on request: two sessions of two groups, 2 degrees of freedom.
+    code, out, err = run(capsys, "train", "--episodes", "4", "--sessions", "2", "--seed", "3",
+                         "--quiet", "--max-steps", "20000", "--test", "student")  # fmt: skip
+    assert code == 0, err
+    critical = scipy.stats.t.ppf(0.975, 2)
+    assert "Fig. 4: Student's t" in out and f"±t* = {critical:.2f} (df 2)" in out
     rows = list(csv.DictReader(target.open()))
     assert len(rows) == 3 * 2 * 4
     assert set(rows[0]) == {"algorithm", "demo_set", "session", "episode", "steps", "return",

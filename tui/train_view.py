@@ -157,7 +157,7 @@ def print_results(console: Console, lab: Lab, results: Results, plots: bool = Tr
         console.print(greedy)
     if plots:
         width = max(60, min(console.width, 120))
-        console.print(Text.from_ansi(learning_curves(results, width)))
+        console.print(learning_curves(results, width))
         figure = t_statistics(results, width, test=test)
         if figure:
-            console.print(Text.from_ansi(figure))
+            console.print(figure)

@@ -72,6 +72,8 @@ class ReplayScreen(Screen[None]):
         Binding("0,backspace", "restart", "to the track's start", show=False),
         Binding("minus,underscore", "speed(-1)", "slower", show=False),
         Binding("plus,equals_sign", "speed(1)", "faster", show=False),
+        Binding("shift+up", "scroll_map(-1)", "scroll the map up", show=False),
+        Binding("shift+down", "scroll_map(1)", "scroll the map down", show=False),
         Binding("v", "view", "results"),
         Binding("r", "rerun", "re-run"),
         Binding("escape,q", "close", "lab", key_display="esc"),
@@ -481,6 +483,10 @@ class ReplayScreen(Screen[None]):
 
     # -- other keys ---------------------------------------------------------------------
 
+    def action_scroll_map(self, pages: int) -> None:
+        view = self.query_one("#map", LabMap)
+        (view.scroll_page_down if pages > 0 else view.scroll_page_up)(animate=False)
+
     def action_view(self) -> None:
         switcher = self.query_one(ContentSwitcher)
         if switcher.current == "replay-pane":
@@ -501,6 +507,9 @@ class ReplayScreen(Screen[None]):
             keys = " ".join(KEY_NAMES.get(k, k) for k in binding.key.split(","))
             rows.append((keys, self.LONG.get(binding.action, binding.description)))
         rows.append(("↑ ↓ Enter", "choose a demonstration or episode in the list and jump to it"))
+        from ..widgets.results_view import ResultsView
+
+        rows.extend((keys, f"the results (v): {what}") for keys, what in ResultsView.KEYS)
         rows.append(("ctrl+s S / ctrl+o O", "save the session / open another one"))
         self.app.push_screen(HelpScreen(rows, about=HELP_ABOUT, foot="Esc, ? or F1 closes this "
                                         "screen."))  # fmt: skip
