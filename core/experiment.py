@@ -90,7 +90,19 @@ def _interpreted_engine(lab: Lab, name: str):
     return ReferenceEngine(lab)
 
 
+def demonstration_set(lab: Lab, exp: Experiment, index: int = 0) -> list[Demonstration]:
+    """The `index`-th set of `exp.demos` scripted demonstrations of the teacher stream:
+    set 0 is the one `hfdlab train` uses, the others come from further seeds."""
+    seed = derive_seed(exp.seed, STREAM_TEACHER)
+    if index:
+        seed = derive_seed(exp.seed, STREAM_TEACHER, index)
+    return teacher_demonstrations(lab, exp.demos, seed)
+
+
 Progress = Callable[[str, int, int], None]  # (algorithm, session, episodes done)
+# (algorithm index, session, first episode, records of the chunk): called as each chunk
+# of episodes ends, from the thread that ran it, with a read-only view of its records.
+OnChunk = Callable[[int, int, int, np.ndarray], None]
 
 
 def run_experiment(
@@ -100,9 +112,11 @@ def run_experiment(
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
     workers: int | None = None,
+    on_chunk: OnChunk | None = None,
 ) -> Results:
     """Run every (algorithm, session) of `exp`; a set `cancel` stops between chunks
-    of episodes and the results say how far each got."""
+    of episodes and the results say how far each got. `on_chunk` is handed each chunk
+    of records as it is finished, so that a caller can show or store them at once."""
     exp.check()
     if demonstrations is None:
         demonstrations = (
@@ -143,6 +157,10 @@ def run_experiment(
             done[a, session] = first + n
             if first == 0:
                 paths[(a, session)] = path[: path_len[0]].copy()
+            if on_chunk is not None:
+                view = records[a, session, first:first + n]
+                view.flags.writeable = False
+                on_chunk(a, session, first, view)
             if progress is not None:
                 progress(name, session, first + n)
 

@@ -1,0 +1,172 @@
+"""Where a sweep's cells run: a local pool of processes, or a Dask cluster.
+
+Both run the same function (:func:`hfdlab.core.sweep.run_cell`) on the same cells,
+each cell in one thread of one process, so the results are the same bit for bit
+whichever ran them. Both hand back each cell as it finishes, in whatever order the
+cells finish, and both survive a worker that dies: its cell alone is run again.
+
+The local pool keeps one single-process executor per core (the standard library's
+:class:`~concurrent.futures.ProcessPoolExecutor`): a process that dies breaks only
+its own executor, which is replaced, so it costs only the cell it was running. On
+Dask, the scheduler reschedules the cells of a lost worker itself.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections import deque
+from collections.abc import Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+
+from hfdlab.sim.maps import Map
+
+from .sweep import Cell, CellResult, SweepError, run_cell
+
+# A cell whose worker dies this many times is not tried again: it kills them.
+MAX_ATTEMPTS = 3
+# The modules a new worker process starts with (from the fork server, already
+# imported): a worker that replaces a dead one is ready at once.
+PRELOAD = ["hfdlab.core.sweep", "hfdlab.core.experiment"]
+
+
+class CellFailed(SweepError):
+    """A cell that could not be computed."""
+
+
+def _worker_start() -> None:
+    """A worker leaves ctrl-c to the sweep, which stops the workers itself."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class LocalPool:
+    """`workers` processes on this machine (default: one per core)."""
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None):
+        self.workers = max(1, workers or os.cpu_count() or 1)
+        self._context = multiprocessing.get_context("forkserver")
+        self._context.set_forkserver_preload(PRELOAD)
+        self._slots: list[ProcessPoolExecutor | None] = [None] * self.workers
+
+    def describe(self) -> str:
+        return f"a local pool of {self.workers} process{'es' if self.workers > 1 else ''}"
+
+    def _executor(self, slot: int) -> ProcessPoolExecutor:
+        if self._slots[slot] is None:
+            self._slots[slot] = ProcessPoolExecutor(1, mp_context=self._context,
+                                                    initializer=_worker_start)  # fmt: skip
+        return self._slots[slot]
+
+    def _discard(self, slot: int) -> None:
+        executor, self._slots[slot] = self._slots[slot], None
+        if executor is not None:
+            _stop(executor)
+
+    def run(self, cells: Iterable[Cell], the_map: Map) -> Iterator[CellResult]:
+        """Each cell's result as it finishes; a cell whose process dies runs again."""
+        queue = deque(cells)
+        attempts: dict[str, int] = {}
+        running: dict[Future, tuple[int, Cell]] = {}
+        free = deque(range(self.workers))
+        while queue or running:
+            while queue and free:
+                slot, cell = free.popleft(), queue.popleft()
+                running[self._executor(slot).submit(run_cell, cell, the_map)] = (slot, cell)
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in finished:
+                slot, cell = running.pop(future)
+                free.append(slot)
+                try:
+                    result = future.result()
+                except BrokenProcessPool:
+                    self._discard(slot)
+                    attempts[cell.id] = attempts.get(cell.id, 0) + 1
+                    if attempts[cell.id] >= MAX_ATTEMPTS:
+                        raise CellFailed(f"{cell.label()}: its worker process died "
+                                         f"{MAX_ATTEMPTS} times") from None  # fmt: skip
+                    queue.appendleft(cell)
+                    continue
+                yield result
+
+    def close(self) -> None:
+        for slot in range(self.workers):
+            self._discard(slot)
+
+    def __enter__(self) -> LocalPool:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _stop(executor: ProcessPoolExecutor) -> None:
+    """Stop an executor now: a cell under way is abandoned, not waited for."""
+    processes = list(getattr(executor, "_processes", {}).values())
+    executor.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(timeout=5)
+
+
+class DaskCluster:
+    """The workers of a running Dask scheduler at `address` (``tcp://HOST:PORT``)."""
+
+    name = "dask"
+
+    def __init__(self, address: str, timeout: float = 10.0):
+        from distributed import Client
+
+        self.address = address
+        try:
+            self.client = Client(address, timeout=timeout, set_as_default=False)
+        except (OSError, TimeoutError) as exc:
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise SweepError(f"--scheduler {address}: cannot reach the Dask scheduler "
+                             f"({reason})") from None  # fmt: skip
+        except ValueError as exc:  # a malformed address
+            raise SweepError(f"--scheduler {address}: {exc}") from None
+
+    def describe(self) -> str:
+        workers = len(self.client.scheduler_info().get("workers", {}))
+        return f"the Dask cluster at {self.address} ({workers} worker{'s' * (workers != 1)})"
+
+    def run(self, cells: Iterable[Cell], the_map: Map) -> Iterator[CellResult]:
+        """Each cell's result as it finishes. The scheduler reruns the cell of a lost
+        worker; one that loses several workers fails the sweep (KilledWorker)."""
+        from distributed import as_completed
+
+        cells = list(cells)
+        map_future = self.client.scatter(the_map, broadcast=True)
+        futures = [
+            self.client.submit(run_cell, cell, map_future, key=f"hfdlab-cell-{cell.id}",
+                               pure=False, priority=-n)
+            for n, cell in enumerate(cells)
+        ]  # fmt: skip
+        by_key = {f.key: c for f, c in zip(futures, cells, strict=True)}
+        try:
+            for future in as_completed(futures):
+                try:
+                    result = future.result()
+                except Exception as exc:  # a cell that failed on its worker
+                    cell = by_key[future.key]
+                    raise CellFailed(f"{cell.label()}: {type(exc).__name__}: {exc}") from exc
+                future.release()
+                yield result
+        finally:
+            self.client.cancel(futures)
+
+    def close(self) -> None:
+        self.client.close()
+
+    def __enter__(self) -> DaskCluster:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

@@ -1,0 +1,369 @@
+"""Sweeps: many protocols at once (issue 14).
+
+A sweep is a set of *points* (an assignment of values to some parameters: a grid's
+Cartesian product, or a preset's union of such grids) crossed with demonstration
+sets. Every point runs the protocol of its :class:`Experiment` with the same seed,
+so the points meet the same start poses and exploration streams (common random
+numbers: a difference between two points is the parameters', not luck's).
+
+The unit of work and of storage is a *cell*: one algorithm's sessions × episodes at
+one point (and one demonstration set, for HfDAQL), run by the same
+:func:`~hfdlab.core.experiment.run_experiment` as ``hfdlab train``. An algorithm
+depends only on some parameters (Q-learning not on τ, η or the radius; HAQL not on
+the demonstrations), so the cells of points that differ only elsewhere are one
+cell, run once: a sweep over HfDAQL's parameters trains its baselines once.
+
+This module is plain data and planning; it imports nothing compiled, so the command
+line can check a sweep before loading numba. :func:`run_cell` runs one cell in a
+worker process (of the local pool or of a Dask cluster).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+from dataclasses import dataclass, fields, replace
+from typing import TYPE_CHECKING, get_type_hints
+
+from hfdlab.sim.maps import Map, parse_map
+
+from .params import ALGORITHMS, ENGINES, Experiment, Params
+
+if TYPE_CHECKING:
+    import numpy as np
+
+# Keys a grid can vary: every learning parameter, and the number of demonstrations.
+_PARAM_TYPES = get_type_hints(Params)
+GRID_KEYS: dict[str, type] = {
+    **{f.name: _PARAM_TYPES[f.name] for f in fields(Params)},
+    "demos": int,
+}
+# The keys that reach only some algorithms, through their heuristic. A key not
+# listed here (α, γ, ε, the episode cap) changes every algorithm's results.
+HEURISTIC_KEYS: dict[str, frozenset[str]] = {
+    "q": frozenset(),
+    "haql": frozenset({"xi", "adhoc"}),
+    "hfdaql": frozenset({"xi", "eta", "tau", "radius", "demos"}),
+}
+_HEURISTIC_ONLY = frozenset().union(*HEURISTIC_KEYS.values())
+MAX_CELLS = 1_000_000
+FORMAT_VERSION = 1
+
+Value = float | int | str | bool
+Point = tuple[tuple[str, Value], ...]  # (key, value) pairs in the order of the axes
+Axes = tuple[tuple[str, tuple[Value, ...]], ...]  # a grid: each key and its values
+
+
+class SweepError(ValueError):
+    """A sweep that cannot run as asked: one line saying why."""
+
+
+def inputs(algorithm: str) -> tuple[str, ...]:
+    """The grid keys whose values `algorithm`'s results depend on."""
+    own = HEURISTIC_KEYS[algorithm]
+    return tuple(k for k in GRID_KEYS if k not in _HEURISTIC_ONLY or k in own)
+
+
+def uses_demonstrations(algorithm: str) -> bool:
+    return "demos" in HEURISTIC_KEYS[algorithm]
+
+
+# -- reading a grid -------------------------------------------------------------------
+
+
+def _parse_value(key: str, text: str) -> Value:
+    kind = GRID_KEYS[key]
+    text = text.strip()
+    try:
+        if kind is bool:
+            if text.lower() not in ("true", "false"):
+                raise ValueError
+            return text.lower() == "true"
+        if kind is int:
+            return int(text)
+        if kind is float:
+            value = float(text)
+            if value != value:  # NaN
+                raise ValueError
+            return value
+        return text
+    except ValueError:
+        name = {int: "a whole number", float: "a number", bool: "true or false"}[kind]
+        raise SweepError(f"{key}={text!r} is not {name}") from None
+
+
+def parse_grid(words: list[str]) -> Axes:
+    """``["tau=0.25,0.5", "eta=5,10"]`` as axes; SweepError names the first problem."""
+    axes: list[tuple[str, tuple[Value, ...]]] = []
+    for word in words:
+        key, sep, values = word.partition("=")
+        key = key.strip()
+        if not sep:
+            raise SweepError(f"{word!r} is not KEY=V1,V2,...")
+        if key not in GRID_KEYS:
+            raise SweepError(f"unknown grid key {key!r} (choose from {', '.join(GRID_KEYS)})")
+        if any(k == key for k, _ in axes):
+            raise SweepError(f"grid key {key!r} is given twice")
+        items = [v for v in values.split(",") if v.strip()]
+        if not items:
+            raise SweepError(f"grid key {key!r} has no values")
+        parsed = tuple(_parse_value(key, v) for v in items)
+        if len(set(parsed)) != len(parsed):
+            raise SweepError(f"grid key {key!r} has a value twice")
+        axes.append((key, parsed))
+    if not axes:
+        raise SweepError("the grid is empty")
+    return tuple(axes)
+
+
+# -- the sweep and its cells -------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One algorithm's sessions × episodes at the values of the keys it depends on
+    (the others keep the protocol's values), with one demonstration set for HfDAQL."""
+
+    algorithm: str
+    values: Point  # only this algorithm's inputs that the sweep varies
+    demo_set: int | None
+    experiment: Experiment  # the protocol of this cell: one algorithm, its parameters
+
+    @property
+    def id(self) -> str:
+        """A stable name from what the cell computes: the same in every run of a sweep."""
+        e = self.experiment
+        what = {"algorithm": self.algorithm, "episodes": e.episodes, "sessions": e.sessions,
+                "seed": e.seed, "engine": e.engine, "demo_set": self.demo_set,
+                "values": {k: getattr(e.params, k, None) if k != "demos" else e.demos
+                           for k in inputs(self.algorithm)}}  # fmt: skip
+        text = json.dumps(what, sort_keys=True)
+        return f"{self.algorithm}-{hashlib.sha256(text.encode()).hexdigest()[:16]}"
+
+    def label(self) -> str:
+        parts = [f"{k}={_show(v)}" for k, v in self.values]
+        if self.demo_set is not None:
+            parts.append(f"set {self.demo_set + 1}")
+        return f"{ALGORITHMS[self.algorithm]} " + (" ".join(parts) or "(protocol)")
+
+
+def _show(value: Value) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
+
+
+def point_experiment(base: Experiment, point: Point) -> Experiment:
+    """The protocol with a point's values."""
+    values = dict(point)
+    demos = int(values.pop("demos", base.demos))
+    return replace(base, demos=demos, params=replace(base.params, **values))
+
+
+@dataclass(frozen=True)
+class Sweep:
+    """What a sweep runs: `designs` (each a grid of axes) over the protocol
+    `experiment`, every point crossed with `demo_sets` demonstration sets."""
+
+    designs: tuple[Axes, ...]
+    experiment: Experiment
+    demo_sets: int
+    map: Map
+    name: str = "grid"
+
+    # -- the points -------------------------------------------------------------------
+
+    @property
+    def keys(self) -> tuple[str, ...]:
+        """Every key the sweep varies, in the order first named."""
+        out: list[str] = []
+        for axes in self.designs:
+            out.extend(k for k, _ in axes if k not in out)
+        return tuple(out)
+
+    @property
+    def points(self) -> tuple[Point, ...]:
+        """Each design's Cartesian product, in order, a point named twice kept once.
+        A point assigns every key of the sweep (the protocol's value where its
+        design does not vary a key), so points compare by what they run."""
+        base = {k: self._base_value(k) for k in self.keys}
+        out: dict[Point, None] = {}
+        for axes in self.designs:
+            names = [k for k, _ in axes]
+            for combo in itertools.product(*(values for _, values in axes)):
+                full = dict(base, **dict(zip(names, combo, strict=True)))
+                out[tuple((k, full[k]) for k in self.keys)] = None
+        return tuple(out)
+
+    def _base_value(self, key: str) -> Value:
+        return self.experiment.demos if key == "demos" else getattr(self.experiment.params, key)
+
+    def base_point(self) -> Point:
+        return tuple((k, self._base_value(k)) for k in self.keys)
+
+    # -- the cells --------------------------------------------------------------------
+
+    def cell(self, algorithm: str, point: Point, demo_set: int | None) -> Cell:
+        own = set(inputs(algorithm))
+        values = tuple((k, v) for k, v in point if k in own)
+        exp = replace(point_experiment(self.experiment, values), algorithms=(algorithm,))
+        return Cell(algorithm, values, demo_set if uses_demonstrations(algorithm) else None, exp)
+
+    def cells_of(self, point: Point) -> dict[str, list[Cell]]:
+        """Each algorithm's cells at a point: one per demonstration set for HfDAQL."""
+        sets = range(self.demo_sets)
+        return {a: [self.cell(a, point, s) for s in (sets if uses_demonstrations(a) else [0])]
+                for a in self.experiment.algorithms}  # fmt: skip
+
+    def cells(self) -> list[Cell]:
+        """Every cell, once, the longest first (Q-learning's cells take the longest), so
+        that the last cells of a run are short ones and no core waits long at the end."""
+        seen: dict[str, Cell] = {}
+        for point in self.points:
+            for cells in self.cells_of(point).values():
+                for c in cells:
+                    seen.setdefault(c.id, c)
+        order = {a: n for n, a in enumerate(("q", "haql", "hfdaql"))}
+        return sorted(seen.values(), key=lambda c: order[c.algorithm])
+
+    def check(self) -> None:
+        """SweepError naming the first point that is not a valid protocol."""
+        try:
+            self.experiment.check()
+        except ValueError as exc:
+            raise SweepError(str(exc)) from None
+        if not 1 <= self.demo_sets <= 10_000:
+            raise SweepError(f"demo sets = {self.demo_sets} must be between 1 and 10,000")
+        n_points = 0
+        for axes in self.designs:
+            n = 1
+            for _, values in axes:
+                n *= len(values)
+            n_points += n
+        if n_points * len(self.experiment.algorithms) * self.demo_sets > MAX_CELLS:
+            raise SweepError(f"the sweep has more than {MAX_CELLS:,} cells")
+        for point in self.points:
+            try:
+                point_experiment(self.experiment, point).check()
+            except ValueError as exc:
+                raise SweepError(f"at {' '.join(f'{k}={_show(v)}' for k, v in point)}: "
+                                 f"{exc}") from None  # fmt: skip
+
+    # -- as data ----------------------------------------------------------------------
+
+    def to_dict(self) -> dict:
+        """The definition as plain JSON data: what a store is checked against."""
+        e = self.experiment
+        return {
+            "version": FORMAT_VERSION,
+            "name": self.name,
+            "designs": [[[k, list(values)] for k, values in axes] for axes in self.designs],
+            "experiment": {"algorithms": list(e.algorithms), "episodes": e.episodes,
+                           "sessions": e.sessions, "demos": e.demos, "seed": e.seed,
+                           "engine": e.engine, "params": e.params.to_dict()},
+            "demo_sets": self.demo_sets,
+            "map": {"name": self.map.name, "toml": self.map.to_toml()},
+        }  # fmt: skip
+
+    @classmethod
+    def from_dict(cls, data: object, source: str) -> Sweep:
+        """The sweep a store's definition describes; SweepError if it is not one."""
+
+        def fail(problem: str) -> SweepError:
+            return SweepError(f"{source}: {problem}")
+
+        if not isinstance(data, dict) or data.get("version") != FORMAT_VERSION:
+            raise fail("not a sweep definition of this version of hfdlab")
+        try:
+            exp_data = dict(data["experiment"])
+            params_data = dict(exp_data.pop("params"))
+            if set(params_data) - set(Params.names()):
+                raise fail(f"unknown parameters {sorted(set(params_data) - set(Params.names()))}")
+            types = {f.name: _PARAM_TYPES[f.name] for f in fields(Params)}
+            params = Params(**{k: types[k](v) for k, v in params_data.items()})
+            exp = Experiment(
+                algorithms=tuple(str(a) for a in exp_data["algorithms"]),
+                episodes=int(exp_data["episodes"]), sessions=int(exp_data["sessions"]),
+                demos=int(exp_data["demos"]), seed=int(exp_data["seed"]),
+                engine=str(exp_data["engine"]), params=params,
+            )  # fmt: skip
+            if exp.engine not in ENGINES:
+                raise fail(f"unknown engine {exp.engine!r}")
+            designs = []
+            for axes in data["designs"]:
+                words = [f"{k}={','.join(map(str, values))}" for k, values in axes]
+                designs.append(parse_grid(words))
+            the_map = parse_map(str(data["map"]["toml"]), f"{source} (its map)")
+            sweep = cls(tuple(designs), exp, int(data["demo_sets"]), the_map, str(data["name"]))
+        except SweepError as exc:
+            raise fail(str(exc).removeprefix(f"{source}: ")) from None
+        except (KeyError, TypeError, ValueError) as exc:
+            raise fail(f"a broken definition ({type(exc).__name__}: {exc})") from None
+        sweep.check()
+        return sweep
+
+    def same_as(self, other: Sweep) -> bool:
+        return self.to_dict() == other.to_dict()
+
+
+# -- running one cell (in a worker) ------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class CellResult:
+    """What a cell computed: records[session, episode] of RECORD_FIELDS."""
+
+    cell_id: str
+    records: np.ndarray  # (sessions, episodes, 5) float64
+    coverage: float | None  # HfDAQL: the share of free cells its heuristic covers
+    demo_lengths: tuple[int, ...]  # HfDAQL: the actions of each demonstration
+
+
+_LABS: dict[str, object] = {}
+
+
+def _lab_for(the_map: Map):
+    """The worker's lab for a map, built once per process."""
+    from hfdlab.sim.lab import Lab
+
+    key = the_map.to_toml()
+    if key not in _LABS:
+        _LABS.clear()
+        _LABS[key] = Lab.from_map(the_map)
+    return _LABS[key]
+
+
+def run_cell(cell: Cell, the_map: Map) -> CellResult:
+    """Run one cell, in one thread: the same records as ``hfdlab train`` gives for
+    this algorithm at these parameters (sessions differ by seed only)."""
+    from .experiment import demonstration_set, run_experiment
+
+    lab = _lab_for(the_map)
+    exp = cell.experiment
+    demos = demonstration_set(lab, exp, cell.demo_set) if cell.demo_set is not None else []
+    results = run_experiment(lab, exp, demos, workers=1)
+    return CellResult(cell.id, results.records[0], results.coverage,
+                      tuple(len(d) for d in demos))  # fmt: skip
+
+
+# -- presets ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Preset:
+    """A named sweep: its designs and how many demonstration sets it crosses them with."""
+
+    name: str
+    description: str
+    designs: tuple[Axes, ...]
+    demo_sets: int
+
+
+PRESETS: dict[str, Preset] = {
+    p.name: p
+    for p in (
+        Preset("demonstration-study",
+               "the paper's demonstration study: 1 to 10 teacher demonstrations, 5 sets "
+               "of each, against the baselines (quantity against coverage)",
+               ((("demos", tuple(range(1, 11))),),), 5),
+    )
+}  # fmt: skip

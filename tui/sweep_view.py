@@ -1,0 +1,239 @@
+"""`hfdlab sweep`'s output: a progress bar over the cells while it runs, then a
+summary table per point and a terminal figure (a heat map over two grid axes,
+lines over one, bars for a preset of single changes)."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+from rich import box
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    ProgressColumn,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+from rich.table import Table
+from rich.text import Text
+
+from hfdlab.core.params import ALGORITHMS
+from hfdlab.core.sweep import Point, Sweep
+from hfdlab.core.sweep_report import Estimate, PointSummary, Report
+
+SHORT = {"q": "Q", "haql": "HAQL", "hfdaql": "HfDAQL"}
+# The heat map's buckets, from the best (fewest steps) to the worst: a glyph and a
+# colour each, so that it reads without colour too.
+RAMP = (("██", "green"), ("▓▓", "chartreuse3"), ("▒▒", "yellow3"), ("░░", "dark_orange"),
+        ("··", "red"))  # fmt: skip
+
+
+class RateColumn(ProgressColumn):
+    """Cells per minute, from this run's cells."""
+
+    def render(self, task) -> Text:
+        speed = task.finished_speed or task.speed
+        return Text("" if speed is None else f"{speed * 60:,.1f} cells/min", style="cyan")
+
+
+def progress_bar(console: Console) -> Progress:
+    return Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                    TextColumn("cells"), RateColumn(), TextColumn("ETA"),
+                    TimeRemainingColumn(), TimeElapsedColumn(), console=console)  # fmt: skip
+
+
+def _value(v) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def _estimate(e: Estimate) -> str:
+    if e.low == e.high:
+        return f"{e.value:,.0f}"
+    return f"{e.value:,.0f} [{e.low:,.0f}–{e.high:,.0f}]"
+
+
+def _changes(sweep: Sweep, point: Point) -> str:
+    """What a point changes from the protocol: ``tau=0.25``, or ``protocol``."""
+    base = dict(sweep.base_point())
+    changed = [f"{k}={_value(v)}" for k, v in point if v != base[k]]
+    return " ".join(changed) or "protocol"
+
+
+def summary_table(rep: Report) -> Table:
+    sweep = rep.sweep
+    e = sweep.experiment
+    single_grid = len(sweep.designs) == 1
+    who = SHORT[rep.points[0].algorithm] if rep.points else "HfDAQL"
+    table = Table(
+        title=f"{sweep.name}: {who}'s steps per episode, interquartile mean [95 % bootstrap "
+        f"CI] over {e.sessions} sessions × {sweep.demo_sets} demonstration sets",
+        title_justify="left", caption=f"early: episodes 1-{rep.early_episodes}; late: the "
+        f"last {rep.late_episodes} of {e.episodes}; ×B: the IQM over baseline B's at the "
+        "same point, early/late (below 1: fewer steps than B)", caption_justify="left",
+        box=box.SIMPLE_HEAD, pad_edge=False,
+    )  # fmt: skip
+    if single_grid:
+        for key in sweep.keys:
+            table.add_column(key, justify="right")
+    else:
+        table.add_column("change", justify="left")
+    table.add_column("early", justify="right", no_wrap=True)
+    table.add_column("late", justify="right", no_wrap=True)
+    baselines = list(rep.points[0].ratios) if rep.points else []
+    for b in baselines:
+        table.add_column(f"×{SHORT[b]}\nearly/late", justify="right", no_wrap=True)
+    has_coverage = any(p.coverage is not None for p in rep.points)
+    if has_coverage:
+        table.add_column("cov-\nerage", justify="right")
+    for p in rep.points:
+        cells = [_value(v) for _, v in p.point] if single_grid else [_changes(sweep, p.point)]
+        cells += [_estimate(p.early), _estimate(p.late)]
+        for b in baselines:
+            cells.append(f"{p.ratios[b][0]:.2f}/{p.ratios[b][1]:.2f}")
+        if has_coverage:
+            cells.append("" if p.coverage is None else f"{p.coverage:.0%}")
+        table.add_row(*(Text(c) for c in cells))
+    return table
+
+
+def _pooled(points: list[PointSummary], key_x: str, key_y: str, late: bool):
+    """The mean over the other axes of the ratio to the first baseline (or of the
+    IQM without one), for each (x, y) of two axes."""
+    grid: dict[tuple, list[float]] = {}
+    for p in points:
+        values = dict(p.point)
+        if p.ratios:
+            r = next(iter(p.ratios.values()))
+            v = r[1] if late else r[0]
+        else:
+            v = (p.late if late else p.early).value
+        grid.setdefault((values[key_x], values[key_y]), []).append(v)
+    return {k: float(np.mean(v)) for k, v in grid.items()}
+
+
+def heat_map(rep: Report, late: bool) -> Table | None:
+    """Over the first two axes of a grid: the ratio to the first baseline (the mean
+    over any further axes), each cell shaded by a glyph and a colour."""
+    sweep = rep.sweep
+    if len(sweep.designs) != 1 or len(sweep.keys) < 2 or not rep.points:
+        return None
+    (kx, xs), (ky, ys) = sweep.designs[0][0], sweep.designs[0][1]
+    pooled = _pooled(rep.points, kx, ky, late)
+    if not pooled:
+        return None
+    first = next(iter(rep.points[0].ratios), None)
+    what = f"ratio of {SHORT[rep.points[0].algorithm]}'s to {SHORT[first]}'s" if first else "IQM"
+    rest = [k for k in sweep.keys if k not in (kx, ky)]
+    title = (f"{'late' if late else 'early'} steps, {what} IQM"
+             + (f" (the mean over {', '.join(rest)})" if rest else ""))
+    lo, hi = min(pooled.values()), max(pooled.values())
+    table = Table(title=title, title_justify="left", min_width=min(len(title), 100))
+    table.add_column(f"{ky} \\ {kx}", justify="right")
+    for x in xs:
+        table.add_column(_value(x), justify="center")
+    no_color = bool(os.environ.get("NO_COLOR"))
+    for y in ys:
+        row = [Text(_value(y))]
+        for x in xs:
+            v = pooled.get((x, y))
+            if v is None:
+                row.append(Text(""))
+                continue
+            bucket = 0 if hi == lo else min(len(RAMP) - 1, int((v - lo) / (hi - lo) * len(RAMP)))
+            glyph, colour = RAMP[bucket]
+            row.append(Text(f"{glyph} {v:.3g}", style="" if no_color else colour))
+        table.add_row(*row)
+    table.caption = (f"{RAMP[0][0]} fewest ({lo:.3g}) {' '.join(g for g, _ in RAMP[1:-1])} "
+                     f"{RAMP[-1][0]} most ({hi:.3g})")  # fmt: skip
+    table.caption_justify = "left"
+    return table
+
+
+def lines(rep: Report, width: int) -> str | None:
+    """Over the one axis of a grid: the early and late IQM (and CI) per value, log y,
+    with the baselines'."""
+    import plotext as plt
+
+    sweep = rep.sweep
+    if len(sweep.designs) != 1 or len(sweep.keys) != 1 or len(rep.points) < 2:
+        return None
+    key = sweep.keys[0]
+    values = [p.point[0][1] for p in rep.points]
+    numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
+    xs = [float(v) for v in values] if numeric else list(range(1, len(values) + 1))
+    who = SHORT[rep.points[0].algorithm]
+    out = []
+    for late in (False, True):
+        plt.clear_figure()
+        plt.plotsize(width, 16)
+        if os.environ.get("NO_COLOR"):
+            plt.theme("clear")
+        window = f"the last {rep.late_episodes}" if late else f"episodes 1-{rep.early_episodes}"
+        plt.title(f"steps per episode over {window} against {key} (IQM, 95 % CI; log)")
+        est = [p.late if late else p.early for p in rep.points]
+        plt.plot(xs, [e.value for e in est], label=who, color="green", marker="hd")
+        plt.plot(xs, [e.low for e in est], color="green", marker="dot")
+        plt.plot(xs, [e.high for e in est], color="green", marker="dot")
+        for n, b in enumerate(rep.points[0].ratios):
+            ys = [e.value / p.ratios[b][1 if late else 0] for e, p in zip(est, rep.points,
+                                                                             strict=True)]
+            plt.plot(xs, ys, label=SHORT[b], color=("red", "orange")[n % 2], marker="braille")
+        plt.yscale("log")
+        plt.xlabel(key)
+        if not numeric:
+            plt.xticks(xs, [_value(v) for v in values])
+        out.append(plt.build())
+    return "\n".join(out)
+
+
+def bars(rep: Report, width: int) -> str | None:
+    """For a preset of single changes: each change's early and late steps as bars."""
+    import plotext as plt
+
+    sweep = rep.sweep
+    if len(sweep.designs) == 1 or not rep.points:
+        return None
+    labels = [_changes(sweep, p.point) for p in rep.points]
+    plt.clear_figure()
+    plt.plotsize(width, max(10, 2 * len(labels) + 6))
+    if os.environ.get("NO_COLOR"):
+        plt.theme("clear")
+    who = SHORT[rep.points[0].algorithm]
+    plt.title(f"{who}'s steps per episode (IQM): early (episodes 1-{rep.early_episodes}) "
+              f"and late (the last {rep.late_episodes})")  # fmt: skip
+    plt.multiple_bar(labels, [[p.early.value for p in rep.points],
+                              [p.late.value for p in rep.points]],
+                     labels=["early", "late"], orientation="horizontal")  # fmt: skip
+    return plt.build()
+
+
+def print_report(console: Console, rep: Report, plots: bool = True) -> None:
+    if not rep.complete:
+        console.print(Text(f"{rep.cells_done} of {rep.cells_total} cells stored: the points "
+                           "below are those whose cells are all there"))  # fmt: skip
+    if not rep.points:
+        console.print("no point is complete yet")
+        return
+    console.print(summary_table(rep))
+    if not plots:
+        return
+    width = max(60, min(console.width, 120))
+    for late in (False, True):
+        figure = heat_map(rep, late)
+        if figure is not None:
+            console.print(figure)
+    for figure in (lines(rep, width), bars(rep, width)):
+        if figure:
+            console.print(Text.from_ansi(figure))
+
+
+def describe_cells(sweep: Sweep) -> str:
+    cells = sweep.cells()
+    by_alg = {a: sum(c.algorithm == a for c in cells) for a in sweep.experiment.algorithms}
+    parts = ", ".join(f"{n} {ALGORITHMS[a]}" for a, n in by_alg.items())
+    return f"{len(sweep.points)} points × {sweep.demo_sets} demonstration sets: " \
+           f"{len(cells)} cells ({parts})"
