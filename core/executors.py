@@ -9,12 +9,17 @@ The local pool keeps one single-process executor per core (the standard library'
 :class:`~concurrent.futures.ProcessPoolExecutor`): a process that dies breaks only
 its own executor, which is replaced, so it costs only the cell it was running. On
 Dask, the scheduler reschedules the cells of a lost worker itself.
+
+The pool's processes are spawned (a fresh interpreter each: no lock of the parent's
+threads is inherited) and each watches its parent: a sweep that is killed takes its
+workers with it instead of leaving them waiting for work forever.
 """
 
 from __future__ import annotations
 
 import multiprocessing
 import os
+import socket
 from collections import deque
 from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -26,9 +31,7 @@ from .sweep import Cell, CellResult, SweepError, run_cell
 
 # A cell whose worker dies this many times is not tried again: it kills them.
 MAX_ATTEMPTS = 3
-# The modules a new worker process starts with (from the fork server, already
-# imported): a worker that replaces a dead one is ready at once.
-PRELOAD = ["hfdlab.core.sweep", "hfdlab.core.experiment"]
+WATCH_SECONDS = 0.5  # how often a worker checks that its sweep is still there
 
 
 class CellFailed(SweepError):
@@ -36,10 +39,21 @@ class CellFailed(SweepError):
 
 
 def _worker_start() -> None:
-    """A worker leaves ctrl-c to the sweep, which stops the workers itself."""
+    """A worker leaves ctrl-c to the sweep, which stops the workers itself, and ends
+    when the sweep's process is gone (however it ended)."""
     import signal
+    import threading
+    import time
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(WATCH_SECONDS)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="watch-parent", daemon=True).start()
 
 
 class LocalPool:
@@ -49,8 +63,7 @@ class LocalPool:
 
     def __init__(self, workers: int | None = None):
         self.workers = max(1, workers or os.cpu_count() or 1)
-        self._context = multiprocessing.get_context("forkserver")
-        self._context.set_forkserver_preload(PRELOAD)
+        self._context = multiprocessing.get_context("spawn")
         self._slots: list[ProcessPoolExecutor | None] = [None] * self.workers
 
     def describe(self) -> str:
@@ -93,6 +106,15 @@ class LocalPool:
                     continue
                 yield result
 
+    def pids(self) -> list[int]:
+        """The process ids of the workers now alive."""
+        out = []
+        for executor in self._slots:
+            for process in list(getattr(executor, "_processes", {}).values()):
+                if process.is_alive():
+                    out.append(process.pid)
+        return out
+
     def close(self) -> None:
         for slot in range(self.workers):
             self._discard(slot)
@@ -115,23 +137,38 @@ def _stop(executor: ProcessPoolExecutor) -> None:
         process.join(timeout=5)
 
 
+def _scheduler_address(address: str) -> tuple[str, int]:
+    """(host, port) of ``tcp://HOST:PORT``; SweepError if it is not one."""
+    rest = address.removeprefix("tcp://")
+    host, sep, port = rest.rpartition(":")
+    host = host.strip("[]")
+    if "://" in rest or not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise SweepError(f"--scheduler {address}: not tcp://HOST:PORT")
+    return host, int(port)
+
+
 class DaskCluster:
     """The workers of a running Dask scheduler at `address` (``tcp://HOST:PORT``)."""
 
     name = "dask"
 
     def __init__(self, address: str, timeout: float = 10.0):
+        self.address = address
+        host, port = _scheduler_address(address)
+        # Refused or unroutable is known at once; the client would wait out its timeout.
+        try:
+            socket.create_connection((host, port), timeout=timeout).close()
+        except OSError as exc:
+            raise SweepError(f"--scheduler {address}: cannot reach the Dask scheduler "
+                             f"({exc.strerror or exc})") from None  # fmt: skip
         from distributed import Client
 
-        self.address = address
         try:
             self.client = Client(address, timeout=timeout, set_as_default=False)
         except (OSError, TimeoutError) as exc:
             reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            raise SweepError(f"--scheduler {address}: cannot reach the Dask scheduler "
+            raise SweepError(f"--scheduler {address}: no Dask scheduler answers there "
                              f"({reason})") from None  # fmt: skip
-        except ValueError as exc:  # a malformed address
-            raise SweepError(f"--scheduler {address}: {exc}") from None
 
     def describe(self) -> str:
         workers = len(self.client.scheduler_info().get("workers", {}))
@@ -151,7 +188,7 @@ class DaskCluster:
         ]  # fmt: skip
         by_key = {f.key: c for f, c in zip(futures, cells, strict=True)}
         try:
-            for future in as_completed(futures):
+            for future in as_completed(futures, loop=self.client.loop):
                 try:
                     result = future.result()
                 except Exception as exc:  # a cell that failed on its worker

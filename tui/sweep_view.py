@@ -63,21 +63,31 @@ def _changes(sweep: Sweep, point: Point) -> str:
     return " ".join(changed) or "protocol"
 
 
+def _axes(sweep: Sweep) -> tuple[list[tuple[str, tuple]], list[tuple[str, object]]]:
+    """A grid's axes of several values, and its keys held at one value."""
+    if len(sweep.designs) != 1:
+        return [], []
+    axes = list(sweep.designs[0])
+    return [a for a in axes if len(a[1]) > 1], [(k, v[0]) for k, v in axes if len(v) == 1]
+
+
 def summary_table(rep: Report) -> Table:
     sweep = rep.sweep
     e = sweep.experiment
     single_grid = len(sweep.designs) == 1
+    varied, fixed = _axes(sweep)
+    held = "".join(f", {k}={_value(v)}" for k, v in fixed)
     who = SHORT[rep.points[0].algorithm] if rep.points else "HfDAQL"
     table = Table(
-        title=f"{sweep.name}: {who}'s steps per episode, interquartile mean [95 % bootstrap "
-        f"CI] over {e.sessions} sessions × {sweep.demo_sets} demonstration sets",
+        title=f"{sweep.name}{held}: {who}'s steps per episode, interquartile mean [95 % "
+        f"bootstrap CI] over {e.sessions} sessions × {sweep.demo_sets} demonstration sets",
         title_justify="left", caption=f"early: episodes 1-{rep.early_episodes}; late: the "
         f"last {rep.late_episodes} of {e.episodes}; ×B: the IQM over baseline B's at the "
         "same point, early/late (below 1: fewer steps than B)", caption_justify="left",
         box=box.SIMPLE_HEAD, pad_edge=False,
     )  # fmt: skip
     if single_grid:
-        for key in sweep.keys:
+        for key, _ in varied:
             table.add_column(key, justify="right")
     else:
         table.add_column("change", justify="left")
@@ -90,7 +100,11 @@ def summary_table(rep: Report) -> Table:
     if has_coverage:
         table.add_column("cov-\nerage", justify="right")
     for p in rep.points:
-        cells = [_value(v) for _, v in p.point] if single_grid else [_changes(sweep, p.point)]
+        if single_grid:
+            values = dict(p.point)
+            cells = [_value(values[k]) for k, _ in varied]
+        else:
+            cells = [_changes(sweep, p.point)]
         cells += [_estimate(p.early), _estimate(p.late)]
         for b in baselines:
             cells.append(f"{p.ratios[b][0]:.2f}/{p.ratios[b][1]:.2f}")
@@ -119,15 +133,16 @@ def heat_map(rep: Report, late: bool) -> Table | None:
     """Over the first two axes of a grid: the ratio to the first baseline (the mean
     over any further axes), each cell shaded by a glyph and a colour."""
     sweep = rep.sweep
-    if len(sweep.designs) != 1 or len(sweep.keys) < 2 or not rep.points:
+    varied, _ = _axes(sweep)
+    if len(varied) < 2 or not rep.points:
         return None
-    (kx, xs), (ky, ys) = sweep.designs[0][0], sweep.designs[0][1]
+    (kx, xs), (ky, ys) = varied[0], varied[1]
     pooled = _pooled(rep.points, kx, ky, late)
     if not pooled:
         return None
     first = next(iter(rep.points[0].ratios), None)
     what = f"ratio of {SHORT[rep.points[0].algorithm]}'s to {SHORT[first]}'s" if first else "IQM"
-    rest = [k for k in sweep.keys if k not in (kx, ky)]
+    rest = [k for k, _ in varied[2:]]
     title = (f"{'late' if late else 'early'} steps, {what} IQM"
              + (f" (the mean over {', '.join(rest)})" if rest else ""))
     lo, hi = min(pooled.values()), max(pooled.values())
@@ -159,10 +174,11 @@ def lines(rep: Report, width: int) -> str | None:
     import plotext as plt
 
     sweep = rep.sweep
-    if len(sweep.designs) != 1 or len(sweep.keys) != 1 or len(rep.points) < 2:
+    varied, _ = _axes(sweep)
+    if len(varied) != 1 or len(rep.points) < 2:
         return None
-    key = sweep.keys[0]
-    values = [p.point[0][1] for p in rep.points]
+    key = varied[0][0]
+    values = [dict(p.point)[key] for p in rep.points]
     numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
     xs = [float(v) for v in values] if numeric else list(range(1, len(values) + 1))
     who = SHORT[rep.points[0].algorithm]
