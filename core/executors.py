@@ -27,7 +27,7 @@ from concurrent.futures.process import BrokenProcessPool
 
 from hfdlab.sim.maps import Map
 
-from .sweep import Cell, CellResult, SweepError, run_cell
+from .sweep import Cell, CellResult, SweepError, run_cell, warm_up
 
 # A cell whose worker dies this many times is not tried again: it kills them.
 MAX_ATTEMPTS = 3
@@ -106,6 +106,12 @@ class LocalPool:
                     continue
                 yield result
 
+    def warm_up(self, the_map: Map) -> None:
+        """Start every worker and load its compiled code before the first cell."""
+        futures = [self._executor(slot).submit(warm_up, the_map) for slot in range(self.workers)]
+        for future in futures:
+            future.result()
+
     def pids(self) -> list[int]:
         """The process ids of the workers now alive."""
         out = []
@@ -173,6 +179,14 @@ class DaskCluster:
     def describe(self) -> str:
         workers = len(self.client.scheduler_info().get("workers", {}))
         return f"the Dask cluster at {self.address} ({workers} worker{'s' * (workers != 1)})"
+
+    def warm_up(self, the_map: Map) -> None:
+        """Load every worker's compiled code before the first cell."""
+        self.client.run(warm_up, the_map)
+
+    def pids(self) -> list[int]:
+        """The process ids of the cluster's workers (on their own machines)."""
+        return list(self.client.run(os.getpid).values())
 
     def run(self, cells: Iterable[Cell], the_map: Map) -> Iterator[CellResult]:
         """Each cell's result as it finishes. The scheduler reruns the cell of a lost

@@ -316,6 +316,7 @@ class CellResult:
     records: np.ndarray  # (sessions, episodes, 5) float64
     coverage: float | None  # HfDAQL: the share of free cells its heuristic covers
     demo_lengths: tuple[int, ...]  # HfDAQL: the actions of each demonstration
+    seconds: float = 0.0  # wall time in the worker (not stored: it differs run to run)
 
 
 _LABS: dict[str, object] = {}
@@ -335,14 +336,17 @@ def _lab_for(the_map: Map):
 def run_cell(cell: Cell, the_map: Map) -> CellResult:
     """Run one cell, in one thread: the same records as ``hfdlab train`` gives for
     this algorithm at these parameters (sessions differ by seed only)."""
+    import time
+
     from .experiment import demonstration_set, run_experiment
 
+    start = time.perf_counter()
     lab = _lab_for(the_map)
     exp = cell.experiment
     demos = demonstration_set(lab, exp, cell.demo_set) if cell.demo_set is not None else []
     results = run_experiment(lab, exp, demos, workers=1)
     return CellResult(cell.id, results.records[0], results.coverage,
-                      tuple(len(d) for d in demos))  # fmt: skip
+                      tuple(len(d) for d in demos), time.perf_counter() - start)  # fmt: skip
 
 
 # -- presets ---------------------------------------------------------------------------
@@ -367,3 +371,16 @@ PRESETS: dict[str, Preset] = {
                ((("demos", tuple(range(1, 11))),),), 5),
     )
 }  # fmt: skip
+
+
+def warm_up(the_map: Map) -> float:
+    """Build a worker's lab and load the compiled code (a one-episode run), so that
+    the first cell it runs costs only its own time; the seconds it took."""
+    import time
+
+    from .experiment import run_experiment
+
+    start = time.perf_counter()
+    run_experiment(_lab_for(the_map), Experiment(episodes=1, sessions=1, demos=1,
+                                                 params=Params(max_steps=100)), workers=1)
+    return time.perf_counter() - start

@@ -1,0 +1,123 @@
+"""Sweeps: throughput on the local pool, scaling on a local Dask cluster, and the
+per-cell overhead of each path, measured in one run.
+
+    .venv/bin/python benchmarks/sweep.py [--points 20] [--tiny 300] [--skip-dask]
+
+1. Throughput: a grid over α of `--points` values, so that every point is a whole
+   protocol (3 algorithms × 10 sessions × 500 episodes: 3 protocol-sized cells, one
+   per algorithm), on the local pool of one process per core. Prints cells and
+   protocols per minute and two shares of the cores: *busy*, the time the workers
+   spent inside cells over wall × workers (what the pool itself wastes), and *CPU*,
+   the CPU time the worker processes got over wall × cores (what the machine gave;
+   other load on the machine lowers it, not the pool).
+2. Scaling: the same sweep on a local Dask cluster of 1 and of 2 single-threaded
+   workers: speed-up and efficiency (speed-up / workers).
+3. Overhead: `--tiny` cells of one 100-action episode each, on the local pool and on
+   the 2-worker Dask cluster: (wall × workers − time inside cells) / cells.
+
+Workers are started and their compiled code loaded before each measurement. The
+machine's load average is printed beside the figures: the machine may be shared.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import psutil
+
+from hfdlab.core.executors import DaskCluster, LocalPool
+from hfdlab.core.params import Experiment, Params
+from hfdlab.core.sweep import Sweep, parse_grid
+from hfdlab.sim.maps import load_map
+
+
+def alpha_sweep(points: int, exp: Experiment) -> Sweep:
+    values = ",".join(f"{0.1 + 0.2 * n / max(points - 1, 1):.4f}" for n in range(points))
+    sweep = Sweep((parse_grid([f"alpha={values}"]),), exp, 1, load_map(None))
+    sweep.check()
+    return sweep
+
+
+def measure(executor, sweep: Sweep) -> dict:
+    """Run every cell once; wall time, time inside cells, and the workers' CPU time."""
+    executor.warm_up(sweep.map)
+    pids = executor.pids()
+    procs = [psutil.Process(p) for p in pids]
+    cpu0 = sum(sum(p.cpu_times()[:2]) for p in procs)
+    cells = sweep.cells()
+    start = time.perf_counter()
+    inside = 0.0
+    for result in executor.run(cells, sweep.map):
+        inside += result.seconds
+    wall = time.perf_counter() - start
+    cpu = sum(sum(p.cpu_times()[:2]) for p in procs) - cpu0
+    return {"cells": len(cells), "wall": wall, "inside": inside, "cpu": cpu,
+            "workers": len(pids)}  # fmt: skip
+
+
+def load() -> str:
+    return "load average " + " ".join(f"{x:.1f}" for x in os.getloadavg())
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--points", type=int, default=20)
+    parser.add_argument("--tiny", type=int, default=300)
+    parser.add_argument("--skip-dask", action="store_true")
+    args = parser.parse_args()
+    cores = os.cpu_count() or 1
+    protocol = alpha_sweep(args.points, Experiment())
+    tiny = alpha_sweep(args.tiny, Experiment(algorithms=("haql",), episodes=1, sessions=1,
+                                             params=Params(max_steps=100)))
+    print(f"{cores} cores; {load()}")
+
+    with LocalPool() as pool:
+        local = measure(pool, protocol)
+        local_tiny = measure(pool, tiny)
+    w = local["workers"]
+    print(f"\n1. local pool of {w} processes, {local['cells']} protocol-sized cells "
+          f"({args.points} protocols)")
+    print(f"   wall            {local['wall']:8.1f} s")
+    print(f"   throughput      {local['cells'] / local['wall'] * 60:8.1f} cells/min = "
+          f"{args.points / local['wall'] * 60:.1f} protocols/min")
+    print(f"   busy            {local['inside'] / (local['wall'] * w):8.1%} of {w} workers "
+          "(time inside cells)")
+    print(f"   CPU             {local['cpu'] / (local['wall'] * cores):8.1%} of {cores} cores "
+          f"(worker CPU time; {load()})")
+    if args.skip_dask:
+        print(f"\n3. overhead per cell, local pool: "
+              f"{_overhead(local_tiny) * 1e3:.2f} ms ({local_tiny['cells']} tiny cells)")
+        return
+
+    from distributed import LocalCluster
+
+    dask = {}
+    for n in (1, 2):
+        cluster = LocalCluster(n_workers=n, threads_per_worker=1, host="127.0.0.1",
+                               dashboard_address=None, processes=True)  # fmt: skip
+        with cluster, DaskCluster(cluster.scheduler_address, timeout=60) as executor:
+            dask[n] = measure(executor, protocol)
+            if n == 2:
+                dask["tiny"] = measure(executor, tiny)
+    speedup = dask[1]["wall"] / dask[2]["wall"]
+    print(f"\n2. local Dask cluster, the same {len(protocol.cells())} cells")
+    print(f"   1 worker        {dask[1]['wall']:8.1f} s")
+    print(f"   2 workers       {dask[2]['wall']:8.1f} s   speed-up {speedup:.2f}, "
+          f"efficiency {speedup / 2:.2f}")
+    print(f"   busy (2)        {dask[2]['inside'] / (dask[2]['wall'] * 2):8.1%};  Dask / local "
+          f"pool wall: {dask[2]['wall'] / local['wall']:.2f}")
+    print(f"\n3. overhead per cell ({args.tiny} cells of one 100-action episode)")
+    print(f"   local pool      {_overhead(local_tiny) * 1e3:8.2f} ms")
+    print(f"   Dask, 2 workers {_overhead(dask['tiny']) * 1e3:8.2f} ms "
+          f"({_overhead(dask['tiny']) / max(_overhead(local_tiny), 1e-9):.1f} × the local pool)")
+    print(f"\n{load()}")
+
+
+def _overhead(m: dict) -> float:
+    return (m["wall"] * m["workers"] - m["inside"]) / m["cells"]
+
+
+if __name__ == "__main__":
+    main()
