@@ -1,0 +1,105 @@
+"""`hfdlab train --quiet --no-plots` (the paper's full protocol) from a cold process:
+this tree against another commit, measured in one run, turn about.
+
+    .venv/bin/python benchmarks/startup.py [--before REF] [--runs 7] [--command train]
+
+REF (default ``main``) is exported with ``git archive`` into a temporary folder and
+imported from there in place of the installed tree; both run in this venv, through
+the same ``python -c``. Each tree runs once first to fill its numba cache, then they
+alternate `--runs` times. Prints the median and least wall time of each, the ratio,
+and where the time of this tree's start goes (``-X importtime``: UI libraries and
+the heaviest imports).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+ROOMS = ("sim", "core", "saves", "tui")
+MAIN = "import sys; from hfdlab.tui.cli import main; sys.exit(main(sys.argv[1:]))"
+UI = ("textual", "textual_plotext", "plotext")
+
+
+def export(ref: str, folder: Path) -> Path:
+    """The rooms of `ref` as a package ``hfdlab`` under `folder`; its import path."""
+    src = folder / "src"
+    src.mkdir()
+    archive = subprocess.run(["git", "-C", str(ROOT), "archive", ref, *ROOMS],
+                             capture_output=True, check=True).stdout  # fmt: skip
+    subprocess.run(["tar", "-x", "-C", str(src)], input=archive, check=True)
+    pkg = folder / "path" / "hfdlab"
+    pkg.mkdir(parents=True)
+    for room in ROOMS:
+        (pkg / room).symlink_to(src / room, target_is_directory=True)
+    return folder / "path"
+
+
+def timed(argv: list[str], path: Path | None) -> float:
+    env = dict(os.environ)
+    if path is not None:
+        env["PYTHONPATH"] = str(path)
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-c", MAIN, *argv], env=env, check=True,
+                   stdout=subprocess.DEVNULL)  # fmt: skip
+    return time.perf_counter() - start
+
+
+def imports(argv: list[str]) -> tuple[list[str], list[tuple[float, str]]]:
+    """UI libraries imported, and the top-level imports by cumulative time."""
+    err = subprocess.run([sys.executable, "-X", "importtime", "-c", MAIN, *argv],
+                         capture_output=True, text=True, check=True).stderr  # fmt: skip
+    ui, top = set(), []
+    for line in err.splitlines():
+        if not line.startswith("import time:") or "|" not in line:
+            continue
+        _, cumulative, name = line.split("|")
+        module = name.strip()
+        if module.split(".")[0] in UI:
+            ui.add(module.split(".")[0])
+        depth = (len(name) - len(name.lstrip())) // 2
+        if depth == 0 and cumulative.strip().isdigit():
+            top.append((int(cumulative) / 1e6, module))
+    return sorted(ui), sorted(top, reverse=True)[:8]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--before", default="main", help="the commit to compare with")
+    parser.add_argument("--runs", type=int, default=7)
+    parser.add_argument("--command", default="train --quiet --no-plots",
+                        help="the hfdlab command line to time")
+    args = parser.parse_args()
+    argv = args.command.split()
+    print(f"hfdlab {args.command}: this tree against {args.before}; load average "
+          + " ".join(f"{x:.1f}" for x in os.getloadavg()))
+    with tempfile.TemporaryDirectory(prefix="hfdlab-startup-") as tmp:
+        before = export(args.before, Path(tmp))
+        for path in (before, None):  # fill each tree's numba cache
+            timed(argv, path)
+        times: dict[str, list[float]] = {"before": [], "after": []}
+        for _ in range(args.runs):
+            times["before"].append(timed(argv, before))
+            times["after"].append(timed(argv, None))
+    for name, ts in times.items():
+        label = args.before if name == "before" else "this tree"
+        print(f"  {label:12s} median {statistics.median(ts):6.2f} s   least {min(ts):6.2f} s")
+    ratio = statistics.median(times["after"]) / statistics.median(times["before"])
+    print(f"  ratio        {ratio:6.2f} (this tree / {args.before}, medians)")
+    ui, top = imports(argv)
+    print(f"  UI libraries imported by this tree: {', '.join(ui) or 'none'}")
+    print("  heaviest top-level imports of this tree (cumulative):")
+    for seconds, module in top:
+        print(f"    {seconds * 1e3:7.0f} ms  {module}")
+    print("load average " + " ".join(f"{x:.1f}" for x in os.getloadavg()))
+
+
+if __name__ == "__main__":
+    main()
