@@ -140,10 +140,11 @@ def test_run_experiment_hands_out_every_chunk_as_it_finishes(lab):
 # -- the store ---------------------------------------------------------------------------
 
 
-def test_local_pool_and_dask_give_identical_stores(tmp_path):
+def test_local_pool_and_dask_give_identical_stores_even_when_a_dask_worker_dies(tmp_path):
     from distributed import LocalCluster
 
-    sweep = small_sweep("tau=0.25,0.5", demo_sets=2)
+    exp = replace(SMALL, episodes=30, sessions=3, params=Params(max_steps=50_000))
+    sweep = small_sweep("tau=0.25,0.5", demo_sets=2, exp=exp)
     stores = {}
     with LocalPool(2) as pool:
         stores["local"] = _fill(tmp_path / "local", sweep, pool)
@@ -151,17 +152,23 @@ def test_local_pool_and_dask_give_identical_stores(tmp_path):
                            dashboard_address=None, processes=True)  # fmt: skip
     with cluster, DaskCluster(cluster.scheduler_address, timeout=30) as dask:
         assert "2 workers" in dask.describe()
-        stores["dask"] = _fill(tmp_path / "dask", sweep, dask)
+        victim = dask.pids()[0]
+        stores["dask"] = _fill(tmp_path / "dask", sweep, dask,
+                               after_first=lambda: os.kill(victim, signal.SIGKILL))
+        assert victim not in dask.pids()  # it died; its nanny started another
     assert len(stores["local"]) == 1 + len(sweep.cells())
     assert stores["local"] == stores["dask"]  # the same files, byte for byte
 
 
-def _fill(folder: Path, sweep: Sweep, executor) -> dict[str, bytes]:
+def _fill(folder: Path, sweep: Sweep, executor, after_first=None) -> dict[str, bytes]:
     store = Store.open(folder, sweep, resume=False)
     store.prepare()
     cells = {c.id: c for c in sweep.cells()}
-    for result in executor.run(list(cells.values()), sweep.map):
+    for n, result in enumerate(executor.run(list(cells.values()), sweep.map)):
+        assert not store.path(result.cell_id).exists()  # each cell once
         store.write(cells[result.cell_id], result)
+        if n == 0 and after_first is not None:
+            after_first()
     return snapshot(folder)
 
 

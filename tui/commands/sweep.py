@@ -152,9 +152,12 @@ def _run(store, executor, args: argparse.Namespace) -> int:
     console.print(Text(f"{sweep.name}: {describe_cells(sweep)}; {len(done)} stored, "
                        f"{len(todo)} to run on {executor.describe()} → {store.folder}"))
     by_id = {c.id: c for c in todo}
-    start = time.perf_counter()
     stored = 0
     try:
+        if todo:
+            with console.status("starting the workers (each loads the compiled engine) ..."):
+                executor.warm_up(sweep.map)
+        start = time.perf_counter()
         if args.quiet:
             for result in executor.run(todo, sweep.map):
                 store.write(by_id[result.cell_id], result)
