@@ -67,8 +67,7 @@ async def main(runs: int) -> None:
             app.post_message(events.Key("f5", None))
             await until(lambda: "trained" in marks)
             print(f"paper protocol in the app, run {n + 1}: F5 to figures "
-                  f"{marks['trained'] - marks['start']:.2f} s (worker {marks['worker']:.2f} s, "
-                  f"stages {ts.stages(screen.training)})")  # fmt: skip
+                  f"{marks['trained'] - marks['start']:.2f} s (worker {marks['worker']:.2f} s)")
         t = time.perf_counter()
         run_experiment(lab, Experiment())
         print(f"paper protocol headless: {time.perf_counter() - t:.2f} s")

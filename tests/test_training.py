@@ -17,7 +17,7 @@ from hfdlab.core.demonstrations import teacher_demonstrations
 from hfdlab.core.experiment import Experiment, run_experiment
 from hfdlab.core.params import Params
 from hfdlab.tui.app import HfdLabApp
-from hfdlab.tui.screens.training import TrainingScreen, stages
+from hfdlab.tui.screens.training import TrainingScreen
 from hfdlab.tui.train_view import summary_cells
 from hfdlab.tui.widgets.map_view import LabMap
 from hfdlab.tui.widgets.policy_view import PolicyView
@@ -99,7 +99,20 @@ def assert_same_results(shown, expected) -> None:
     np.testing.assert_array_equal(shown.heuristic, expected.heuristic)
 
 
-def test_the_figures_and_the_table_are_exactly_the_experiments_results(lab):
+def test_the_figures_and_the_table_are_exactly_the_experiments_results(lab, monkeypatch):
+    import hfdlab.core.experiment as experiment
+
+    # Count the actions the compiled loop really runs: every session once, none twice
+    # for a preview of the curves.
+    actions = []
+    compiled = experiment.run_episodes
+
+    def counted(*args):
+        compiled(*args)
+        actions.append(int(args[11][:, 0].sum()))  # the chunk's records: steps
+
+    monkeypatch.setattr(experiment, "run_episodes", counted)
+
     async def scenario():
         app = HfdLabApp(lab=lab, start=start_pose(lab), seed=4, speed=32.0)
         async with app.run_test(size=(120, 40)) as pilot:
@@ -114,11 +127,13 @@ def test_the_figures_and_the_table_are_exactly_the_experiments_results(lab):
             assert screen.experiment is not None, screen.problem
             await pilot.press("f5")
             await trained(pilot, screen)
-            assert not screen.stopped and stages(screen.training) == [1, 4]
+            assert not screen.stopped
 
             demos = teacher_demonstrations(lab, 5, 4)
             exp = Experiment(episodes=5, sessions=4, params=Params(alpha=0.3))
+            trained_actions = sum(actions)
             expected = run_experiment(lab, exp, demos)
+            assert trained_actions == expected.field("steps").sum()
             assert_same_results(app.model.results, expected)
             assert [len(d) for d in app.model.results.demonstrations] == [len(d) for d in demos]
             assert_shows(screen.view, expected)
@@ -185,6 +200,31 @@ def test_a_bad_value_is_one_line_and_start_is_off_until_it_is_good(lab):
                     await pilot.press("up")
                 await pilot.press("space")
             assert screen.problem.startswith("no algorithm chosen")
+
+    run(scenario())
+
+
+def test_the_curves_grow_while_it_trains_from_the_sessions_that_finished(lab):
+    async def scenario():
+        app = HfdLabApp(lab=lab, start=start_pose(lab), speed=32.0)
+        async with app.run_test(size=(120, 40)) as pilot:
+            screen = await open_training(pilot)
+            await type_value(pilot, "episodes", "2000")
+            await type_value(pilot, "sessions", "6")
+            await pilot.press("f5")
+            for _ in range(6000):  # at most a minute
+                await pilot.pause(0.01)
+                if not screen.running or screen.view.shown is not None:
+                    break
+            assert screen.running, "the run ended before any curve was drawn"
+            live, so_far = screen.view.shown, screen.view.results
+            assert screen.view.note.startswith("so far ")
+            assert 1 <= live.experiment.sessions < 6
+            await trained(pilot, screen)
+            final = app.model.results
+            assert final.complete and screen.view.shown is final
+            whole = np.flatnonzero((so_far.done == 2000).all(axis=0))
+            np.testing.assert_array_equal(live.records, final.records[:, whole])
 
     run(scenario())
 
@@ -274,14 +314,11 @@ def test_the_greedy_robot_ends_in_the_goal_or_loops_or_is_cut(lab):
     run(scenario())
 
 
-def test_stepping_and_staging():
+def test_stepping():
     episodes = SETTINGS[ROW["episodes"]]
     assert stepped(episodes, 500, 1) == 1000 and stepped(episodes, 500, -1) == 200
     assert stepped(episodes, 300, 1) == 500 and stepped(episodes, 1, -1) == 1
     assert stepped(SETTINGS[ROW["alpha"]], 0.2, 1) == 0.25
-    assert stages(Experiment(sessions=1)) == [1] and stages(Experiment(sessions=3)) == [3]
-    assert stages(Experiment()) == [1, 10]  # the paper's protocol: one preview session
-    assert stages(Experiment(sessions=30, episodes=2000)) == [1, 3, 9, 30]
 
 
 @pytest.mark.parametrize("sessions", [1, 3])

@@ -4,11 +4,10 @@ then read the paper's figures, the greedy policy and a greedy episode.
 
 Training is core.experiment.run_experiment in a thread worker, with the worker's
 cancel event, so the screen stays live and a stop lands between chunks of 25
-episodes. run_experiment hands its records over only at the end, so the live view
-runs the experiment in stages of growing session counts (1, then all; for big runs
-1, 3, 9, ..., all): a run of the first k sessions gives exactly those sessions'
-results (sessions differ by seed only), each stage is drawn as it ends, and the
-last stage is the experiment itself.
+episodes. run_experiment hands out each chunk of records as it ends (`on_chunk`):
+the worker gathers them and, at most 4 times a second, sends the records so far,
+which the figures draw (the sessions that every algorithm finished, until the
+whole run is there). Every session runs once.
 """
 
 from __future__ import annotations
@@ -18,6 +17,7 @@ import time
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
+import numpy as np
 from rich.text import Text
 from textual import events, work
 from textual.app import ComposeResult
@@ -31,7 +31,7 @@ from hfdlab.core.experiment import Experiment, Results, run_experiment
 from hfdlab.core.params import ALGORITHMS, Params
 
 from ..widgets.policy_view import PolicyView
-from ..widgets.results_view import ResultsView, finished_part
+from ..widgets.results_view import ResultsView
 from ..widgets.settings_panel import SettingsPanel, experiment_of
 from .help import HelpScreen
 
@@ -41,7 +41,6 @@ if TYPE_CHECKING:
 
 REDRAW = 0.25  # seconds: the curves are redrawn at most 4 times a second
 PROGRESS_EVERY = 0.05  # seconds between progress messages from the worker
-BIG_RUN = 50_000  # algorithm × session × episodes: more stages on the way (the paper: 15,000)
 FIGURE_KEYS = Binding.Group("figures", compact=True)
 
 ABOUT = (
@@ -51,19 +50,6 @@ ABOUT = (
     "the tabs show the paper's Figures 3, 4 and 5, the summary of `hfdlab train`, and "
     "the greedy policy learned in one session, which the robot can follow."
 )
-
-
-def stages(exp: Experiment) -> list[int]:
-    """How many sessions each stage runs: one session first (its curves show at once),
-    for a big run also 3, 9, ... (each under a third of the whole), then all of them.
-    A preview costs its sessions again; for the paper's protocol that is one in ten."""
-    if exp.sessions <= 3:
-        return [exp.sessions]
-    out, k = [1], 3
-    while len(exp.algorithms) * exp.sessions * exp.episodes > BIG_RUN and 3 * k < exp.sessions:
-        out.append(k)
-        k *= 3
-    return [*out, exp.sessions]
 
 
 class TrainingScreen(Screen[None]):
@@ -114,22 +100,23 @@ class TrainingScreen(Screen[None]):
 
     @dataclass
     class Progress(Message, bubble=False):
-        """Episodes done per algorithm in the current stage."""
+        """Episodes done per algorithm."""
 
         run: int
-        stage: int
-        sessions: int  # of this stage
         done: dict[str, int]
 
         def can_replace(self, message: Message) -> bool:
             return isinstance(message, TrainingScreen.Progress) and message.run == self.run
 
     @dataclass
-    class Stage(Message, bubble=False):
-        """A stage's results (the last stage's are the experiment's)."""
+    class Live(Message, bubble=False):
+        """The records so far (a copy: the worker goes on filling its own)."""
 
         run: int
         results: Results
+
+        def can_replace(self, message: Message) -> bool:
+            return isinstance(message, TrainingScreen.Live) and message.run == self.run
 
     @dataclass
     class Trained(Message, bubble=False):
@@ -158,10 +145,9 @@ class TrainingScreen(Screen[None]):
         self.lab_params = self.base.params  # the lab's τ, η, radius last taken over
         self.running = False
         self.run = 0  # number of the latest training run
-        self.stage = (0, 0)  # (stage index, sessions) under way
         self.done: dict[str, int] = {}
         self.training: Experiment | None = None  # the experiment under way or last run
-        self.results: Results | None = None  # the last stage or run drawn
+        self.results: Results | None = None  # the last run's, finished or stopped
         self.seconds: float | None = None
         self.trained_from = ""  # where HfDAQL's demonstrations came from
         self.stopped = False  # the last run was stopped
@@ -295,7 +281,6 @@ class TrainingScreen(Screen[None]):
         self.running = True
         self.training = exp
         self.done = {a: 0 for a in exp.algorithms}
-        self.stage = (0, stages(exp)[0])
         self.seconds = None
         self.stopped = False
         self.policy_view.stop_greedy()
@@ -316,42 +301,30 @@ class TrainingScreen(Screen[None]):
 
         worker = get_current_worker()
         started = time.perf_counter()
-        best: Results | None = None
-        results: Results | None = None
-        plan = stages(exp)
-        for n, sessions in enumerate(plan):
-            stage = replace(exp, sessions=sessions)
-            progress = _Progress(self, run, n, stage)
-            results = run_experiment(self.lab, stage, demonstrations, progress=progress,
-                                     cancel=worker.cancelled_event)  # fmt: skip
-            demonstrations = results.demonstrations  # the teacher's, once drawn
-            progress.flush()
-            if worker.is_cancelled:
-                break
-            best = results
-            self.post_message(self.Stage(run, results))
+        live = _Live(self, run, exp, demonstrations or [])
+        results = run_experiment(self.lab, exp, demonstrations, cancel=worker.cancelled_event,
+                                 on_chunk=live)  # fmt: skip
+        live.flush()
         stopped = worker.is_cancelled
-        if stopped and results is not None and finished_part(results)[0] is None:
-            results = best  # nothing to show in the stage that was stopped: keep the last
         self.post_message(self.Trained(run, results, stopped, time.perf_counter() - started))
 
     def on_training_screen_progress(self, message: Progress) -> None:
         if message.run != self.run or not self.running:
             return
-        self.stage = (message.stage, message.sessions)
         self.done = message.done
         self._show_progress()
 
-    def on_training_screen_stage(self, message: Stage) -> None:
+    def on_training_screen_live(self, message: Live) -> None:
         if message.run == self.run and self.running:
             self._pending = message.results
             if time.perf_counter() - self._drawn_at >= REDRAW:
                 self._redraw_pending()
 
     def _redraw_pending(self) -> None:
-        if self._pending is not None:
+        if self._pending is not None and self.running:
             results, self._pending = self._pending, None
-            self._draw(results)
+            self._drawn_at = time.perf_counter()
+            self.view.show(results, live=True)
 
     def _draw(self, results: Results | None) -> None:
         self._drawn_at = time.perf_counter()
@@ -386,14 +359,8 @@ class TrainingScreen(Screen[None]):
         if exp is None:
             widget.update(Text("F5 or r starts training", style="dim"))
             return
-        index, sessions = self.stage
-        plan = stages(exp)
         text = Text()
-        if self.running and len(plan) > 1:
-            what = "all" if sessions == exp.sessions else "a preview of"
-            text.append(f"stage {index + 1} of {len(plan)}: {what} {sessions} "
-                        f"session{'s' if sessions != 1 else ''}\n")  # fmt: skip
-        total = sessions * exp.episodes
+        total = exp.sessions * exp.episodes
         width = 14
         for a in exp.algorithms:
             done = self.done.get(a, 0) if self.running else total
@@ -418,9 +385,9 @@ class TrainingScreen(Screen[None]):
             shape = f"{len(exp.algorithms)} × {exp.sessions} sessions × {exp.episodes} episodes"
             if self.running:
                 done = sum(self.done.values())
-                state = f"training {shape} …  {done:,} episodes of this stage · F6 stops"
+                state = f"training {shape} …  {done:,} episodes · F6 stops"
             elif self.stopped:
-                state = f"stopped: {shape} · {self.view.note or 'the last stage'}"
+                state = f"stopped: {shape} · {self.view.note}"
             elif self.seconds is None:
                 state = f"results of {shape}"
             else:
@@ -508,28 +475,48 @@ class TrainingScreen(Screen[None]):
         )
 
 
-class _Progress:
-    """run_experiment's progress callback: counts episodes per algorithm (it is called
-    from the session threads) and posts at most every PROGRESS_EVERY seconds."""
+class _Live:
+    """run_experiment's `on_chunk`, called from the session threads: gathers the chunks
+    into records of its own, and posts the episodes done at most every PROGRESS_EVERY
+    seconds and a copy of the records so far at most every REDRAW seconds."""
 
-    def __init__(self, screen: TrainingScreen, run: int, stage: int, exp: Experiment):
-        self.screen, self.run, self.stage, self.exp = screen, run, stage, exp
+    def __init__(self, screen: TrainingScreen, run: int, exp: Experiment,
+                 demonstrations: list[Demonstration]):  # fmt: skip
+        from hfdlab.core.params import RECORD_FIELDS
+
+        self.screen, self.run, self.exp = screen, run, exp
+        self.demonstrations = demonstrations
+        self.records = np.zeros((len(exp.algorithms), exp.sessions, exp.episodes,
+                                 len(RECORD_FIELDS)))  # fmt: skip
+        self.done = np.zeros((len(exp.algorithms), exp.sessions), dtype=np.int64)
         self.lock = threading.Lock()
-        self.by_job: dict[tuple[str, int], int] = {}
-        self.posted = 0.0
+        self.posted = self.sent = 0.0
 
-    def __call__(self, algorithm: str, session: int, episodes: int) -> None:
+    def __call__(self, a: int, session: int, first: int, records: np.ndarray) -> None:
         with self.lock:
-            self.by_job[(algorithm, session)] = episodes
+            self.records[a, session, first:first + len(records)] = records
+            self.done[a, session] = first + len(records)
             now = time.perf_counter()
-            if now - self.posted < PROGRESS_EVERY:
-                return
-            self.posted = now
-        self.flush()
+            progress, snapshot = now - self.posted >= PROGRESS_EVERY, now - self.sent >= REDRAW
+            if progress:
+                self.posted = now
+            if snapshot:
+                self.sent = now
+        if progress:
+            self._post_progress()
+        if snapshot:
+            self._post_records()
 
     def flush(self) -> None:
+        self._post_progress()
+
+    def _post_progress(self) -> None:
         with self.lock:
-            done = {a: sum(n for (b, _), n in self.by_job.items() if b == a)
-                    for a in self.exp.algorithms}  # fmt: skip
-        self.screen.post_message(TrainingScreen.Progress(self.run, self.stage,
-                                                         self.exp.sessions, done))  # fmt: skip
+            done = {a: int(self.done[n].sum()) for n, a in enumerate(self.exp.algorithms)}
+        self.screen.post_message(TrainingScreen.Progress(self.run, done))
+
+    def _post_records(self) -> None:
+        with self.lock:
+            records, done = self.records.copy(), self.done.copy()
+        results = Results(self.exp, records, done, {}, self.demonstrations, None, None)
+        self.screen.post_message(TrainingScreen.Live(self.run, results))

@@ -41,14 +41,16 @@ FIGURES = ("curves", "t", "footprint", "summary")
 PAPER_FIRST_EPISODE = {"q": "3.5 h", "haql": "33 min", "hfdaql": "< 5 min"}
 
 
-def finished_part(results: Results) -> tuple[Results | None, str]:
+def finished_part(results: Results, live: bool = False) -> tuple[Results | None, str]:
     """The part of `results` that the figures can show, and a note when it is not all:
-    all of a finished run; of a stopped one, the sessions that every algorithm
-    finished, else the episodes that every session reached, else nothing."""
+    all of a finished run; of a stopped one (or, `live`, of one under way), the sessions
+    that every algorithm finished, else the episodes that every session reached, else
+    nothing."""
     if results.complete:
         return results, ""
     exp, done = results.experiment, results.done
-    ran = f"stopped after {int(done.sum()):,} of {done.size * exp.episodes:,} episodes"
+    ran = (f"{'so far' if live else 'stopped after'} {int(done.sum()):,} of "
+           f"{done.size * exp.episodes:,} episodes")  # fmt: skip
     whole = np.flatnonzero((done == exp.episodes).all(axis=0))
     if len(whole):
         part = replace(results, experiment=replace(exp, sessions=len(whole)),
@@ -127,10 +129,12 @@ class ResultsView(Widget):
 
     # -- what the host calls ----------------------------------------------------------------
 
-    def show(self, results: Results | None) -> None:
-        """Draw every figure of `results` (None: back to "no results yet")."""
+    def show(self, results: Results | None, live: bool = False) -> None:
+        """Draw every figure of `results` (None: back to "no results yet"); `live`: the
+        records so far of a run under way."""
         self.results = results
-        self.shown, self.note = finished_part(results) if results is not None else (None, "")
+        self.shown, self.note = (finished_part(results, live) if results is not None
+                                 else (None, ""))  # fmt: skip
         if self.shown is None:
             self._show_placeholder(self.note)
             return
