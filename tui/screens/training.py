@@ -313,6 +313,7 @@ class TrainingScreen(Screen[None]):
             return
         self.done = message.done
         self._show_progress()
+        self._show_status()
 
     def on_training_screen_live(self, message: Live) -> None:
         if message.run == self.run and self.running:

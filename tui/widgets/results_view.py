@@ -62,6 +62,8 @@ def finished_part(results: Results, live: bool = False) -> tuple[Results | None,
                        records=results.records[:, :, :reached],
                        done=np.minimum(done, reached))  # fmt: skip
         return part, f"{ran}: figures of the first {reached} episodes, which every session ran"
+    if live:
+        return None, f"{ran}: the figures come when a session has run every algorithm"
     return None, f"{ran}: no session finished an episode yet"
 
 
