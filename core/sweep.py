@@ -20,11 +20,10 @@ worker process (of the local pool or of a Dask cluster).
 
 from __future__ import annotations
 
-import hashlib
 import itertools
 import json
 from dataclasses import dataclass, fields, replace
-from typing import TYPE_CHECKING, get_type_hints
+from typing import TYPE_CHECKING
 
 from hfdlab.sim.maps import Map, parse_map
 
@@ -34,7 +33,9 @@ if TYPE_CHECKING:
     import numpy as np
 
 # Keys a grid can vary: every learning parameter, and the number of demonstrations.
-_PARAM_TYPES = get_type_hints(Params)
+# (The fields' annotations are strings here: `from __future__ import annotations`.)
+_PARAM_TYPES = {f.name: {"float": float, "int": int, "str": str, "bool": bool}[str(f.type)]
+                for f in fields(Params)}  # fmt: skip
 GRID_KEYS: dict[str, type] = {
     **{f.name: _PARAM_TYPES[f.name] for f in fields(Params)},
     "demos": int,
@@ -138,6 +139,8 @@ class Cell:
                 "seed": e.seed, "engine": e.engine, "demo_set": self.demo_set,
                 "values": {k: getattr(e.params, k, None) if k != "demos" else e.demos
                            for k in inputs(self.algorithm)}}  # fmt: skip
+        import hashlib
+
         text = json.dumps(what, sort_keys=True)
         return f"{self.algorithm}-{hashlib.sha256(text.encode()).hexdigest()[:16]}"
 
