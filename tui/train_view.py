@@ -15,8 +15,6 @@ from hfdlab.core.experiment import Experiment, Results, run_experiment
 from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
 
-from .figures import learning_curves, t_statistics
-
 
 def run_with_progress(console: Console, lab: Lab, exp: Experiment, quiet: bool = False) -> Results:
     if quiet:
@@ -85,6 +83,8 @@ def print_results(console: Console, lab: Lab, results: Results, plots: bool = Tr
             f"t = {test.t:.2f}, p = {test.p:.3g} ({verdict} at 5%)"
         )
     if plots:
+        from .figures import learning_curves, t_statistics
+
         width = max(60, min(console.width, 120))
         console.print(Text.from_ansi(learning_curves(results, width)))
         figure = t_statistics(results, width)

@@ -1,0 +1,45 @@
+"""Headless commands start without the terminal UI: `hfdlab train`, `sweep` and their
+reports import no UI library (Textual, textual-plotext, and plotext unless a figure
+is drawn), which would cost every run its import time."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+PROBE = """
+import json, sys
+from hfdlab.tui.cli import main
+code = main(sys.argv[1:])
+ui = sorted({m.split(".")[0] for m in sys.modules} & {"textual", "textual_plotext", "plotext"})
+print(json.dumps({"code": code, "ui": ui}))
+"""
+
+
+def imported(*argv: str) -> dict:
+    out = subprocess.run([sys.executable, "-c", PROBE, *argv], capture_output=True,
+                         text=True, timeout=600)  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+@pytest.mark.parametrize("argv", [
+    ["train", "--episodes", "3", "--sessions", "2", "--max-steps", "2000", "--quiet",
+     "--no-plots"],
+    ["train", "--episodes", "3", "--sessions", "2", "--max-steps", "2000"],
+])  # fmt: skip
+def test_train_imports_no_ui_library(argv):
+    probe = imported(*argv)
+    assert probe["code"] == 0
+    ui = set(probe["ui"]) - ({"plotext"} if "--no-plots" not in argv else set())
+    assert not ui, f"hfdlab {' '.join(argv)} imported {sorted(ui)}"
+
+
+def test_a_sweep_and_its_report_import_no_ui_library(tmp_path):
+    store = str(tmp_path / "s")
+    probe = imported("sweep", "--grid", "tau=0.25,0.5", "--episodes", "3", "--sessions", "2",
+                     "--algorithms", "hfdaql", "--store", store, "--quiet", "--no-plots",
+                     "--workers", "1")  # fmt: skip
+    assert probe == {"code": 0, "ui": []}
+    assert imported("sweep", "--report", store, "--no-plots") == {"code": 0, "ui": []}
