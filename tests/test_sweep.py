@@ -130,10 +130,10 @@ def test_run_experiment_hands_out_every_chunk_as_it_finishes(lab):
         seen[(a, session, first)] = records.copy()
 
     results = run_experiment(lab, exp, on_chunk=on_chunk, workers=2)
-    assert sorted(k[2] for k in seen if k[:2] == (0, 0)) == [0, 25, 50]
+    assert sorted(k[2] for k in seen if k[:2] == (0, 0)) == [0, 1, 26, 51]
     for a in range(3):
         for s in range(2):
-            parts = [seen[(a, s, first)] for first in (0, 25, 50)]
+            parts = [seen[(a, s, first)] for first in (0, 1, 26, 51)]
             assert np.array_equal(np.concatenate(parts), results.records[a, s])
 
 

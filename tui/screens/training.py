@@ -39,7 +39,8 @@ if TYPE_CHECKING:
     from hfdlab.core.demonstrations import Demonstration
     from hfdlab.sim.lab import Lab
 
-REDRAW = 0.25  # seconds: the curves are redrawn at most 4 times a second
+REDRAW = 0.25  # seconds: the worker sends the records so far at most 4 times a second
+LIVE_REDRAW = 1.0  # seconds: the live figures are drawn again at most once a second
 PROGRESS_EVERY = 0.05  # seconds between progress messages from the worker
 FIGURE_KEYS = Binding.Group("figures", compact=True)
 
@@ -153,6 +154,7 @@ class TrainingScreen(Screen[None]):
         self.stopped = False  # the last run was stopped
         self.offered: Results | None = None  # results the app holds, shown when mounted
         self._pending: Results | None = None
+        self._live_part: tuple | None = None  # what the live figures show, see below
         self._drawn_at = 0.0
 
     def compose(self) -> ComposeResult:
@@ -283,6 +285,7 @@ class TrainingScreen(Screen[None]):
         self.done = {a: 0 for a in exp.algorithms}
         self.seconds = None
         self.stopped = False
+        self._live_part = None
         self.policy_view.stop_greedy()
         demos = list(self.demonstrations) if "hfdaql" in exp.algorithms else []
         self.trained_from = (f"the lab's {len(demos)} demonstrations" if demos else
@@ -301,7 +304,7 @@ class TrainingScreen(Screen[None]):
 
         worker = get_current_worker()
         started = time.perf_counter()
-        live = _Live(self, run, exp, demonstrations or [])
+        live = _Live(self, run, exp)
         results = run_experiment(self.lab, exp, demonstrations, cancel=worker.cancelled_event,
                                  on_chunk=live)  # fmt: skip
         live.flush()
@@ -318,13 +321,22 @@ class TrainingScreen(Screen[None]):
     def on_training_screen_live(self, message: Live) -> None:
         if message.run == self.run and self.running:
             self._pending = message.results
-            if time.perf_counter() - self._drawn_at >= REDRAW:
-                self._redraw_pending()
+            self._redraw_pending()
 
     def _redraw_pending(self) -> None:
-        if self._pending is not None and self.running:
-            results, self._pending = self._pending, None
-            self._drawn_at = time.perf_counter()
+        if self._pending is None or not self.running:
+            return
+        if time.perf_counter() - self._drawn_at < LIVE_REDRAW:
+            return  # the timer comes back to it
+        results, self._pending = self._pending, None
+        # The figures show the sessions every algorithm finished (else the episodes
+        # every session reached): drawn again only when that part grows.
+        done, episodes = results.done, results.experiment.episodes
+        part = (tuple(np.flatnonzero((done == episodes).all(axis=0))), int(done.min()))
+        if part != self._live_part:
+            self._live_part = part
+            if part != ((), 0):  # a note alone is cheap: only figures count
+                self._drawn_at = time.perf_counter()
             self.view.show(results, live=True)
 
     def _draw(self, results: Results | None) -> None:
@@ -481,12 +493,10 @@ class _Live:
     into records of its own, and posts the episodes done at most every PROGRESS_EVERY
     seconds and a copy of the records so far at most every REDRAW seconds."""
 
-    def __init__(self, screen: TrainingScreen, run: int, exp: Experiment,
-                 demonstrations: list[Demonstration]):  # fmt: skip
+    def __init__(self, screen: TrainingScreen, run: int, exp: Experiment):
         from hfdlab.core.params import RECORD_FIELDS
 
         self.screen, self.run, self.exp = screen, run, exp
-        self.demonstrations = demonstrations
         self.records = np.zeros((len(exp.algorithms), exp.sessions, exp.episodes,
                                  len(RECORD_FIELDS)))  # fmt: skip
         self.done = np.zeros((len(exp.algorithms), exp.sessions), dtype=np.int64)
@@ -519,5 +529,6 @@ class _Live:
     def _post_records(self) -> None:
         with self.lock:
             records, done = self.records.copy(), self.done.copy()
-        results = Results(self.exp, records, done, {}, self.demonstrations, None, None)
+        # Records only: the heuristic, its coverage and the paths come with the results.
+        results = Results(self.exp, records, done, {}, [], None, None)
         self.screen.post_message(TrainingScreen.Live(self.run, results))
