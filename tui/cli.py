@@ -18,10 +18,21 @@ from rich.text import Text
 from hfdlab.saves.container import SessionError
 from hfdlab.sim.maps import MapError
 
-from .commands import UsageError, app, err_console, lab, sessions, study, sweep, train, verify
+from .commands import (
+    UsageError,
+    app,
+    err_console,
+    export,
+    lab,
+    sessions,
+    study,
+    sweep,
+    train,
+    verify,
+)
 from .safe_text import printable
 
-COMMANDS = (lab, train, sessions, study, sweep, verify)
+COMMANDS = (lab, train, sessions, export, study, sweep, verify)
 DESCRIPTION = ("hfdlab: a terminal teaching lab for reinforcement learning accelerated by "
                "heuristics from demonstrations (HfDAQL). With no command: open the lab in "
                "the terminal (the Textual app).")  # fmt: skip
@@ -132,6 +143,10 @@ def main(argv: list[str] | None = None) -> int:
             return args.run(args)
     except (UsageError, MapError, SessionError) as exc:
         _print_error(str(exc))
+        return 2
+    except MemoryError:
+        _print_error("not enough memory for this run: try fewer sessions, episodes or a "
+                     "smaller --max-steps")  # fmt: skip
         return 2
     except KeyboardInterrupt:
         interrupted = True
