@@ -13,7 +13,8 @@ per-cell overhead of each path, measured in one run.
 2. Scaling: the same sweep on a local Dask cluster of 1 and of 2 single-threaded
    workers: speed-up and efficiency (speed-up / workers).
 3. Overhead: `--tiny` cells of one 100-action episode each, on the local pool and on
-   the 2-worker Dask cluster: (wall × workers − time inside cells) / cells.
+   the 2-worker Dask cluster: (wall × workers − time inside cells) / cells; beside it,
+   the cost of as many Dask tasks that only return their argument (Dask's own).
 
 Workers are started and their compiled code loaded before each measurement. The
 machine's load average is printed beside the figures: the machine may be shared.
@@ -101,6 +102,7 @@ def main() -> None:
             dask[n] = measure(executor, protocol)
             if n == 2:
                 dask["tiny"] = measure(executor, tiny)
+                dask["null"] = null_tasks(executor.client, args.tiny)
     speedup = dask[1]["wall"] / dask[2]["wall"]
     print(f"\n2. local Dask cluster, the same {len(protocol.cells())} cells")
     print(f"   1 worker        {dask[1]['wall']:8.1f} s")
@@ -112,7 +114,24 @@ def main() -> None:
     print(f"   local pool      {_overhead(local_tiny) * 1e3:8.2f} ms")
     print(f"   Dask, 2 workers {_overhead(dask['tiny']) * 1e3:8.2f} ms "
           f"({_overhead(dask['tiny']) / max(_overhead(local_tiny), 1e-9):.1f} × the local pool)")
+    print(f"   Dask's own      {dask['null'] * 1e3:8.2f} ms (worker-time per task that only "
+          "returns its argument)")
     print(f"\n{load()}")
+
+
+def _identity(x):
+    return x
+
+
+def null_tasks(client, n: int) -> float:
+    """Worker-time per Dask task that does nothing, on 2 workers."""
+    from distributed import as_completed
+
+    start = time.perf_counter()
+    futures = [client.submit(_identity, i, pure=False) for i in range(n)]
+    for _ in as_completed(futures, with_results=True):
+        pass
+    return (time.perf_counter() - start) * 2 / n
 
 
 def _overhead(m: dict) -> float:

@@ -202,12 +202,14 @@ class DaskCluster:
         ]  # fmt: skip
         by_key = {f.key: c for f, c in zip(futures, cells, strict=True)}
         try:
-            for future in as_completed(futures, loop=self.client.loop):
-                try:
-                    result = future.result()
-                except Exception as exc:  # a cell that failed on its worker
+            # Results gathered in batches as they come, not fetched one round trip each.
+            finished = as_completed(futures, loop=self.client.loop, with_results=True,
+                                    raise_errors=False)  # fmt: skip
+            for future, result in finished:
+                if future.status == "error":  # a cell that failed on its worker
                     cell = by_key[future.key]
-                    raise CellFailed(f"{cell.label()}: {type(exc).__name__}: {exc}") from exc
+                    raise CellFailed(f"{cell.label()}: {type(result).__name__}: "
+                                     f"{result}")  # fmt: skip
                 future.release()
                 yield result
         finally:
