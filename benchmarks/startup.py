@@ -6,7 +6,9 @@ this tree against another commit, measured in one run, turn about.
 REF (default ``main``) is exported with ``git archive`` into a temporary folder and
 imported from there in place of the installed tree; both run in this venv, through
 the same ``python -c``. Each tree runs once first to fill its numba cache, then they
-alternate `--runs` times. Prints the median and least wall time of each, the ratio,
+alternate `--runs` times. Prints the median and least wall time of each and the CPU
+time (user + system: on a machine shared with other work the wall time says more
+about the others than about us), the ratios,
 and where the time of this tree's start goes (``-X importtime``: UI libraries and
 the heaviest imports).
 """
@@ -15,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import statistics
 import subprocess
 import sys
@@ -42,14 +45,18 @@ def export(ref: str, folder: Path) -> Path:
     return folder / "path"
 
 
-def timed(argv: list[str], path: Path | None) -> float:
+def timed(argv: list[str], path: Path | None) -> tuple[float, float]:
+    """Wall and CPU (user + system) seconds of one run."""
     env = dict(os.environ)
     if path is not None:
         env["PYTHONPATH"] = str(path)
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run([sys.executable, "-c", MAIN, *argv], env=env, check=True,
                    stdout=subprocess.DEVNULL)  # fmt: skip
-    return time.perf_counter() - start
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def imports(argv: list[str]) -> tuple[list[str], list[tuple[float, str]]]:
@@ -84,15 +91,19 @@ def main() -> None:
         before = export(args.before, Path(tmp))
         for path in (before, None):  # fill each tree's numba cache
             timed(argv, path)
-        times: dict[str, list[float]] = {"before": [], "after": []}
+        times: dict[str, list[tuple[float, float]]] = {"before": [], "after": []}
         for _ in range(args.runs):
             times["before"].append(timed(argv, before))
             times["after"].append(timed(argv, None))
     for name, ts in times.items():
         label = args.before if name == "before" else "this tree"
-        print(f"  {label:12s} median {statistics.median(ts):6.2f} s   least {min(ts):6.2f} s")
-    ratio = statistics.median(times["after"]) / statistics.median(times["before"])
-    print(f"  ratio        {ratio:6.2f} (this tree / {args.before}, medians)")
+        walls, cpus = [w for w, _ in ts], [c for _, c in ts]
+        print(f"  {label:12s} wall median {statistics.median(walls):6.2f} s, least "
+              f"{min(walls):6.2f} s;  CPU median {statistics.median(cpus):6.2f} s")
+    for k, what in ((0, "wall"), (1, "CPU")):
+        ratio = (statistics.median(t[k] for t in times["after"])
+                 / statistics.median(t[k] for t in times["before"]))  # fmt: skip
+        print(f"  ratio        {ratio:6.2f} (this tree / {args.before}, median {what})")
     ui, top = imports(argv)
     print(f"  UI libraries imported by this tree: {', '.join(ui) or 'none'}")
     print("  heaviest top-level imports of this tree (cumulative):")

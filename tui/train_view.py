@@ -10,7 +10,6 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 from rich.text import Text
 
-from hfdlab.core import stats
 from hfdlab.core.demonstrations import Demonstration
 from hfdlab.core.experiment import Experiment, Results, run_experiment
 from hfdlab.core.params import ALGORITHMS
@@ -44,6 +43,8 @@ def run_with_progress(console: Console, lab: Lab, exp: Experiment, quiet: bool =
 def summary_cells(results: Results) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
     """The summary's column headers and rows, as text: what `hfdlab train` prints and
     the app shows."""
+    from hfdlab.core import stats
+
     exp = results.experiment
     early, late = min(10, exp.episodes), min(50, exp.episodes)
     headers = ("algorithm", "ep. 1", f"1-{early}", f"last {late}", "ep. 1 time", "truncated",
@@ -74,6 +75,8 @@ def summary_table(results: Results) -> Table:
 
 
 def print_results(console: Console, lab: Lab, results: Results, plots: bool = True) -> None:
+    from hfdlab.core import stats  # scipy: loaded while the sessions ran (see train)
+
     console.print(summary_table(results))
     if results.demonstrations:
         lengths = [len(d) for d in results.demonstrations]
