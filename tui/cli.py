@@ -24,6 +24,7 @@ from .commands import (
     err_console,
     export,
     lab,
+    serve,
     sessions,
     study,
     sweep,
@@ -32,7 +33,7 @@ from .commands import (
 )
 from .safe_text import printable
 
-COMMANDS = (lab, train, sessions, export, study, sweep, verify)
+COMMANDS = (lab, train, sessions, export, study, sweep, verify, serve)
 DESCRIPTION = ("hfdlab: a terminal teaching lab for reinforcement learning accelerated by "
                "heuristics from demonstrations (HfDAQL). With no command: open the lab in "
                "the terminal (the Textual app).")  # fmt: skip
