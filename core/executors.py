@@ -24,27 +24,35 @@ from collections import deque
 from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
+from queue import Empty
 
 from hfdlab.sim.maps import Map
 
-from .sweep import Cell, CellResult, SweepError, run_cell, warm_up
+from .sweep import Cell, CellResult, OnSession, SweepError, run_cell, warm_up
 
 # A cell whose worker dies this many times is not tried again: it kills them.
 MAX_ATTEMPTS = 3
 WATCH_SECONDS = 0.5  # how often a worker checks that its sweep is still there
+STREAM_SECONDS = 0.2  # how often the pool takes the finished sessions in
 
 
 class CellFailed(SweepError):
     """A cell that could not be computed."""
 
 
-def _worker_start() -> None:
-    """A worker leaves ctrl-c to the sweep, which stops the workers itself, and ends
-    when the sweep's process is gone (however it ended)."""
+_STREAM = None  # in a worker of the local pool: where finished sessions go
+
+
+def _worker_start(stream) -> None:
+    """A worker leaves ctrl-c to the sweep, which stops the workers itself, ends when
+    the sweep's process is gone (however it ended), and sends each session it
+    finishes to `stream`."""
     import signal
     import threading
     import time
 
+    global _STREAM
+    _STREAM = stream
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     parent = os.getppid()
 
@@ -56,6 +64,13 @@ def _worker_start() -> None:
     threading.Thread(target=watch, name="watch-parent", daemon=True).start()
 
 
+def _run_streamed(cell: Cell, the_map: Map, sessions: tuple[int, ...] | None) -> CellResult:
+    def send(cell_id: str, session: int, records) -> None:
+        _STREAM.put((cell_id, session, records))
+
+    return run_cell(cell, the_map, sessions, send if _STREAM is not None else None)
+
+
 class LocalPool:
     """`workers` processes on this machine (default: one per core)."""
 
@@ -64,6 +79,7 @@ class LocalPool:
     def __init__(self, workers: int | None = None):
         self.workers = max(1, workers or os.cpu_count() or 1)
         self._context = multiprocessing.get_context("spawn")
+        self._stream = self._context.Queue()  # finished sessions, from the workers
         self._slots: list[ProcessPoolExecutor | None] = [None] * self.workers
 
     def describe(self) -> str:
@@ -72,7 +88,8 @@ class LocalPool:
     def _executor(self, slot: int) -> ProcessPoolExecutor:
         if self._slots[slot] is None:
             self._slots[slot] = ProcessPoolExecutor(1, mp_context=self._context,
-                                                    initializer=_worker_start)  # fmt: skip
+                                                    initializer=_worker_start,
+                                                    initargs=(self._stream,))  # fmt: skip
         return self._slots[slot]
 
     def _discard(self, slot: int) -> None:
@@ -80,17 +97,41 @@ class LocalPool:
         if executor is not None:
             _stop(executor)
 
-    def run(self, cells: Iterable[Cell], the_map: Map) -> Iterator[CellResult]:
-        """Each cell's result as it finishes; a cell whose process dies runs again."""
+    def run(self, cells: Iterable[Cell], the_map: Map,
+            sessions: dict[str, tuple[int, ...]] | None = None,
+            on_session: OnSession | None = None) -> Iterator[CellResult]:  # fmt: skip
+        """Each cell's result as it finishes (of a cell named in `sessions`, only those
+        sessions are run); `on_session` gets each session as it finishes, before its
+        cell does. A cell whose process dies runs again, without the sessions that
+        had finished."""
+        sessions = dict(sessions or {})
         queue = deque(cells)
         attempts: dict[str, int] = {}
         running: dict[Future, tuple[int, Cell]] = {}
         free = deque(range(self.workers))
+        streamed: dict[str, set[int]] = {}
+
+        def drain() -> None:
+            while True:
+                try:
+                    cell_id, session, records = self._stream.get_nowait()
+                except Empty:
+                    return
+                streamed.setdefault(cell_id, set()).add(session)
+                if on_session is not None:
+                    on_session(cell_id, session, records)
+
         while queue or running:
             while queue and free:
                 slot, cell = free.popleft(), queue.popleft()
-                running[self._executor(slot).submit(run_cell, cell, the_map)] = (slot, cell)
-            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+                todo = sessions.get(cell.id)
+                if on_session is not None and cell.id in streamed:  # kept: not again
+                    left = range(cell.experiment.sessions) if todo is None else todo
+                    todo = tuple(s for s in left if s not in streamed[cell.id])
+                future = self._executor(slot).submit(_run_streamed, cell, the_map, todo)
+                running[future] = (slot, cell)
+            finished, _ = wait(running, timeout=STREAM_SECONDS, return_when=FIRST_COMPLETED)
+            drain()
             for future in finished:
                 slot, cell = running.pop(future)
                 free.append(slot)
@@ -104,6 +145,7 @@ class LocalPool:
                                          f"{MAX_ATTEMPTS} times") from None  # fmt: skip
                     queue.appendleft(cell)
                     continue
+                drain()  # its sessions, before the cell
                 yield result
 
     def warm_up(self, the_map: Map) -> None:
@@ -188,16 +230,21 @@ class DaskCluster:
         """The process ids of the cluster's workers (on their own machines)."""
         return list(self.client.run(os.getpid).values())
 
-    def run(self, cells: Iterable[Cell], the_map: Map) -> Iterator[CellResult]:
-        """Each cell's result as it finishes. The scheduler reruns the cell of a lost
-        worker; one that loses several workers fails the sweep (KilledWorker)."""
+    def run(self, cells: Iterable[Cell], the_map: Map,
+            sessions: dict[str, tuple[int, ...]] | None = None,
+            on_session: OnSession | None = None) -> Iterator[CellResult]:  # fmt: skip
+        """Each cell's result as it finishes (of a cell named in `sessions`, only those).
+        A cell's sessions come back with it (`on_session` is not called). The
+        scheduler reruns the cell of a lost worker; one that loses several workers
+        fails the sweep (KilledWorker)."""
+        sessions = sessions or {}
         from distributed import as_completed
 
         cells = list(cells)
         map_future = self.client.scatter(the_map, broadcast=True)
         futures = [
-            self.client.submit(run_cell, cell, map_future, key=f"hfdlab-cell-{cell.id}",
-                               pure=False, priority=-n)
+            self.client.submit(run_cell, cell, map_future, sessions.get(cell.id),
+                               key=f"hfdlab-cell-{cell.id}", pure=False, priority=-n)
             for n, cell in enumerate(cells)
         ]  # fmt: skip
         by_key = {f.key: c for f, c in zip(futures, cells, strict=True)}

@@ -143,10 +143,13 @@ def run_experiment(
     cancel: threading.Event | None = None,
     workers: int | None = None,
     on_chunk: OnChunk | None = None,
+    sessions: Sequence[int] | None = None,
 ) -> Results:
     """Run every (algorithm, session) of `exp`; a set `cancel` stops between chunks
     of episodes and the results say how far each got. `on_chunk` is handed each chunk
-    of records as it is finished, so that a caller can show or store them at once."""
+    of records as it is finished, so that a caller can show or store them at once.
+    `sessions` runs only those (the others stay at 0 episodes done): a session's
+    records do not depend on which others ran."""
     exp.check()
     if demonstrations is None:
         demonstrations = (
@@ -217,7 +220,10 @@ def run_experiment(
             if progress is not None:
                 progress(name, session, first + n)
 
-    jobs = [(a, s) for s in range(exp.sessions) for a in range(n_alg)]
+    chosen = range(exp.sessions) if sessions is None else sorted(set(sessions))
+    if chosen and not 0 <= chosen[0] <= chosen[-1] < exp.sessions:
+        raise ValueError(f"sessions {list(chosen)} outside 0 … {exp.sessions - 1}")
+    jobs = [(a, s) for s in chosen for a in range(n_alg)]
     pool = ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1)
     try:
         for future in [pool.submit(job, a, s) for a, s in jobs]:

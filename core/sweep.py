@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import itertools
 import json
+from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING
 
@@ -52,6 +53,7 @@ MAX_CELLS = 1_000_000
 FORMAT_VERSION = 1
 
 Value = float | int | str | bool
+OnSession = Callable[[str, int, "np.ndarray"], None]  # (cell id, session, its records)
 Point = tuple[tuple[str, Value], ...]  # (key, value) pairs in the order of the axes
 Axes = tuple[tuple[str, tuple[Value, ...]], ...]  # a grid: each key and its values
 
@@ -336,9 +338,12 @@ def _lab_for(the_map: Map):
     return _LABS[key]
 
 
-def run_cell(cell: Cell, the_map: Map) -> CellResult:
+def run_cell(cell: Cell, the_map: Map, sessions: tuple[int, ...] | None = None,
+             on_session: OnSession | None = None) -> CellResult:
     """Run one cell, in one thread: the same records as ``hfdlab train`` gives for
-    this algorithm at these parameters (sessions differ by seed only)."""
+    this algorithm at these parameters. With `sessions`, only those (the others'
+    records stay 0: the store has them); `on_session` gets each session's records
+    as it finishes, so that an interrupted cell keeps its finished sessions."""
     import time
 
     from .experiment import demonstration_set, run_experiment
@@ -347,7 +352,22 @@ def run_cell(cell: Cell, the_map: Map) -> CellResult:
     lab = _lab_for(the_map)
     exp = cell.experiment
     demos = demonstration_set(lab, exp, cell.demo_set) if cell.demo_set is not None else []
-    results = run_experiment(lab, exp, demos, workers=1)
+    on_chunk = None
+    if on_session is not None:
+        import numpy as np
+
+        from .params import RECORD_FIELDS
+
+        gathered: dict[int, np.ndarray] = {}
+
+        def on_chunk(a: int, session: int, first: int, records) -> None:
+            if session not in gathered:
+                gathered[session] = np.zeros((exp.episodes, len(RECORD_FIELDS)))
+            gathered[session][first:first + len(records)] = records
+            if first + len(records) == exp.episodes:
+                on_session(cell.id, session, gathered.pop(session))
+
+    results = run_experiment(lab, exp, demos, workers=1, sessions=sessions, on_chunk=on_chunk)
     return CellResult(cell.id, results.records[0], results.coverage,
                       tuple(len(d) for d in demos), time.perf_counter() - start)  # fmt: skip
 

@@ -1,12 +1,15 @@
 """A sweep's result store: a folder that a sweep fills one cell at a time.
 
-    DIR/sweep.json           the sweep's definition, written first
-    DIR/cells/<cell>.parquet one file per finished cell, tidy rows (below)
+    DIR/sweep.json                the sweep's definition, written first
+    DIR/cells/<cell>.parquet      one file per finished cell, tidy rows (below)
+    DIR/partial/<cell>/s<k>.npy   the finished sessions of a cell under way
 
-Each cell file is written whole to a temporary name and renamed into place, so a
-cell is either stored completely or not at all: an interrupted sweep (ctrl-c, a
-killed process, a lost worker) leaves only finished cells, and resuming runs the
-others. A cell is stored once, under its name, so no row is ever there twice.
+Each file is written whole to a temporary name and renamed into place, so a cell is
+either stored completely or not at all: an interrupted sweep (ctrl-c, a killed
+process, a lost worker) leaves finished cells, and of a cell under way the sessions
+that finished; resuming runs only the rest. A cell is stored once, under its name
+(its partial sessions are then deleted and never read again), so no row is ever
+there twice.
 
 The rows are tidy, one per (cell, session, episode), with the sweep's grid columns:
 ``cell, algorithm, <each grid key>, demo_set, session, episode, steps, return,
@@ -31,6 +34,7 @@ from .sweep import GRID_KEYS, Cell, CellResult, Sweep, SweepError
 
 DEFINITION = "sweep.json"
 CELLS = "cells"
+PARTIAL = "partial"
 _ARROW_TYPES = {float: pa.float64(), int: pa.int64(), str: pa.string(), bool: pa.bool_()}
 _RECORD_TYPES = {"steps": pa.int64(), "return": pa.float64(), "backoffs": pa.int64(),
                  "robot_seconds": pa.float64(), "truncated": pa.bool_()}  # fmt: skip
@@ -88,6 +92,7 @@ class Store:
         self.folder = folder
         self.sweep = sweep
         self.cells_folder = folder / CELLS
+        self.partial_folder = folder / PARTIAL
         self.new = False
 
     # -- opening ----------------------------------------------------------------------
@@ -142,8 +147,11 @@ class Store:
             atomic_write(self.folder / DEFINITION, lambda f: f.write(text))
             self.new = False
         else:
-            for tmp in self.cells_folder.glob(".*.partial"):
+            for tmp in [*self.cells_folder.glob(".*.partial"),
+                        *self.partial_folder.glob("*/.*.partial")]:  # fmt: skip
                 tmp.unlink(missing_ok=True)
+            for cell_id in self.done():
+                self._forget_sessions(cell_id)
 
     # -- cells ------------------------------------------------------------------------
 
@@ -174,11 +182,58 @@ class Store:
             if (stored_id != cell_id or meta.num_rows != rows
                     or not file_schema.remove_metadata().equals(expected)):  # fmt: skip
                 raise StoreError(f"{path}: not a whole cell of this sweep")
+        if self.partial_folder.is_dir():
+            for folder in sorted(self.partial_folder.iterdir()):
+                if folder.name not in planned or not folder.is_dir():
+                    raise StoreError(f"{folder}: not a cell of this sweep")
+                self.sessions_of(folder.name)
 
     def write(self, cell: Cell, result: CellResult) -> None:
-        """Store a finished cell atomically."""
+        """Store a finished cell atomically (the sessions stored before it ran filled
+        in), then forget its partial sessions."""
+        for session, records in self.sessions_of(cell.id).items():
+            result.records[session] = records
         table = cell_table(self.sweep, cell, result)
         atomic_write(self.path(cell.id), lambda f: pq.write_table(table, f))
+        self._forget_sessions(cell.id)
+
+    # -- the finished sessions of cells under way ---------------------------------------
+
+    def write_session(self, cell_id: str, session: int, records: np.ndarray) -> None:
+        """Store one finished session of a cell under way (none once the cell is)."""
+        if self.path(cell_id).exists():
+            return
+        folder = self.partial_folder / cell_id
+        folder.mkdir(parents=True, exist_ok=True)
+        data = np.ascontiguousarray(records, dtype=np.float64)
+        atomic_write(folder / f"s{session}.npy", lambda f: np.save(f, data))
+
+    def sessions_of(self, cell_id: str) -> dict[int, np.ndarray]:
+        """The stored sessions of a cell under way: session -> (episodes, 5) records."""
+        folder = self.partial_folder / cell_id
+        if not folder.is_dir():
+            return {}
+        e = self.sweep.experiment
+        out = {}
+        for path in sorted(folder.glob("s*.npy")):
+            session = path.stem[1:]
+            if not session.isdigit() or not 0 <= int(session) < e.sessions:
+                raise StoreError(f"{path}: not a session of this sweep")
+            try:
+                records = np.load(path, allow_pickle=False)
+            except (OSError, ValueError) as exc:
+                raise StoreError(f"{path}: unreadable ({exc})") from None
+            if records.shape != (e.episodes, len(RECORD_FIELDS)) or records.dtype != np.float64:
+                raise StoreError(f"{path}: not a whole session of this sweep")
+            out[int(session)] = records
+        return out
+
+    def _forget_sessions(self, cell_id: str) -> None:
+        folder = self.partial_folder / cell_id
+        if folder.is_dir():
+            for path in folder.iterdir():
+                path.unlink(missing_ok=True)
+            folder.rmdir()
 
     # -- reading ----------------------------------------------------------------------
 

@@ -208,7 +208,8 @@ def test_a_sweep_killed_halfway_resumes_with_each_cell_once(tmp_path):
     assert 5 <= len(stored_before) < sweep_cells
     done = subprocess.run([*argv, "--resume"], capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    assert f"{len(stored_before)} stored, {sweep_cells - len(stored_before)} to run" in done.stdout
+    said = " ".join(done.stdout.split())
+    assert f"{len(stored_before)} stored, {sweep_cells - len(stored_before)} to run" in said
     files = list(store.glob("cells/*"))
     assert len(files) == sweep_cells and all(p.suffix == ".parquet" for p in files)
     for name, data in stored_before.items():  # finished cells were not computed again
@@ -217,6 +218,36 @@ def test_a_sweep_killed_halfway_resumes_with_each_cell_once(tmp_path):
     keys = list(zip(*(table.column(c).to_pylist() for c in ("cell", "session", "episode")),
                     strict=True))  # fmt: skip
     assert len(keys) == len(set(keys)) == sweep_cells * 3 * 30
+
+
+def test_a_cell_killed_mid_way_keeps_its_finished_sessions(tmp_path):
+    """The sessions a cell finished before its sweep was killed are stored as they
+    finish (streamed from the worker), and resuming runs only the others: the cell
+    then holds exactly what an uninterrupted run gives."""
+    store = tmp_path / "store"
+    argv = [*HFDLAB, "sweep", "--algorithms", "q", "--episodes", "1000", "--sessions", "12",
+            "--grid", "alpha=0.25", "--store", str(store), "--quiet", "--no-plots",
+            "--workers", "1"]  # fmt: skip
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 300
+    while time.monotonic() < deadline and len(list(store.glob("partial/*/s*.npy"))) < 2:
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.01)
+    proc.kill()
+    proc.communicate(timeout=30)
+    kept = sorted(p.name for p in store.glob("partial/*/s*.npy"))
+    assert not list(store.glob("cells/*.parquet")), "the cell finished before the kill"
+    assert 2 <= len(kept) < 12
+    done = subprocess.run([*argv, "--resume"], capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert "0 stored, 1 to run (1 of them partly stored)" in " ".join(done.stdout.split())
+    assert not store.joinpath("partial").exists() or not any(store.joinpath("partial").iterdir())
+    (cell,) = Store.read(store).sweep.cells()
+    with LocalPool(1) as pool:
+        (whole,) = pool.run([cell], load_map(None))
+    table = pq.read_table(store / "cells" / f"{cell.id}.parquet")
+    steps = table.column("steps").to_numpy().reshape(12, 1000)
+    assert np.array_equal(steps, whole.records[:, :, 0])
 
 
 def test_ctrl_c_stops_a_sweep_and_says_how_to_resume(tmp_path):

@@ -247,9 +247,14 @@ def print_report(console: Console, rep: Report, plots: bool = True) -> None:
             console.print(Text.from_ansi(figure))
 
 
+def _count(n: int, what: str) -> str:
+    return f"{n:,} {what}{'' if n == 1 else 's'}"
+
+
 def describe_cells(sweep: Sweep) -> str:
     cells = sweep.cells()
     by_alg = {a: sum(c.algorithm == a for c in cells) for a in sweep.experiment.algorithms}
     parts = ", ".join(f"{n} {ALGORITHMS[a]}" for a, n in by_alg.items())
-    return f"{len(sweep.points)} points × {sweep.demo_sets} demonstration sets: " \
-           f"{len(cells)} cells ({parts})"
+    return (f"{_count(len(sweep.points), 'point')} × "
+            f"{_count(sweep.demo_sets, 'demonstration set')}: "
+            f"{_count(len(cells), 'cell')} ({parts})")

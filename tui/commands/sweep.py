@@ -149,8 +149,16 @@ def _run(store, executor, args: argparse.Namespace) -> int:
     store.prepare()
     done = store.done()
     todo = [c for c in sweep.cells() if c.id not in done]
+    # Of a cell that was under way, only the sessions that had not finished.
+    sessions = {}
+    for c in todo:
+        kept = store.sessions_of(c.id)
+        if kept:
+            sessions[c.id] = tuple(s for s in range(sweep.experiment.sessions) if s not in kept)
+    partly = f" ({len(sessions)} of them partly stored)" if sessions else ""
     console.print(Text(f"{sweep.name}: {describe_cells(sweep)}; {len(done)} stored, "
-                       f"{len(todo)} to run on {executor.describe()} → {store.folder}"))
+                       f"{len(todo)} to run{partly} on {executor.describe()} → "
+                       f"{store.folder}"))  # fmt: skip
     by_id = {c.id: c for c in todo}
     stored = 0
     try:
@@ -159,13 +167,13 @@ def _run(store, executor, args: argparse.Namespace) -> int:
                 executor.warm_up(sweep.map)
         start = time.perf_counter()
         if args.quiet:
-            for result in executor.run(todo, sweep.map):
+            for result in executor.run(todo, sweep.map, sessions, store.write_session):
                 store.write(by_id[result.cell_id], result)
                 stored += 1
         else:
             with progress_bar(console) as bar:
                 task = bar.add_task("sweep", total=len(sweep.cells()), completed=len(done))
-                for result in executor.run(todo, sweep.map):
+                for result in executor.run(todo, sweep.map, sessions, store.write_session):
                     store.write(by_id[result.cell_id], result)
                     stored += 1
                     bar.advance(task)
