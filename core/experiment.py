@@ -61,15 +61,17 @@ class Results:
         return self.records[..., RECORD_FIELDS.index(name)]
 
 
-def finished_part(results: Results) -> tuple[Results | None, str]:
+def finished_part(results: Results, live: bool = False) -> tuple[Results | None, str]:
     """The part of `results` that statistics may use, and a note when it is not all:
-    all of a finished run; of a stopped one, the sessions that every algorithm
-    finished, else the episodes that every session reached, else nothing. (Episodes
-    that never ran hold zeros, which no mean should count.)"""
+    all of a finished run; of a stopped one (or, `live`, of one under way), the
+    sessions that every algorithm finished, else the episodes that every session
+    reached, else nothing. (Episodes that never ran hold zeros, which no mean should
+    count.)"""
     if results.complete:
         return results, ""
     exp, done = results.experiment, results.done
-    ran = f"stopped after {int(done.sum()):,} of {done.size * exp.episodes:,} episodes"
+    ran = (f"{'so far' if live else 'stopped after'} {int(done.sum()):,} of "
+           f"{done.size * exp.episodes:,} episodes")  # fmt: skip
     whole = np.flatnonzero((done == exp.episodes).all(axis=0))
     if len(whole):
         renumber = {int(s): n for n, s in enumerate(whole)}
@@ -82,6 +84,8 @@ def finished_part(results: Results) -> tuple[Results | None, str]:
         part = replace(results, experiment=replace(exp, episodes=reached),
                        records=results.records[:, :, :reached], done=np.minimum(done, reached))
         return part, f"{ran}: the first {reached} episodes, which every session ran"
+    if live:
+        return None, f"{ran}: the figures come when a session has run every algorithm"
     return None, f"{ran}: no session finished an episode yet"
 
 

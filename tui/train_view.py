@@ -8,7 +8,6 @@ import time
 from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
-from rich.text import Text
 
 from hfdlab.core.demonstrations import Demonstration
 from hfdlab.core.experiment import Experiment, Results, run_experiment
@@ -92,7 +91,7 @@ def print_results(console: Console, lab: Lab, results: Results, plots: bool = Tr
         from .figures import learning_curves, t_statistics
 
         width = max(60, min(console.width, 120))
-        console.print(Text.from_ansi(learning_curves(results, width)))
+        console.print(learning_curves(results, width))
         figure = t_statistics(results, width)
         if figure:
-            console.print(Text.from_ansi(figure))
+            console.print(figure)
