@@ -28,12 +28,13 @@ from .commands import (
     serve,
     sessions,
     study,
+    sweep,
     train,
     verify,
 )
 from .safe_text import printable
 
-COMMANDS = (lab, train, sessions, figures, export, study, verify, serve)
+COMMANDS = (lab, train, sessions, figures, export, study, sweep, verify, serve)
 DESCRIPTION = ("hfdlab: a terminal teaching lab for reinforcement learning accelerated by "
                "heuristics from demonstrations (HfDAQL). With no command: open the lab in "
                "the terminal (the Textual app).")  # fmt: skip

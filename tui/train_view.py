@@ -9,13 +9,10 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from hfdlab.core import stats
 from hfdlab.core.demonstrations import Demonstration
 from hfdlab.core.experiment import Experiment, Results, run_experiment
 from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
-
-from .figures import learning_curves, t_statistics
 
 
 def run_with_progress(console: Console, lab: Lab, exp: Experiment, quiet: bool = False,
@@ -45,6 +42,8 @@ def run_with_progress(console: Console, lab: Lab, exp: Experiment, quiet: bool =
 def summary_cells(results: Results) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:
     """The summary's column headers and rows, as text: what `hfdlab train` prints and
     the app shows."""
+    from hfdlab.core import stats
+
     exp = results.experiment
     early, late = min(10, exp.episodes), min(50, exp.episodes)
     headers = ("algorithm", "ep. 1", f"1-{early}", f"last {late}", "ep. 1 time", "truncated",
@@ -75,6 +74,8 @@ def summary_table(results: Results) -> Table:
 
 
 def print_results(console: Console, lab: Lab, results: Results, plots: bool = True) -> None:
+    from hfdlab.core import stats  # scipy: loaded while the sessions ran (see train)
+
     console.print(summary_table(results))
     if results.demonstrations:
         lengths = [len(d) for d in results.demonstrations]
@@ -87,6 +88,8 @@ def print_results(console: Console, lab: Lab, results: Results, plots: bool = Tr
             f"t = {test.t:.2f}, p = {test.p:.3g} ({verdict} at 5%)"
         )
     if plots:
+        from .figures import learning_curves, t_statistics
+
         width = max(60, min(console.width, 120))
         console.print(learning_curves(results, width))
         figure = t_statistics(results, width)

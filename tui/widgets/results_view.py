@@ -130,10 +130,12 @@ class ResultsView(Widget):
 
     # -- what the host calls ----------------------------------------------------------------
 
-    def show(self, results: Results | None) -> None:
-        """Draw every figure of `results` (None: back to "no results yet")."""
+    def show(self, results: Results | None, live: bool = False) -> None:
+        """Draw every figure of `results` (None: back to "no results yet"); `live`: the
+        records so far of a run under way."""
         self.results = results
-        self.shown, self.note = finished_part(results) if results is not None else (None, "")
+        self.shown, self.note = (finished_part(results, live) if results is not None
+                                 else (None, ""))  # fmt: skip
         if self.shown is None:
             self._show_placeholder(self.note)
             return

@@ -1,0 +1,272 @@
+"""Where a sweep's cells run: a local pool of processes, or a Dask cluster.
+
+Both run the same function (:func:`hfdlab.core.sweep.run_cell`) on the same cells,
+each cell in one thread of one process, so the results are the same bit for bit
+whichever ran them. Both hand back each cell as it finishes, in whatever order the
+cells finish, and both survive a worker that dies: its cell alone is run again.
+
+The local pool keeps one single-process executor per core (the standard library's
+:class:`~concurrent.futures.ProcessPoolExecutor`): a process that dies breaks only
+its own executor, which is replaced, so it costs only the cell it was running. On
+Dask, the scheduler reschedules the cells of a lost worker itself.
+
+The pool's processes are spawned (a fresh interpreter each: no lock of the parent's
+threads is inherited) and each watches its parent: a sweep that is killed takes its
+workers with it instead of leaving them waiting for work forever.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import socket
+from collections import deque
+from collections.abc import Iterable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from queue import Empty
+
+from hfdlab.sim.maps import Map
+
+from .sweep import Cell, CellResult, OnSession, SweepError, run_cell, warm_up
+
+# A cell whose worker dies this many times is not tried again: it kills them.
+MAX_ATTEMPTS = 3
+WATCH_SECONDS = 0.5  # how often a worker checks that its sweep is still there
+STREAM_SECONDS = 0.2  # how often the pool takes the finished sessions in
+
+
+class CellFailed(SweepError):
+    """A cell that could not be computed."""
+
+
+_STREAM = None  # in a worker of the local pool: where finished sessions go
+
+
+def _worker_start(stream) -> None:
+    """A worker leaves ctrl-c to the sweep, which stops the workers itself, ends when
+    the sweep's process is gone (however it ended), and sends each session it
+    finishes to `stream`."""
+    import signal
+    import threading
+    import time
+
+    global _STREAM
+    _STREAM = stream
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(WATCH_SECONDS)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="watch-parent", daemon=True).start()
+
+
+def _run_streamed(cell: Cell, the_map: Map, sessions: tuple[int, ...] | None) -> CellResult:
+    def send(cell_id: str, session: int, records) -> None:
+        _STREAM.put((cell_id, session, records))
+
+    return run_cell(cell, the_map, sessions, send if _STREAM is not None else None)
+
+
+class LocalPool:
+    """`workers` processes on this machine (default: one per core)."""
+
+    name = "local"
+
+    def __init__(self, workers: int | None = None):
+        self.workers = max(1, workers or os.cpu_count() or 1)
+        self._context = multiprocessing.get_context("spawn")
+        self._stream = self._context.Queue()  # finished sessions, from the workers
+        self._slots: list[ProcessPoolExecutor | None] = [None] * self.workers
+
+    def describe(self) -> str:
+        return f"a local pool of {self.workers} process{'es' if self.workers > 1 else ''}"
+
+    def _executor(self, slot: int) -> ProcessPoolExecutor:
+        if self._slots[slot] is None:
+            self._slots[slot] = ProcessPoolExecutor(1, mp_context=self._context,
+                                                    initializer=_worker_start,
+                                                    initargs=(self._stream,))  # fmt: skip
+        return self._slots[slot]
+
+    def _discard(self, slot: int) -> None:
+        executor, self._slots[slot] = self._slots[slot], None
+        if executor is not None:
+            _stop(executor)
+
+    def run(self, cells: Iterable[Cell], the_map: Map,
+            sessions: dict[str, tuple[int, ...]] | None = None,
+            on_session: OnSession | None = None) -> Iterator[CellResult]:  # fmt: skip
+        """Each cell's result as it finishes (of a cell named in `sessions`, only those
+        sessions are run); `on_session` gets each session as it finishes, before its
+        cell does. A cell whose process dies runs again, without the sessions that
+        had finished."""
+        sessions = dict(sessions or {})
+        queue = deque(cells)
+        attempts: dict[str, int] = {}
+        running: dict[Future, tuple[int, Cell]] = {}
+        free = deque(range(self.workers))
+        streamed: dict[str, set[int]] = {}
+
+        def drain() -> None:
+            while True:
+                try:
+                    cell_id, session, records = self._stream.get_nowait()
+                except Empty:
+                    return
+                streamed.setdefault(cell_id, set()).add(session)
+                if on_session is not None:
+                    on_session(cell_id, session, records)
+
+        while queue or running:
+            while queue and free:
+                slot, cell = free.popleft(), queue.popleft()
+                todo = sessions.get(cell.id)
+                if on_session is not None and cell.id in streamed:  # kept: not again
+                    left = range(cell.experiment.sessions) if todo is None else todo
+                    todo = tuple(s for s in left if s not in streamed[cell.id])
+                future = self._executor(slot).submit(_run_streamed, cell, the_map, todo)
+                running[future] = (slot, cell)
+            finished, _ = wait(running, timeout=STREAM_SECONDS, return_when=FIRST_COMPLETED)
+            drain()
+            for future in finished:
+                slot, cell = running.pop(future)
+                free.append(slot)
+                try:
+                    result = future.result()
+                except BrokenProcessPool:
+                    self._discard(slot)
+                    attempts[cell.id] = attempts.get(cell.id, 0) + 1
+                    if attempts[cell.id] >= MAX_ATTEMPTS:
+                        raise CellFailed(f"{cell.label()}: its worker process died "
+                                         f"{MAX_ATTEMPTS} times") from None  # fmt: skip
+                    queue.appendleft(cell)
+                    continue
+                drain()  # its sessions, before the cell
+                yield result
+
+    def warm_up(self, the_map: Map) -> None:
+        """Start every worker and load its compiled code before the first cell."""
+        futures = [self._executor(slot).submit(warm_up, the_map) for slot in range(self.workers)]
+        for future in futures:
+            future.result()
+
+    def pids(self) -> list[int]:
+        """The process ids of the workers now alive."""
+        out = []
+        for executor in self._slots:
+            for process in list(getattr(executor, "_processes", {}).values()):
+                if process.is_alive():
+                    out.append(process.pid)
+        return out
+
+    def close(self) -> None:
+        for slot in range(self.workers):
+            self._discard(slot)
+
+    def __enter__(self) -> LocalPool:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+def _stop(executor: ProcessPoolExecutor) -> None:
+    """Stop an executor now: a cell under way is abandoned, not waited for."""
+    processes = list(getattr(executor, "_processes", {}).values())
+    executor.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(timeout=5)
+
+
+def _scheduler_address(address: str) -> tuple[str, int]:
+    """(host, port) of ``tcp://HOST:PORT``; SweepError if it is not one."""
+    rest = address.removeprefix("tcp://")
+    host, sep, port = rest.rpartition(":")
+    host = host.strip("[]")
+    if "://" in rest or not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise SweepError(f"--scheduler {address}: not tcp://HOST:PORT")
+    return host, int(port)
+
+
+class DaskCluster:
+    """The workers of a running Dask scheduler at `address` (``tcp://HOST:PORT``)."""
+
+    name = "dask"
+
+    def __init__(self, address: str, timeout: float = 10.0):
+        self.address = address
+        host, port = _scheduler_address(address)
+        # Refused or unroutable is known at once; the client would wait out its timeout.
+        try:
+            socket.create_connection((host, port), timeout=timeout).close()
+        except OSError as exc:
+            raise SweepError(f"--scheduler {address}: cannot reach the Dask scheduler "
+                             f"({exc.strerror or exc})") from None  # fmt: skip
+        from distributed import Client
+
+        try:
+            self.client = Client(address, timeout=timeout, set_as_default=False)
+        except (OSError, TimeoutError) as exc:
+            reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            raise SweepError(f"--scheduler {address}: no Dask scheduler answers there "
+                             f"({reason})") from None  # fmt: skip
+
+    def describe(self) -> str:
+        workers = len(self.client.scheduler_info().get("workers", {}))
+        return f"the Dask cluster at {self.address} ({workers} worker{'s' * (workers != 1)})"
+
+    def warm_up(self, the_map: Map) -> None:
+        """Load every worker's compiled code before the first cell."""
+        self.client.run(warm_up, the_map)
+
+    def pids(self) -> list[int]:
+        """The process ids of the cluster's workers (on their own machines)."""
+        return list(self.client.run(os.getpid).values())
+
+    def run(self, cells: Iterable[Cell], the_map: Map,
+            sessions: dict[str, tuple[int, ...]] | None = None,
+            on_session: OnSession | None = None) -> Iterator[CellResult]:  # fmt: skip
+        """Each cell's result as it finishes (of a cell named in `sessions`, only those).
+        A cell's sessions come back with it (`on_session` is not called). The
+        scheduler reruns the cell of a lost worker; one that loses several workers
+        fails the sweep (KilledWorker)."""
+        sessions = sessions or {}
+        from distributed import as_completed
+
+        cells = list(cells)
+        map_future = self.client.scatter(the_map, broadcast=True)
+        futures = [
+            self.client.submit(run_cell, cell, map_future, sessions.get(cell.id),
+                               key=f"hfdlab-cell-{cell.id}", pure=False, priority=-n)
+            for n, cell in enumerate(cells)
+        ]  # fmt: skip
+        by_key = {f.key: c for f, c in zip(futures, cells, strict=True)}
+        try:
+            # Results gathered in batches as they come, not fetched one round trip each.
+            finished = as_completed(futures, loop=self.client.loop, with_results=True,
+                                    raise_errors=False)  # fmt: skip
+            for future, result in finished:
+                if future.status == "error":  # a cell that failed on its worker
+                    cell = by_key[future.key]
+                    raise CellFailed(f"{cell.label()}: {type(result).__name__}: "
+                                     f"{result}")  # fmt: skip
+                future.release()
+                yield result
+        finally:
+            self.client.cancel(futures)
+
+    def close(self) -> None:
+        self.client.close()
+
+    def __enter__(self) -> DaskCluster:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
