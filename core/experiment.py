@@ -85,15 +85,17 @@ class Results:
         return self.records[..., RECORD_FIELDS.index(name)]
 
 
-def finished_part(results: Results) -> tuple[Results | None, str]:
+def finished_part(results: Results, live: bool = False) -> tuple[Results | None, str]:
     """The part of `results` that statistics may use, and a note when it is not all:
-    all of a finished run; of a stopped one, the sessions that every algorithm
-    finished, else the episodes that every session reached, else nothing. (Episodes
-    that never ran hold zeros, which no mean should count.)"""
+    all of a finished run; of a stopped one (or, `live`, of one under way), the
+    sessions that every algorithm finished, else the episodes that every session
+    reached, else nothing. (Episodes that never ran hold zeros, which no mean should
+    count.)"""
     if results.complete:
         return results, ""
     exp, done = results.experiment, results.done
-    ran = f"stopped after {int(done.sum()):,} of {done.size * exp.episodes:,} episodes"
+    ran = (f"{'so far' if live else 'stopped after'} {int(done.sum()):,} of "
+           f"{done.size * exp.episodes:,} episodes")  # fmt: skip
     whole = np.flatnonzero((done == exp.episodes).all(axis=0))
     if len(whole):
         renumber = {int(s): n for n, s in enumerate(whole)}
@@ -109,6 +111,8 @@ def finished_part(results: Results) -> tuple[Results | None, str]:
                        records=results.records[:, :, :reached], done=np.minimum(done, reached),
                        evaluation=None)  # fmt: skip
         return part, f"{ran}: the first {reached} episodes, which every session ran"
+    if live:
+        return None, f"{ran}: the figures come when a session has run every algorithm"
     return None, f"{ran}: no session finished an episode yet"
 
 
@@ -147,6 +151,9 @@ def _interpreted_engine(lab: Lab, name: str):
 
 
 Progress = Callable[[str, int, int], None]  # (algorithm, session, episodes done)
+# (algorithm index, run g, first episode, records of the chunk): called as each chunk of
+# episodes ends, from the thread that ran it, with a read-only view of its records.
+OnChunk = Callable[[int, int, int, np.ndarray], None]
 
 
 def demonstration_sets(lab: Lab, exp: Experiment,
@@ -178,9 +185,16 @@ def run_experiment(
     cancel: threading.Event | None = None,
     workers: int | None = None,
     sets: Sequence[DemoSet] | None = None,
+    on_chunk: OnChunk | None = None,
+    runs: Sequence[int] | None = None,
 ) -> Results:
     """Run every (algorithm, run) of `exp`; a set `cancel` stops between chunks of
-    episodes and the results say how far each got. `progress` gets the run g."""
+    episodes and the results say how far each got. `progress` gets the run g.
+    `on_chunk` is handed each chunk of records as it is finished (chunks end at the
+    greedy evaluation's checkpoints), so that a caller can show or store them at once.
+    `runs` runs only those runs g (the others stay at 0 episodes done): a run's
+    records do not depend on which others ran, so a sweep can run one demonstration
+    set's sessions (its runs) alone, or the sessions of a cell that were not stored."""
     exp.check()
     sets = demonstration_sets(lab, exp, demonstrations, sets)
     shared = {a: heuristic_for(lab, a, exp.params, []) for a in exp.algorithms if a != "hfdaql"}
@@ -195,6 +209,12 @@ def run_experiment(
 
     # Only the first set's sessions keep their first episode's path.
     path_rows = first_path_poses(n_alg, exp.sessions, exp.params.max_steps)
+
+    def hand_out(a: int, g: int, first: int, n: int) -> None:
+        if on_chunk is not None:
+            view = records[a, g, first:first + n]
+            view.flags.writeable = False
+            on_chunk(a, g, first, view)
 
     def job(a: int, g: int) -> None:
         name = exp.algorithms[a]
@@ -241,6 +261,7 @@ def run_experiment(
             paths[(a, g)] = path if path_len[0] == rows else path[: path_len[0]].copy()
         done[a, g] = 1
         evaluate(1)
+        hand_out(a, g, 0, 1)
         if progress is not None:
             progress(name, g, 1)
         no_path = np.zeros((0, 3))
@@ -258,10 +279,14 @@ def run_experiment(
             first += n
             done[a, g] = first
             evaluate(first)
+            hand_out(a, g, first - n, n)
             if progress is not None:
                 progress(name, g, first)
 
-    jobs = [(a, g) for g in range(exp.runs) for a in range(n_alg)]
+    chosen = range(exp.runs) if runs is None else sorted(set(runs))
+    if chosen and not 0 <= chosen[0] <= chosen[-1] < exp.runs:
+        raise ValueError(f"runs {list(chosen)} outside 0 … {exp.runs - 1}")
+    jobs = [(a, g) for g in chosen for a in range(n_alg)]
     pool = ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1)
     try:
         for future in [pool.submit(job, a, g) for a, g in jobs]:

@@ -11,13 +11,10 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 from rich.text import Text
 
-from hfdlab.core import stats
 from hfdlab.core.demo_sets import DemoSet, describe_sets
 from hfdlab.core.experiment import Experiment, Results, run_experiment
 from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
-
-from .figures import learning_curves, t_statistics
 
 
 def run_with_progress(console: Console, lab: Lab, exp: Experiment, quiet: bool = False,
@@ -55,6 +52,8 @@ def summary_cells(results: Results, resample: str = "sessions"
     the app shows. One column per algorithm, one row per figure: episode 1's median
     [least, most] over the runs; the early and the late episodes' IQM and mean over
     the runs with 95 % bootstrap intervals."""
+    from hfdlab.core import stats  # scipy: loaded when the statistics are printed
+
     exp = results.experiment
     early, late = min(stats.EARLY_EPISODES, exp.episodes), min(stats.LATE_EPISODES, exp.episodes)
     summary = stats.summary(results, resample)
@@ -98,9 +97,11 @@ def summary_table(results: Results, resample: str = "sessions",
     return table
 
 
-def statistics_lines(results: Results, test: str = stats.DEFAULT_TEST,
+def statistics_lines(results: Results, test: str = "paired",
                      resample: str = "sessions") -> list[str]:  # fmt: skip
     """The early-episode tests and the per-episode counts, as plain lines."""
+    from hfdlab.core import stats
+
     exp = results.experiment
     name = stats.TESTS[test]
     lines = []
@@ -122,6 +123,8 @@ def statistics_lines(results: Results, test: str = stats.DEFAULT_TEST,
 
 def greedy_table(results: Results, resample: str = "sessions") -> Table | None:
     """The greedy evaluation at each checkpoint (ε = 0, no learning)."""
+    from hfdlab.core import stats
+
     rows = stats.greedy_summary(results, resample)
     if not rows:
         return None
@@ -145,7 +148,7 @@ def greedy_table(results: Results, resample: str = "sessions") -> Table | None:
 
 
 def print_results(console: Console, lab: Lab, results: Results, plots: bool = True,
-                  test: str = stats.DEFAULT_TEST, resample: str = "sessions") -> None:  # fmt: skip
+                  test: str = "paired", resample: str = "sessions") -> None:  # fmt: skip
     console.print(summary_table(results, resample))
     if "hfdaql" in results.experiment.algorithms:
         console.print(Text(f"HfDAQL's demonstrations: "
@@ -156,6 +159,8 @@ def print_results(console: Console, lab: Lab, results: Results, plots: bool = Tr
     if greedy is not None:
         console.print(greedy)
     if plots:
+        from .figures import learning_curves, t_statistics
+
         width = max(60, min(console.width, 120))
         console.print(learning_curves(results, width))
         figure = t_statistics(results, width, test=test)
