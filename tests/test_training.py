@@ -238,6 +238,27 @@ def test_a_bad_value_is_one_line_and_start_is_off_until_it_is_good(lab):
     run(scenario())
 
 
+def test_settings_at_which_no_teacher_set_covers_64_percent_are_one_line(lab):
+    async def scenario():
+        app = HfdLabApp(lab=lab, start=start_pose(lab), speed=32.0)
+        async with app.run_test(size=(120, 40)) as pilot:
+            screen = await open_training(pilot)
+            await type_value(pilot, "episodes", "3")
+            await type_value(pilot, "radius", "0")  # 5 demonstrations cover about 16 %
+            await pilot.press("f5")
+            await trained(pilot, screen)
+            assert screen.problem.startswith("only 0 of the first 2,000 teacher sets of 5 "
+                                             "demonstrations cover 64% ± 2%"), screen.problem
+            assert not screen.running and app.model.results is None
+            await type_value(pilot, "radius", "4")
+            assert screen.problem == ""
+            await pilot.press("f5")
+            await trained(pilot, screen)
+            assert app.model.results is not None and app.model.results.complete
+
+    run(scenario())
+
+
 def test_the_curves_grow_while_it_trains_from_the_sessions_that_finished(lab):
     async def scenario():
         app = HfdLabApp(lab=lab, start=start_pose(lab), speed=32.0)

@@ -140,6 +140,7 @@ class TrainingScreen(Screen[None]):
         results: Results | None
         stopped: bool
         seconds: float
+        refused: str = ""  # why it could not start (no teacher set at the target coverage)
 
     @dataclass
     class ResultsReady(Message):
@@ -334,7 +335,13 @@ class TrainingScreen(Screen[None]):
             sets = [make_set(self.lab, exp.params, demonstrations, None,
                              "the lab's demonstrations", "hfdaql" in exp.algorithms)]
         else:
-            sets = demonstration_sets(self.lab, exp)
+            from hfdlab.core.demo_sets import NoSetError
+
+            try:
+                sets = demonstration_sets(self.lab, exp)
+            except NoSetError as exc:  # e.g. a radius at which no set covers 64 %
+                self.post_message(self.Trained(run, None, False, 0.0, str(exc)))
+                return
         live = _Live(self, run, exp, sets)
         results = run_experiment(self.lab, exp, cancel=worker.cancelled_event, on_chunk=live,
                                  sets=sets)  # fmt: skip
@@ -388,6 +395,14 @@ class TrainingScreen(Screen[None]):
         self.seconds = message.seconds
         self._pending = None
         self._redraw_timer.pause()
+        if message.refused:
+            self.problem = message.refused
+            self._show_problem()
+            self.training = None
+            self._show_progress()
+            self._show_status()
+            self.refresh_bindings()
+            return
         self._draw(message.results)
         if message.results is not None:
             self.post_message(self.ResultsReady(message.results))
