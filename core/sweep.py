@@ -463,14 +463,15 @@ PRESETS: dict[str, Preset] = {
     for p in (
         Preset("demonstration-study",
                "the paper's demonstration study: 1 to 10 teacher demonstrations, 5 sets "
-               "of each, against the baselines (quantity against coverage)",
+               "of each taken as they come, against the baselines (quantity against "
+               "coverage)",
                ((("demos", tuple(range(1, 11))),),), 5, None),
         Preset("open-choices",
                "the sensitivity of every open choice of the reproduction (README: the "
-               "decision table), one at a time against the default: Q0 -10, HAQL's "
+               "decision table), one at a time against the default: Q₀ -10, HAQL's "
                "reading of 'east or south-east' (points, wide), the spreading rule "
                "turn_back, spreading from cells that are not free, the coverage rule "
-               "(strong, visited); 20 demonstration sets at 64 +- 2 %",
+               "(strong, visited); 20 demonstration sets at 64 ± 2 %",
                OPEN_CHOICES, 20),
     )
 }  # fmt: skip
