@@ -66,6 +66,12 @@ def heuristic_for(lab: Lab, algorithm: str, params: Params,
     return heuristics.spread(lab, pairs, params.eta, params.tau, params.radius)
 
 
+def default_demonstrations(lab: Lab, exp: Experiment) -> list[Demonstration]:
+    """The demonstrations HfDAQL learns from when none are given: the scripted
+    teacher's `exp.demos`, from the teacher's stream of `exp.seed`."""
+    return teacher_demonstrations(lab, exp.demos, derive_seed(exp.seed, STREAM_TEACHER))
+
+
 class _PhysicsStepper:
     """The physics engine behind the plain-Python loop's engine interface."""
 
@@ -105,10 +111,7 @@ def run_experiment(
     of episodes and the results say how far each got."""
     exp.check()
     if demonstrations is None:
-        demonstrations = (
-            teacher_demonstrations(lab, exp.demos, derive_seed(exp.seed, STREAM_TEACHER))
-            if "hfdaql" in exp.algorithms else []
-        )  # fmt: skip
+        demonstrations = default_demonstrations(lab, exp) if "hfdaql" in exp.algorithms else []
     demonstrations = list(demonstrations)
     hs = {a: heuristic_for(lab, a, exp.params, demonstrations) for a in exp.algorithms}
     n_alg = len(exp.algorithms)

@@ -13,9 +13,9 @@ import time
 from hfdlab.saves.container import SessionError
 from hfdlab.sim.maps import MapError
 
-from .commands import UsageError, app, err_console, lab, sessions, study, train, verify
+from .commands import UsageError, app, err_console, explain, lab, sessions, study, train, verify
 
-COMMANDS = (lab, train, sessions, study, verify)
+COMMANDS = (lab, train, explain, sessions, study, verify)
 DESCRIPTION = ("hfdlab: a terminal teaching lab for reinforcement learning accelerated by "
                "heuristics from demonstrations (HfDAQL). With no command: open the lab in "
                "the terminal (the Textual app).")  # fmt: skip

@@ -19,3 +19,31 @@ class UsageError(Exception):
 
 def add_map(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--map", metavar="FILE", help="a TOML map file (default: the FEI lab)")
+
+
+_LEARNING = (("tau", "similarity factor τ of the spreading"),
+             ("eta", "heuristic η of a demonstrated pair"), ("xi", "weight ξ of the heuristic"),
+             ("alpha", "learning rate α"), ("gamma", "discount factor γ"),
+             ("epsilon", "exploration rate ε"))  # fmt: skip
+
+
+def add_learning_flags(parser: argparse.ArgumentParser) -> None:
+    """The learning parameters of :class:`Params` as flags (``hfdlab train``, ``explain``)."""
+    from hfdlab.core.params import Params
+
+    p = Params()
+    for name, help_text in _LEARNING:
+        parser.add_argument(f"--{name}", type=float, default=getattr(p, name),
+                            help=f"{help_text} (default {getattr(p, name)})")
+    parser.add_argument("--radius", type=int, default=p.radius,
+                        help=f"spreading radius in cells (default {p.radius})")
+    parser.add_argument("--max-steps", type=int, default=p.max_steps,
+                        help="actions after which an episode is truncated")
+
+
+def learning_params(args: argparse.Namespace):
+    """The :class:`Params` of the flags that :func:`add_learning_flags` added."""
+    from hfdlab.core.params import Params
+
+    return Params(alpha=args.alpha, gamma=args.gamma, epsilon=args.epsilon, xi=args.xi,
+                  eta=args.eta, tau=args.tau, radius=args.radius, max_steps=args.max_steps)

@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import argparse
 
-from hfdlab.core.params import ALGORITHMS, ENGINES, Experiment, Params
+from hfdlab.core.params import ALGORITHMS, ENGINES, Experiment
 
-from . import UsageError, add_map, console
+from . import UsageError, add_learning_flags, add_map, console, learning_params
 
 
 def add(commands) -> None:
-    exp, p = Experiment(), Params()
+    exp = Experiment()
     train = commands.add_parser(
         "train", help="run the paper's experiment headless",
         description="Train Q-learning, HAQL and HfDAQL side by side (the paper's protocol by "
@@ -24,16 +24,7 @@ def add(commands) -> None:
     train.add_argument("--demos", type=int, default=exp.demos,
                        help="scripted teacher demonstrations for HfDAQL")
     train.add_argument("--seed", type=int, default=exp.seed)
-    for name, help_text in (("tau", "similarity factor τ of the spreading"),
-                            ("eta", "heuristic η of a demonstrated pair"),
-                            ("xi", "weight ξ of the heuristic"), ("alpha", "learning rate α"),
-                            ("gamma", "discount factor γ"), ("epsilon", "exploration rate ε")):
-        train.add_argument(f"--{name}", type=float, default=getattr(p, name),
-                           help=f"{help_text} (default {getattr(p, name)})")
-    train.add_argument("--radius", type=int, default=p.radius,
-                       help=f"spreading radius in cells (default {p.radius})")
-    train.add_argument("--max-steps", type=int, default=p.max_steps,
-                       help="actions after which an episode is truncated")
+    add_learning_flags(train)
     train.add_argument("--csv", metavar="FILE", help="write the tidy per-episode results here")
     train.add_argument("--save", metavar="FILE", help="save the session (.hfd) here")
     train.add_argument("--engine", choices=ENGINES, default=exp.engine)
@@ -49,9 +40,7 @@ def run(args: argparse.Namespace) -> int:
 
     from ..train_view import print_results, run_with_progress
 
-    params = Params(alpha=args.alpha, gamma=args.gamma, epsilon=args.epsilon, xi=args.xi,
-                    eta=args.eta, tau=args.tau, radius=args.radius,
-                    max_steps=args.max_steps)  # fmt: skip
+    params = learning_params(args)
     exp = Experiment(
         algorithms=tuple(a.strip() for a in args.algorithms.split(",") if a.strip()),
         episodes=args.episodes, sessions=args.sessions, demos=args.demos, seed=args.seed,
