@@ -6,7 +6,8 @@ H is a float64 array of shape (states, 3), indexed like Q.
 from __future__ import annotations
 
 from collections import defaultdict
-from collections.abc import Iterable
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -54,16 +55,78 @@ def spread(
     for s, a in pairs:
         i, j, k = lab.decode(s)
         by_cell[(i, j)].add((k, int(a)))
+    powers = spreading_values(eta, tau, radius)
     for (i, j), taught in by_cell.items():
         dist = lab.free_distances([(i, j)], radius)
         dist[j, i] = 0  # the demonstrated cell itself, free or not
         near = dist >= 0
-        d = dist[near].astype(np.float64)  # (cells,)
+        d = dist[near]  # (cells,)
         for k, a in taught:
-            n = turns_between(k).astype(np.float64)  # (16,)
-            value = eta * tau ** (d[:, None] + n[None, :])  # (cells, 16)
+            value = powers[d[:, None] + turns_between(k)[None, :]]  # (cells, 16): η·τ^(n+d)
             h[near, :, a] = np.maximum(h[near, :, a], value)
     return h.reshape(lab.n_states, N_ACTIONS)
+
+
+def spreading_values(eta: float, tau: float, radius: int) -> np.ndarray:
+    """η·τ^m for m = 0 … radius + 8 (the most turns): the only values spreading gives.
+    One table, computed once, so that every reader of H (the spreading and the
+    provenance of a value) holds the same floats bit for bit."""
+    return np.array([eta * tau**m for m in range(radius + HEADINGS // 2 + 1)])
+
+
+@dataclass(frozen=True)
+class Source:
+    """Where a value of H came from: η·τ^(n+d) from one demonstrated pair."""
+
+    value: float
+    demonstration: int  # 1-based, in the order given
+    step: int  # 1-based: the demonstration's action that was taught
+    n: int  # turns from the taught heading (connectivity)
+    d: int  # cells from the taught cell through free floor (neighbourhood)
+    eta: float
+    tau: float
+
+    def formula(self) -> str:
+        """10·0.5^(1+2) = 1.25 from demonstration 3, step 17: n = 1 turn, d = 2 cells"""
+        turns = "turn" if self.n == 1 else "turns"
+        cells = "cell" if self.d == 1 else "cells"
+        return (f"{self.eta:g}·{self.tau:g}^({self.n}+{self.d}) = {self.value:.4g} from "
+                f"demonstration {self.demonstration}, step {self.step}: n = {self.n} {turns}, "
+                f"d = {self.d} {cells}")  # fmt: skip
+
+
+def provenance(
+    lab: Lab,
+    demonstrations: Sequence[Iterable[tuple[int, int]]],
+    i: int,
+    j: int,
+    eta: float = 10.0,
+    tau: float = 0.5,
+    radius: int = 4,
+) -> list[list[Source | None]]:
+    """For cell (i, j), sources[k][a]: the demonstrated pair that gave H(s, a) its value
+    in :func:`spread` of all the demonstrations' pairs (the same value, bit for bit), or
+    None where H = 0. Of several pairs that give the same value, the first demonstrated
+    keeps it: a later one only replaces a smaller value (Algorithm 2's test)."""
+    powers = spreading_values(eta, tau, radius)
+    # Free distances are symmetric, so the distance from every taught cell to (i, j)
+    # is the distance from (i, j) to it. A taught cell that is not free reaches no
+    # other cell, and itself at d = 0.
+    dist = lab.free_distances([(i, j)], radius)
+    dist[j, i] = 0
+    best: list[list[Source | None]] = [[None] * N_ACTIONS for _ in range(HEADINGS)]
+    for m, pairs in enumerate(demonstrations, start=1):
+        for t, (s, a) in enumerate(pairs, start=1):
+            ti, tj, tk = lab.decode(s)
+            d = int(dist[tj, ti]) if (ti, tj) == (i, j) or lab.free[tj, ti] else -1
+            if d < 0:
+                continue
+            for k, n in enumerate(turns_between(tk).tolist()):
+                value = float(powers[d + n])
+                held = best[k][int(a)]
+                if value > 0 and (held is None or value > held.value):
+                    best[k][int(a)] = Source(value, m, t, n, d, eta, tau)
+    return best
 
 
 def covered_cells(lab: Lab, h: np.ndarray) -> np.ndarray:

@@ -151,7 +151,10 @@ class Inspector:
 
     # -- one action --------------------------------------------------------------
 
-    def _begin(self) -> None:
+    def begin(self) -> tuple[float, float, int]:
+        """The pose in the episode under way; between episodes, begin one (a random start)."""
+        if self.pose is not None:
+            return self.pose
         starts = self.lab.world.start_cells
         # engine.random_start's two draws: the cell, then the heading.
         c = int(starts[self._starts.below(len(starts))])
@@ -159,6 +162,7 @@ class Inspector:
         self.pose = ((c % self.lab.nx + 0.5) * self.lab.cell,
                      (c // self.lab.nx + 0.5) * self.lab.cell, k)  # fmt: skip
         self.steps, self._total, self._backoffs, self._seconds = 0, 0.0, 0, 0.0
+        return self.pose
 
     def _choose(self, s: int) -> tuple:
         """eq. (4), drawing exactly as ``learning._choose`` does."""
@@ -187,9 +191,7 @@ class Inspector:
 
     def step(self) -> StepRecord:
         """Take one action (beginning an episode first if none is under way)."""
-        if self.pose is None:
-            self._begin()
-        x, y, k = self.pose
+        x, y, k = self.begin()
         state = self._state(x, y, k)
         s = state.index
         q, h, values, greedy, q_best, draw, explored, u, a = self._choose(s)
