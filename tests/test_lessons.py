@@ -1,0 +1,124 @@
+"""Lessons are files: the built-in lesson, and one clear line for a broken one."""
+
+import pytest
+
+from hfdlab.tui.lessons import (
+    PLACEHOLDERS,
+    SCREENS,
+    LessonError,
+    fill,
+    load_lesson,
+    parse_lesson,
+    placeholders,
+)
+
+GOOD = """
+[lesson]
+title = "A short lesson"
+format = 1
+
+[[chapter]]
+title = "One"
+text = "τ is {tau} and was {was_tau}; braces: {{x}}."
+equations = ["H = {eta}·{tau}^(n+d)"]
+[chapter.try]
+when = "param"
+name = "tau"
+at_most = 0.3
+say = "Press 1 until τ ≤ 0.3."
+noticed = "τ went from {was_tau} to {tau}."
+
+[[chapter]]
+title = "Two"
+screen = "training"
+show = "inspector"
+algorithm = "q"
+text = "Step."
+"""
+
+
+def test_the_built_in_lesson_follows_the_paper_in_eight_chapters():
+    lesson = load_lesson()
+    titles = [c.title for c in lesson.chapters]
+    assert len(titles) == 8
+    for words, title in zip(["state", "back-off", "eq. (1)", "eq. (4)", "eq. (3)",
+                             "where H decides", "Figures 3, 4 and 5", "differs"], titles,
+                            strict=True):  # fmt: skip
+        assert words in title
+    # Chapters 3-6 show the inspector: the learning loop on Q-learning, HAQL and HfDAQL,
+    # and the H inspector on the demonstrations' heuristic.
+    shown = [(c.screen, c.show, c.algorithm) for c in lesson.chapters[2:6]]
+    assert shown == [("training", "inspector", "q"), ("training", "inspector", "haql"),
+                     ("lab", "h-inspector", "hfdaql"), ("training", "inspector", "hfdaql")]
+    for chapter in lesson.chapters:
+        assert chapter.show in SCREENS[chapter.screen]
+        assert chapter.tried is not None and chapter.tried.say and chapter.tried.noticed
+        assert chapter.equations, chapter.title
+        assert 100 < len(chapter.text) < 900, chapter.title  # a few lines, not a page
+
+
+def test_placeholders_are_filled_and_braces_kept():
+    lesson = parse_lesson(GOOD.encode(), "good.toml")
+    one = lesson.chapters[0]
+    assert fill(one.text, {"tau": "0.4", "was_tau": "0.5"}) == (
+        "τ is 0.4 and was 0.5; braces: {x}.")
+    assert fill(one.equations[0], {}) == "H = —·—^(n+d)"  # no value yet: a dash
+    assert one.tried.param_reached(0.3) and not one.tried.param_reached(0.35)
+    assert lesson.chapters[1].screen == "training" and lesson.chapters[1].tried is None
+
+
+def test_every_placeholder_of_the_built_in_lesson_is_known():
+    for chapter in load_lesson().chapters:
+        texts = [chapter.text, *chapter.equations, chapter.tried.say, chapter.tried.noticed]
+        for name in (n for t in texts for n in placeholders(t)):
+            assert name in PLACEHOLDERS or name.removeprefix("was_") in PLACEHOLDERS
+
+
+def _broken(tmp_path, text: str, name: str = "broken.toml"):
+    path = tmp_path / name
+    path.write_bytes(text.encode() if isinstance(text, str) else text)
+    with pytest.raises(LessonError) as caught:
+        load_lesson(path)
+    message = str(caught.value)
+    assert "\n" not in message and message.startswith(str(path))
+    return message
+
+
+@pytest.mark.parametrize("change, words", [
+    (("{tau} and", "{tua} and"), "chapter 1 (\"One\"): text: unknown placeholder {tua}"),
+    (("{eta}", "{eta"), "equation 1: a lone '{'"),
+    (('format = 1', 'format = 2'), "[lesson]: format = 2: this hfdlab reads lesson format 1"),
+    (('show = "inspector"', 'show = "heat"'), "show = 'heat' is not a view of the training"),
+    (('screen = "training"', 'screen = "kitchen"'), "screen = 'kitchen': choose from lab"),
+    (('algorithm = "q"', 'algorithm = "sarsa"'), "algorithm = 'sarsa'"),
+    (('when = "param"', 'when = "dance"'), "try: when = 'dance': choose from key"),
+    (('name = "tau"', 'name = "speed"'), "try: name = 'speed': choose from alpha"),
+    (('at_most = 0.3', 'at_most = "low"'), "try: at_most must be a number"),
+    (('at_most = 0.3', 'times = 3'), "try: 'times' does not go with when = 'param'"),
+    (('title = "Two"', 'title = 2'), "chapter 2: title must be text"),
+    (('text = "Step."', 'txet = "Step."'), "chapter 2: unknown key 'txet'"),
+    (('text = "Step."', ''), "chapter 2 (\"Two\"): text is missing"),
+    (('say = "Press 1', 'sya = "Press 1'), "try: 'sya' does not go with"),
+    (('[lesson]', '[lessons]'), "unknown key 'lessons'"),
+    (("title = \"One\"", "title = \"One"), "not valid TOML"),
+])  # fmt: skip
+def test_a_broken_lesson_is_one_line_naming_the_file_and_the_problem(tmp_path, change, words):
+    old, new = change
+    assert old in GOOD
+    message = _broken(tmp_path, GOOD.replace(old, new, 1))
+    assert words in message, message
+
+
+def test_files_that_are_no_lesson_are_refused(tmp_path):
+    assert "not UTF-8" in _broken(tmp_path, b"\xff\xfe[lesson]")
+    assert "no chapters" in _broken(tmp_path, '[lesson]\ntitle = "x"\nformat = 1\n')
+    assert "too big" in _broken(tmp_path, "# " + "x" * (1 << 20))
+    assert "no such lesson file" in str(pytest.raises(LessonError, load_lesson,
+                                                      tmp_path / "none.toml").value)
+    assert "is a folder" in str(pytest.raises(LessonError, load_lesson, tmp_path).value)
+
+
+def test_control_characters_in_a_lesson_are_stripped_and_markup_kept_as_text():
+    text = GOOD.replace('text = "Step."', 'text = "[bold red]Step[/] \\u001b[2J."')
+    chapter = parse_lesson(text.encode(), "x.toml").chapters[1]
+    assert chapter.text == "[bold red]Step[/] [2J."  # the app shows it as plain text

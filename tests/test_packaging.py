@@ -1,0 +1,33 @@
+"""An installed hfdlab (not only the editable one) holds every package and data file."""
+
+import tomllib
+from fnmatch import fnmatch
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def _setuptools() -> dict:
+    return tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+
+
+def _rooms() -> dict[str, Path]:
+    return {name: ROOT / folder for name, folder in _setuptools()["package-dir"].items()}
+
+
+def test_every_package_folder_is_listed():
+    listed = set(_setuptools()["packages"])
+    for name, folder in _rooms().items():
+        for init in folder.rglob("__init__.py"):
+            parts = init.parent.relative_to(folder).parts
+            assert ".".join((name, *parts)) in listed, f"{init.parent} is not packaged"
+
+
+def test_every_data_file_is_package_data():
+    data = _setuptools().get("package-data", {})
+    for name, folder in _rooms().items():
+        for path in folder.rglob("*"):
+            if path.is_dir() or path.suffix in (".py", ".pyc") or "__pycache__" in path.parts:
+                continue
+            rel = path.relative_to(folder).as_posix()
+            assert any(fnmatch(rel, g) for g in data.get(name, [])), f"{path} is not shipped"
