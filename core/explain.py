@@ -56,9 +56,8 @@ def choice_text(r: StepRecord, exact: bool = False) -> str:
     """eq. (2)/(4): the draw q against ε, and the kind of choice it made."""
     eq = "eq. (4)" if r.uses_h else "eq. (2)"
     if r.explored:
-        return (f"{eq}: q = {num(r.draw, exact)} < ε = {num(r.epsilon)}: explore, "
-                f"a random action")  # fmt: skip
-    rule = "argmax Q(s,a) + ξ·H(s,a)" if eq == "eq. (4)" else "argmax Q(s,a)"
+        return f"{eq}: q = {num(r.draw, exact)} < ε = {num(r.epsilon)}: a random action"
+    rule = "argmax Q + ξH" if eq == "eq. (4)" else "argmax Q"
     return f"{eq}: q = {num(r.draw, exact)} ≥ ε = {num(r.epsilon)}: greedy, {rule}"
 
 
@@ -72,9 +71,9 @@ def why(r: StepRecord, exact: bool = False) -> str:
     chosen = NAMES[r.action]
     if r.explored:
         u = num(r.action_draw, exact)
-        would = (f"would take {NAMES[r.greedy[0]]}" if len(r.greedy) == 1
-                 else f"would draw among {_names(r.greedy)}")  # fmt: skip
-        return f"random: u = {u}, ⌊3u⌋ = {r.action}: {chosen} (greedy {would})"
+        would = (NAMES[r.greedy[0]] if len(r.greedy) == 1
+                 else f"a tie of {len(r.greedy)}")  # fmt: skip
+        return f"random: u = {u}, ⌊3u⌋ = {r.action}: {chosen} (greedy: {would})"
     parts = []
     if r.h_decided:
         q_top = r.q[r.q_best[0]]

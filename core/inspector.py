@@ -11,7 +11,7 @@ itself, on the same streams.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -134,6 +134,8 @@ class Inspector:
         self._backoffs = 0
         self._seconds = 0.0
         self.finished: list[EpisodeRecord] = []
+        self.trail: list[tuple[float, float]] = []  # x, y of the episode under way (or last)
+        self.last: StepRecord | None = None  # the latest step taken in Python
 
     @classmethod
     def for_session(cls, lab: Lab, exp: Experiment, algorithm: str, session: int,
@@ -162,6 +164,7 @@ class Inspector:
         self.pose = ((c % self.lab.nx + 0.5) * self.lab.cell,
                      (c // self.lab.nx + 0.5) * self.lab.cell, k)  # fmt: skip
         self.steps, self._total, self._backoffs, self._seconds = 0, 0.0, 0, 0.0
+        self.trail = [self.pose[:2]]
         return self.pose
 
     def _choose(self, s: int) -> tuple:
@@ -217,9 +220,16 @@ class Inspector:
             (x2, y2, k2), p.alpha, p.gamma, q_next, future, old, new,
         )  # fmt: skip
         self.pose = (x2, y2, k2)
+        self.trail.append((x2, y2))
+        self.last = record
         if terminal or self.steps >= p.max_steps:
             self._end(truncated=not terminal)
         return record
+
+    @property
+    def total(self) -> float:
+        """The return of the episode under way so far."""
+        return self._total
 
     def _end(self, truncated: bool) -> None:
         self.episode += 1
@@ -229,11 +239,15 @@ class Inspector:
 
     # -- many actions ------------------------------------------------------------
 
-    def finish_episode(self) -> EpisodeRecord:
-        """The rest of the episode under way (or a whole new one), unrecorded."""
+    def finish_episode(self, stop: Callable[[], bool] | None = None) -> EpisodeRecord | None:
+        """The rest of the episode under way (or a whole new one), unrecorded. `stop` is
+        asked every thousand actions; when it says so the episode stays under way, as
+        far as it got, and None is returned."""
         n = self.episode
         while self.episode == n:
             self.step()
+            if stop is not None and self.steps % 1000 == 0 and self.episode == n and stop():
+                return None
         return self.finished[-1]
 
     def run_episodes(self, n: int) -> list[EpisodeRecord]:
@@ -252,6 +266,7 @@ class Inspector:
                      p.max_steps, n, starts, explore, records, np.zeros((0, 3)),
                      np.zeros(1, dtype=np.int64))  # fmt: skip
         self._starts.state, self._explore.state = int(starts[0]), int(explore[0])
+        self.trail = []
         for steps, total, backoffs, seconds, truncated in records:
             self.episode += 1
             done.append(EpisodeRecord(self.episode, int(steps), float(total), int(backoffs),

@@ -85,6 +85,7 @@ class TrainingScreen(Screen[None]):
         Binding("full_stop,greater_than_sign", "heading(1)", "next heading", show=False),
         Binding("v", "mode", "policy / V", show=False),
         Binding("g", "greedy", "greedy"),
+        Binding("i", "inspect", "inspect"),
         Binding("e", "settings", "settings", show=False),
         Binding("question_mark,f1", "help", "help", key_display="?"),
         Binding("escape", "back", "lab", key_display="Esc"),
@@ -105,6 +106,7 @@ class TrainingScreen(Screen[None]):
         "heading(1)": "the policy: the next heading",
         "mode": "the policy: arrows and V, arrows only, V only",
         "greedy": "the trained robot runs an episode from a random start (greedy)",
+        "inspect": "the one-step inspector: the learning loop one action at a time",
         "settings": "show / hide the settings",
         "help": "this screen",
         "back": "back to the lab (training goes on)",
@@ -168,6 +170,7 @@ class TrainingScreen(Screen[None]):
         self.offered: Results | None = None  # results the app holds, shown when mounted
         self._pending: Results | None = None
         self._drawn_at = 0.0
+        self.inspector = None  # the one-step inspector, kept once opened
 
     def compose(self) -> ComposeResult:
         yield Header(icon="◆")
@@ -462,6 +465,19 @@ class TrainingScreen(Screen[None]):
     def action_greedy(self) -> None:
         self.view.action_figure("policy")
         self.policy_view.run_greedy()
+
+    def action_inspect(self, algorithm: str | None = None) -> None:
+        """The one-step inspector with these settings and the lab's demonstrations."""
+        from .inspector_screen import InspectorScreen
+
+        exp = self.experiment or self.base
+        if self.inspector is None:
+            first = "hfdaql" if "hfdaql" in exp.algorithms else exp.algorithms[0]
+            self.inspector = InspectorScreen(self.lab, exp, self.demonstrations,
+                                             algorithm or first)  # fmt: skip
+        else:
+            self.inspector.configure(exp, self.demonstrations, algorithm)
+        self.app.push_screen(self.inspector)
 
     # -- other keys ---------------------------------------------------------------------------
 

@@ -1,0 +1,362 @@
+"""The one-step inspector in the app: one episode of one algorithm in one session, one
+action per key press, the robot moving on the map and every number of the choice and
+of the update in the panel under it (:mod:`hfdlab.core.inspector`: the real learning,
+bit for bit what training does with the same seeds).
+
+Opened from the training screen (i) with its settings and the lab's demonstrations,
+and by the lesson. Many actions at once (the rest of an episode, ten episodes) run in
+a thread worker; the screen stays live and Esc stops them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from rich.text import Text
+from textual import work
+from textual.app import ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal, Vertical
+from textual.message import Message
+from textual.screen import Screen
+from textual.widgets import Footer, RichLog, Static
+
+from hfdlab.core import explain
+from hfdlab.core.experiment import default_demonstrations
+from hfdlab.core.inspector import EpisodeRecord, Inspector, StepRecord
+from hfdlab.core.params import ALGORITHMS, Experiment
+
+from .help import HelpScreen
+from .inspector_panel import InspectorInfo, InspectorPanel
+from .map_view import LabMap, Robot
+
+if TYPE_CHECKING:
+    from hfdlab.core.demonstrations import Demonstration
+    from hfdlab.sim.lab import Lab
+
+SKIP = 10  # episodes that N learns unseen
+MAX_SESSIONS = 10_000
+
+ABOUT = (
+    "The one-step inspector runs the learning loop of the training one action at a time: "
+    "the same seeds, the same random draws, the same Q. For the step that just happened "
+    "the panel shows the state and its index, the draw q against ε, Q, ξ·H and Q + ξH of "
+    "the three actions and why the action was chosen, the reward and s′, and the update "
+    "of eq. (1) with its numbers, which you can redo by hand (`hfdlab explain` prints the "
+    "same steps as text)."
+)
+
+
+class InspectorScreen(Screen[None]):
+    """The map, the inspector's panel, and the last steps in a log."""
+
+    BINDINGS = [
+        Binding("space,j", "step", "step", key_display="space"),
+        Binding("f", "finish", "rest of episode"),
+        Binding("n", "next_episode", "next episode"),
+        Binding("N", f"skip({SKIP})", f"+{SKIP} episodes", show=False),
+        Binding("0", "restart", "start over", show=False),
+        Binding("a", "algorithm(1)", "algorithm"),
+        Binding("left_square_bracket", "session(-1)", "previous session", show=False),
+        Binding("right_square_bracket", "session(1)", "next session", show=False),
+        Binding("x", "exact", "exact numbers", show=False),
+        Binding("question_mark,f1", "help", "help", key_display="?"),
+        Binding("escape", "back", "back", key_display="Esc"),
+    ]
+    LONG = {
+        "step": "one action: the choice of eq. (2)/(4), the outcome, the update of eq. (1)",
+        "finish": "the rest of the episode (the last step is shown)",
+        "next_episode": "the next episode: the rest of this one unseen, then its start pose",
+        f"skip({SKIP})": f"learn {SKIP} episodes unseen (compiled, as training does)",
+        "restart": "start over: Q = 0, episode 1",
+        "algorithm(1)": "the next algorithm: Q-learning, HAQL, HfDAQL (starts over)",
+        "session(-1)": "the previous session: its seeds (starts over)",
+        "session(1)": "the next session (starts over)",
+        "exact": "every digit of every number, or 4 decimals",
+        "help": "this screen",
+        "back": "back (a run of many actions is stopped first)",
+    }
+
+    @dataclass
+    class Stepped(Message):
+        """For the app (the lesson): one inspected action."""
+
+        record: StepRecord
+
+    @dataclass
+    class ManyDone(Message, bubble=False):
+        """A worker finished many actions: the last record, the episodes that ended."""
+
+        run: int
+        record: StepRecord | None
+        ended: list[EpisodeRecord]
+
+    def __init__(self, lab: Lab, experiment: Experiment,
+                 demonstrations: list[Demonstration] | None = None, algorithm: str = "hfdaql",
+                 session: int = 1, **kwargs):  # fmt: skip
+        super().__init__(**kwargs)
+        self.lab = lab
+        self.experiment = experiment
+        self.demonstrations = list(demonstrations or [])
+        self.algorithm = algorithm
+        self.session = session
+        self.exact = False
+        self.busy = ""
+        self.run_number = 0
+        self.record: StepRecord | None = None
+        self.ended: EpisodeRecord | None = None
+        self.inspector = self._new_inspector()
+        self._composed = False  # on_mount has run: the widgets can be queried
+
+    def _new_inspector(self) -> Inspector:
+        demos = self.demonstrations
+        if self.algorithm == "hfdaql" and not demos:
+            demos = default_demonstrations(self.lab, self.experiment)
+        self._demos_used = demos
+        return Inspector.for_session(self.lab, self.experiment, self.algorithm, self.session,
+                                     demos)  # fmt: skip
+
+    def compose(self) -> ComposeResult:
+        with Horizontal(id="insp-main"):
+            yield LabMap(self.lab.map, id="insp-map")
+            with Vertical(id="insp-side"):
+                yield Static(id="insp-about")
+                log = RichLog(id="insp-log", max_lines=200, wrap=False)
+                log.can_focus = False
+                yield log
+        yield InspectorPanel(id="insp-panel")
+        yield Footer()
+
+    @property
+    def map(self) -> LabMap:
+        return self.query_one("#insp-map", LabMap)
+
+    def on_mount(self) -> None:
+        self.query_one(InspectorPanel).compact = self.app.has_class("compact")
+        self.map.show_lab(self.lab.free, self.lab.reachable)
+        self.map.border_title = "one-step inspector"
+        self._composed = True
+        self._begin()
+
+    # -- what the host sets ------------------------------------------------------------
+
+    def configure(self, experiment: Experiment, demonstrations: list[Demonstration],
+                  algorithm: str | None = None) -> None:  # fmt: skip
+        """New settings (attributes down): the inspector starts over if they changed."""
+        algorithm = algorithm or self.algorithm
+        same = (experiment == self.experiment and algorithm == self.algorithm
+                and _same(demonstrations, self.demonstrations))  # fmt: skip
+        self.experiment, self.demonstrations = experiment, list(demonstrations)
+        self.algorithm = algorithm
+        if not same:
+            self._start_over()
+
+    # -- keys --------------------------------------------------------------------------
+
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        if action in ("help", "back", "exact"):
+            return True
+        return None if self.busy else True
+
+    def action_step(self) -> None:
+        if self.busy:
+            return
+        record = self.inspector.step()
+        self._stepped(record, [self.inspector.finished[-1]] if not self.inspector.under_way
+                      else [])  # fmt: skip
+        self.post_message(self.Stepped(record))
+
+    def action_finish(self) -> None:
+        if not self.busy:
+            self._run_many("the rest of the episode", episodes=0)
+
+    def action_next_episode(self) -> None:
+        if self.busy:
+            return
+        if self.inspector.under_way:
+            self._run_many("the rest of this episode, unseen", episodes=0, then_begin=True)
+        else:
+            self._begin()
+
+    def action_skip(self, episodes: int) -> None:
+        if not self.busy:
+            self._run_many(f"{episodes} episodes", episodes=episodes, then_begin=True)
+
+    def action_restart(self) -> None:
+        self._start_over()
+
+    def action_algorithm(self, step: int) -> None:
+        names = list(ALGORITHMS)
+        self.algorithm = names[(names.index(self.algorithm) + step) % len(names)]
+        self._start_over()
+
+    def action_session(self, step: int) -> None:
+        self.session = min(max(self.session + step, 1), MAX_SESSIONS)
+        self._start_over()
+
+    def action_exact(self) -> None:
+        self.exact = not self.exact
+        self._show()
+
+    def action_help(self) -> None:
+        rows = []
+        names = {"question_mark": "?", "f1": "F1", "escape": "Esc",
+                 "left_square_bracket": "[", "right_square_bracket": "]"}  # fmt: skip
+        for binding in self.BINDINGS:
+            keys = " ".join(names.get(k, k) for k in binding.key.split(","))
+            rows.append((keys, self.LONG.get(binding.action, binding.description)))
+        self.app.push_screen(HelpScreen(rows, ABOUT, "Esc, ? or F1 closes this screen."))
+
+    def action_back(self) -> None:
+        if self.busy:
+            self.workers.cancel_group(self, "inspector")
+            return
+        self.app.pop_screen()
+
+    # -- running -----------------------------------------------------------------------
+
+    def _start_over(self) -> None:
+        if self.busy:
+            self.workers.cancel_group(self, "inspector")
+            self.busy = ""
+        self.run_number += 1
+        self.inspector = self._new_inspector()
+        if self._composed:
+            self.query_one("#insp-log", RichLog).clear()
+            self._begin()
+
+    def _begin(self) -> None:
+        """The start pose of the next episode, before its first step."""
+        self.inspector.begin()
+        self.record, self.ended = None, None
+        ins = self.inspector
+        self._log(f"episode {ins.episode + 1} begins at {_pose_text(ins.pose)}", "bold")
+        self._show()
+
+    def _run_many(self, what: str, episodes: int, then_begin: bool = False) -> None:
+        self.busy = f"running {what} …  (Esc stops)"
+        self.run_number += 1
+        self._show()
+        self.refresh_bindings()
+        self._many(self.run_number, episodes, then_begin)
+
+    @work(thread=True, exclusive=True, group="inspector")
+    def _many(self, run: int, episodes: int, then_begin: bool) -> None:
+        from textual.worker import get_current_worker
+
+        worker = get_current_worker()
+        ins = self.inspector
+        before = len(ins.finished)
+        record = None
+        if episodes == 0:
+            if not ins.under_way:
+                ins.begin()
+            # The last step is worth showing: all but it unseen, then it recorded.
+            ended = ins.finish_episode(stop=lambda: worker.is_cancelled)
+            record = None if ended is None else ins.last
+        else:
+            ins.run_episodes(episodes)
+        if then_begin and not ins.under_way and not worker.is_cancelled:
+            ins.begin()
+            record = None
+        self.post_message(self.ManyDone(run, record, ins.finished[before:]))
+
+    def on_inspector_screen_many_done(self, message: ManyDone) -> None:
+        if message.run != self.run_number:
+            return
+        self.busy = ""
+        for e in message.ended:
+            self._log(explain.episode_line(e), "green")
+        if message.record is not None:
+            self._stepped(message.record, message.ended[-1:])
+        else:
+            self.record, self.ended = None, None
+            if self.inspector.under_way and self.inspector.steps == 0:
+                self._log(f"episode {self.inspector.episode + 1} begins at "
+                          f"{_pose_text(self.inspector.pose)}", "bold")  # fmt: skip
+            self._show()
+        self.refresh_bindings()
+
+    def _stepped(self, record: StepRecord, ended: list[EpisodeRecord]) -> None:
+        self.record = record
+        self.ended = ended[-1] if ended else None
+        why = "random" if record.explored else ("H" if record.h_decided else "greedy")
+        self._log(f"{record.step:>4} {explain.NAMES[record.action]:<8} {why:<6} "
+                  f"{explain.num(record.reward):>4} {explain.num(record.new)}")  # fmt: skip
+        if self.ended is not None:
+            self._log(explain.episode_line(self.ended), "bold green")
+        self._show()
+
+    # -- showing -----------------------------------------------------------------------
+
+    def _show(self) -> None:
+        if not self._composed:
+            return
+        ins = self.inspector
+        under_way = ins.under_way
+        episode = ins.episode + (1 if under_way else 0)
+        steps = ins.steps if under_way or self.ended is not None else 0
+        info = InspectorInfo(self.algorithm, self.session, max(episode, 1), steps, ins.total,
+                             self.record, self.ended, self.busy, self.exact)  # fmt: skip
+        self.query_one(InspectorPanel).show(info)
+        self._show_about()
+        if self.busy:
+            return
+        self._show_robot()
+        self.map.show_trail(list(ins.trail))
+
+    def _show_robot(self) -> None:
+        ins = self.inspector
+        pose = ins.pose or (self.record.next_pose if self.record is not None else None)
+        if pose is not None and not self.busy:
+            flash = self.record is not None and self.record.backed_off
+            x, y, k = pose
+            self.map.show_robot(Robot(x, y, k * math.pi / 8, flash=flash))
+
+    def _show_about(self) -> None:
+        p = self.experiment.params
+        text = Text()
+        text.append(f"{ALGORITHMS[self.algorithm]}", style="bold")
+        text.append(f", session {self.session} (seed {self.experiment.seed})\n")
+        text.append(f"α {p.alpha:g}  γ {p.gamma:g}  ε {p.epsilon:g}  ξ {p.xi:g}\n")
+        if self.algorithm == "q":
+            text.append("H = 0: eq. (4) is eq. (2)\n")
+        elif self.algorithm == "haql":
+            text.append(f"ad hoc H = {p.adhoc:g} for FORWARD heading\neast or south-east\n")
+        else:
+            source = "the lab's" if self.demonstrations else "the teacher's"
+            text.append(f"H from {source} {len(self._demos_used)} demonstrations\n"
+                        f"η {p.eta:g}  τ {p.tau:g}  radius {p.radius}\n")  # fmt: skip
+        text.append("space step · f rest · n next episode\na algorithm · [ ] session · ? keys",
+                    style="dim")  # fmt: skip
+        self.query_one("#insp-about", Static).update(text)
+
+    def _log(self, line: str, style: str = "") -> None:
+        if self._composed:
+            self.query_one("#insp-log", RichLog).write(Text(line, style=style))
+
+    def on_resize(self) -> None:
+        self.query_one(InspectorPanel).compact = self.app.has_class("compact")
+        self.call_after_refresh(self._show_robot)
+
+    def on_screen_resume(self) -> None:
+        if self._composed:
+            self.query_one(InspectorPanel).compact = self.app.has_class("compact")
+            self.call_after_refresh(self._show_robot)
+
+    @property
+    def settled(self) -> bool:
+        return not self.busy and not any(w.is_running for w in self.workers if w.node is self)
+
+
+def _pose_text(pose) -> str:
+    if pose is None:
+        return "—"
+    x, y, k = pose
+    return f"x {x:.2f} m, y {y:.2f} m, θ {k * 22.5:g}°"
+
+
+def _same(a, b) -> bool:
+    return len(a) == len(b) and all(x is y for x, y in zip(a, b, strict=True))
