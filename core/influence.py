@@ -50,6 +50,7 @@ class Snapshot:
 
     episode: int
     mask: np.ndarray  # (states,) bool
+    actions: np.ndarray  # (states,) int8: argmax Q + ξH where H decides (first of ties), -1
     share: float  # of the free states (free cells × 16 headings)
     reproduced: bool  # the re-run's records equal the experiment's
 
@@ -89,7 +90,8 @@ def where_h_decides(lab: Lab, results: Results, algorithm: int, session: int,
                      stop - at, starts, explore, records, no_path, path_len)  # fmt: skip
         same = bool(np.array_equal(records, results.records[algorithm, session, at:stop]))
         mask = decides(q, h, p.xi) & free_states
-        snaps.append(Snapshot(stop, mask, float(mask.sum()) / float(free_states.sum()),
+        actions = np.where(mask, (q + p.xi * h).argmax(axis=1), -1).astype(np.int8)
+        snaps.append(Snapshot(stop, mask, actions, float(mask.sum()) / float(free_states.sum()),
                               same and (not snaps or snaps[-1].reproduced)))  # fmt: skip
         at = stop
     return snaps

@@ -11,6 +11,7 @@ uniformly at random by a seeded stream, on the physics engine.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -140,3 +141,14 @@ def random_start(lab: Lab, seed: int) -> tuple[float, float, int]:
 
     x, y, k = engine.random_start(lab.world, seed_state(seed))
     return float(x), float(y), int(k)
+
+
+def reward_reach(gamma: float, goal: float = 1000.0, step: float = -1.0) -> int:
+    """How many actions from the goal V can be > 0: an optimal path of n actions is
+    worth −(1 − γⁿ⁻¹)/(1 − γ) + γⁿ⁻¹·goal, which falls to 0 near n = 44 for γ = 0.9.
+    Farther away every V is ≤ 0 and differs little from its neighbours': there Q
+    learns slowly, and a greedy robot often turns back and forth."""
+    if not 0.0 < gamma < 1.0:
+        return 1 if gamma <= 0.0 else 10**9  # γ = 0: only the last action sees the goal
+    cost = -step / (1.0 - gamma)  # what endless −1s are worth
+    return 1 + int(math.floor(math.log((goal + cost) / cost) / math.log(1.0 / gamma)))

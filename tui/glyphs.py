@@ -58,6 +58,7 @@ HEAT_LEVELS = len(HEAT_GLYPHS)
 # circle arrows (TURN_CW ↻, TURN_CCW ↺); drawn in the first half of the cell.
 POLICY_TURNS = {1: "↻", 2: "↺"}
 POLICY = Style(bold=True)
+POLICY_UNLEARNT = Style(dim=True)  # where V ≤ 0: the goal's reward has not reached it yet
 
 
 def heat_bucket(value: float, eta: float) -> int:

@@ -24,7 +24,7 @@ from textual.containers import Vertical
 from textual.message import Message
 from textual.widgets import Static
 
-from hfdlab.core import policy
+from hfdlab.core import influence, policy
 from hfdlab.core.experiment import Results
 from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
@@ -37,7 +37,8 @@ from .map_view import LabMap, Robot
 if TYPE_CHECKING:
     from hfdlab.sim.physics import PhysicsEngine
 
-MODES = ("policy and V", "policy", "V")
+MODES = ("policy and V", "policy", "V", "where H decides")
+DECIDES = "where H decides"
 GREEDY_SPEED = 8.0  # the greedy episode plays at 8 × robot time
 FPS = 30
 STREAM_GREEDY = 11  # derive_seed(seed, STREAM_GREEDY, n, part): the n-th greedy episode
@@ -60,6 +61,11 @@ class PolicyView(Vertical):
         learned: policy.Learned
 
     @dataclass
+    class Decided(Message, bubble=False):
+        key: Key
+        snapshots: list[influence.Snapshot]
+
+    @dataclass
     class GreedyReady(Message, bubble=False):
         key: Key
         learned: policy.Learned
@@ -72,6 +78,8 @@ class PolicyView(Vertical):
         self.visible = False  # the host says when the tab is on view: Q is learned then
         self.algorithm, self.session, self.heading, self.mode = 0, 0, 0, MODES[0]
         self.learned: dict[Key, policy.Learned] = {}
+        self.decided: dict[Key, list[influence.Snapshot]] = {}  # where H decides, by checkpoint
+        self.checkpoint = 0  # which of them is shown
         self.actions: np.ndarray | None = None  # (ny, nx) the policy shown, -1: none
         self.values: np.ndarray | None = None  # (ny, nx) V shown
         self.greedy: policy.GreedyRun | None = None
@@ -107,6 +115,7 @@ class PolicyView(Vertical):
         if results is not self.results:
             self.results = results
             self.learned.clear()
+            self.decided.clear()
             self.stop_greedy()
         self._draw()
 
@@ -130,6 +139,17 @@ class PolicyView(Vertical):
 
     def next_mode(self) -> None:
         self.mode = MODES[(MODES.index(self.mode) + 1) % len(MODES)]
+        self._draw()
+
+    def show_decides(self) -> None:
+        """Where H decides: first at episode 1 of HfDAQL (if it ran), then each press the
+        next checkpoint (10, 100, 500 or the run's last), then round again."""
+        if self.mode != DECIDES:
+            self.mode, self.checkpoint = DECIDES, 0
+            if self.results is not None and "hfdaql" in self.results.experiment.algorithms:
+                self.algorithm = self.results.experiment.algorithms.index("hfdaql")
+        else:
+            self.checkpoint += 1
         self._draw()
 
     def run_greedy(self, start: tuple[float, float, int] | None = None) -> None:
@@ -180,6 +200,9 @@ class PolicyView(Vertical):
         if not self.is_mounted:
             return
         key = self._key()
+        if self.mode == DECIDES:
+            self._draw_decides(key)
+            return
         learned = self.learned.get(key) if key is not None else None
         self._draw_policy(learned)
         if key is None:
@@ -207,7 +230,9 @@ class PolicyView(Vertical):
             forward = glyphs.arrow(k * math.pi / 8)
             for (j, i), a in np.ndenumerate(self.actions):
                 if a >= 0:
-                    marks[(i, j)] = (glyphs.POLICY_TURNS.get(int(a), forward), glyphs.POLICY)
+                    # Dim where V ≤ 0: the goal's reward has not reached the state yet.
+                    look = glyphs.POLICY if self.values[j, i] > 0 else glyphs.POLICY_UNLEARNT
+                    marks[(i, j)] = (glyphs.POLICY_TURNS.get(int(a), forward), look)
         self.map.show_marks(marks)
         if self.mode == "policy":
             self.map.show_heat(None, 1.0)
@@ -218,6 +243,48 @@ class PolicyView(Vertical):
         self.map.show_heat(np.nan_to_num(self.values, nan=0.0), top)
         legend.symbol, legend.eta = "V", top
         legend.heat = f"max Q at θ {k * 22.5:g}°; blank: V ≤ 0"
+
+    def _draw_decides(self, key: Key | None) -> None:
+        """The cells where H decides the greedy action, at one checkpoint episode."""
+        legend = self.query_one(Legend)
+        snaps = self.decided.get(key) if key is not None else None
+        if snaps is None:
+            self.map.show_marks(None)
+            self.map.show_heat(None, 1.0)
+            legend.heat = ""
+            if key is None:
+                self._inform("train first: where H decides needs results")
+            else:
+                self._inform(Text(self._title() + " · learning its Q again to see where H "
+                                  "decides …", style="bold"))  # fmt: skip
+                if self.visible:
+                    self._decide(key, self.results)
+            return
+        self.checkpoint %= len(snaps)
+        snap = snaps[self.checkpoint]
+        k = self.heading
+        counts = influence.per_cell(self.lab, snap.mask)
+        self.map.show_heat(np.maximum(counts, 0).astype(np.float64), 16.0)
+        legend.symbol, legend.eta = "headings", 16.0
+        legend.heat = f"headings of 16, episode {snap.episode}"
+        actions = snap.actions.reshape(self.lab.ny, self.lab.nx, 16)[:, :, k]
+        forward = glyphs.arrow(k * math.pi / 8)
+        marks = {(int(i), int(j)): (glyphs.POLICY_TURNS.get(int(actions[j, i]), forward),
+                                    glyphs.POLICY)
+                 for j, i in zip(*np.nonzero(actions >= 0), strict=True)}  # fmt: skip
+        self.map.show_marks(marks)
+        text = Text(self._title(), style="bold")
+        text.append(" · H decides (argmax Q + ξH ≠ argmax Q) in this share of states\n")
+        text.append("after episode ")
+        for n, other in enumerate(snaps):
+            style = "bold reverse" if n == self.checkpoint else "bold"
+            text.append(f"{other.episode}: {other.share:.0%}", style=style)
+            text.append(" · ")
+        text.append(f"d: next · arrows: H's pick at θ {k * 22.5:g}°", style="dim")
+        if not all(other.reproduced for other in snaps):
+            text.append("\nQ learned again, but NOT with the run's records: a bug",
+                        style="bold red")  # fmt: skip
+        self._inform(text)
 
     def _title(self) -> str:
         exp = self.results.experiment
@@ -232,18 +299,35 @@ class PolicyView(Vertical):
         else:
             text.append(" · Q learned again, but NOT with the run's records: a bug\n",
                         style="bold red")  # fmt: skip
-        text.append(f"θ {self.heading * 22.5:g}° (, .) · {self.mode} (v) · → forward ↻ cw ↺ ccw "
-                    f"= argmax Q + ξH · a, [ ]\n")  # fmt: skip
+        text.append(f"θ {self.heading * 22.5:g}° (, .) · {self.mode} (v) · → ↻ ↺ = argmax Q + "
+                    f"ξH; ")  # fmt: skip
+        text.append("dim: V ≤ 0, not learnt yet\n" if self.mode != "V" else "a, [ ]\n")
         run = self.greedy
         if run is None:
             text.append("g: the greedy robot from a random start · click: from that cell",
                         style="dim")  # fmt: skip
+        elif self._play is not None:
+            text.append("the greedy robot drives …", style="italic")
         else:
-            end = ("reached the goal" if run.reached_goal else "looped: Q has not settled here"
-                   if run.looped else f"cut at {policy.GREEDY_CAP} actions")  # fmt: skip
             text.append(f"greedy robot: {run.steps} actions, {run.seconds:.0f} s robot time, "
-                        f"{run.backoffs} back-offs, {end}")  # fmt: skip
+                        f"{run.backoffs} back-offs, {self._ending(learned, run)}")  # fmt: skip
         return text
+
+    def _ending(self, learned: policy.Learned, run: policy.GreedyRun) -> str:
+        """How the greedy episode ended, and why when it looped."""
+        if run.reached_goal:
+            return "reached the goal"
+        if not run.looped:
+            return f"cut at {policy.GREEDY_CAP} actions"
+        x, y, k = run.poses[-1]
+        i, j = self.lab.cell_of(float(x), float(y))
+        v = float(learned.q[self.lab.state(i, j, int(k))].max())
+        gamma = self.results.experiment.params.gamma
+        why = (f"V = {v:.3g} ≤ 0 there: with γ = {gamma:g} the goal's +1000 outweighs the "
+               f"−1s only within {policy.reward_reach(gamma)} actions of it, and Q has not "
+               f"learnt this far" if v <= 0 else f"V = {v:.3g}: Q has not settled there")
+        return (f"looped: back in state (i {i}, j {j}, k {int(k)}) a "
+                f"{policy.LOOP_VISITS}th time; {why}")  # fmt: skip
 
     def _inform(self, text) -> None:
         self.query_one("#policy-info", Static).update(text)
@@ -253,6 +337,16 @@ class PolicyView(Vertical):
     @work(thread=True, exclusive=True, group="policy")
     def _learn(self, key: Key, results: Results) -> None:
         self.post_message(self.Learned(key, policy.rebuild_q(self.lab, results, key[1], key[2])))
+
+    @work(thread=True, exclusive=True, group="decides")
+    def _decide(self, key: Key, results: Results) -> None:
+        snaps = influence.where_h_decides(self.lab, results, key[1], key[2])
+        self.post_message(self.Decided(key, snaps))
+
+    def on_policy_view_decided(self, message: Decided) -> None:
+        self.decided[message.key] = message.snapshots
+        if message.key == self._key():
+            self._draw()
 
     def on_policy_view_learned(self, message: Learned) -> None:
         self.learned[message.key] = message.learned
@@ -279,10 +373,10 @@ class PolicyView(Vertical):
             return
         run = self.greedy = message.run
         self.post_message(self.GreedyRan(run.poses))
-        self._draw()
         times = [t for t, _ in run.frames]
         ends = [t for t, frame in run.frames if frame.outcome is not None]
         self._play = (time.perf_counter(), times, ends)
+        self._draw()  # "drives …": the result is told when the animation ends
         self._play_tick()
         self._timer.resume()
 
@@ -305,3 +399,4 @@ class PolicyView(Vertical):
         if n >= len(times) - 1:
             self._play = None
             self._timer.pause()
+            self._draw()  # the result, now that the robot has arrived

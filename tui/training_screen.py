@@ -84,6 +84,7 @@ class TrainingScreen(Screen[None]):
         Binding("comma,less_than_sign", "heading(-1)", "previous heading", show=False),
         Binding("full_stop,greater_than_sign", "heading(1)", "next heading", show=False),
         Binding("v", "mode", "policy / V", show=False),
+        Binding("d", "decides", "where H decides", show=False),
         Binding("g", "greedy", "greedy"),
         Binding("i", "inspect", "inspect"),
         Binding("e", "settings", "settings", show=False),
@@ -104,7 +105,8 @@ class TrainingScreen(Screen[None]):
         "session(1)": "Figure 5 and the policy: the next session",
         "heading(-1)": "the policy: the previous heading",
         "heading(1)": "the policy: the next heading",
-        "mode": "the policy: arrows and V, arrows only, V only",
+        "mode": "the policy: arrows and V, arrows only, V only, where H decides",
+        "decides": "where H decides (argmax Q + ξH ≠ argmax Q) at episodes 1, 10, 100, 500",
         "greedy": "the trained robot runs an episode from a random start (greedy)",
         "inspect": "the one-step inspector: the learning loop one action at a time",
         "settings": "show / hide the settings",
@@ -286,7 +288,7 @@ class TrainingScreen(Screen[None]):
             return (not self.running and self.experiment is not None) or None
         if action == "stop":
             return self.running or None
-        if action in ("greedy", "heading", "mode"):
+        if action in ("greedy", "heading", "mode", "decides"):
             return self.results is not None or None
         return True
 
@@ -461,6 +463,10 @@ class TrainingScreen(Screen[None]):
     def action_mode(self) -> None:
         self.view.action_figure("policy")
         self.policy_view.next_mode()
+
+    def action_decides(self) -> None:
+        self.view.action_figure("policy")
+        self.policy_view.show_decides()
 
     def action_greedy(self) -> None:
         self.view.action_figure("policy")
