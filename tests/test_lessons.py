@@ -122,3 +122,57 @@ def test_control_characters_in_a_lesson_are_stripped_and_markup_kept_as_text():
     text = GOOD.replace('text = "Step."', 'text = "[bold red]Step[/] \\u001b[2J."')
     chapter = parse_lesson(text.encode(), "x.toml").chapters[1]
     assert chapter.text == "[bold red]Step[/] [2J."  # the app shows it as plain text
+
+
+def test_the_lesson_notices_the_thing_to_try_once_with_the_values_of_now(lab):
+    from hfdlab.core.params import Params
+    from hfdlab.tui.lesson_state import LessonState, live_values
+
+    state = LessonState(load_lesson())
+    p = Params()
+    state.open(4, live_values(p, lab, coverage=0.6))  # "press 5 until the radius is 0"
+    assert state.chapter.tried.when == "param"
+    for radius in (3, 2, 1):
+        smaller = Params(radius=radius)
+        assert not state.happened("param", live_values(smaller, lab, coverage=0.5),
+                                  params=smaller)  # fmt: skip
+    assert not state.happened("key", live_values(p, lab), key="5")  # not what it waits for
+    zero = Params(radius=0)
+    assert state.happened("param", live_values(zero, lab, coverage=0.6), params=zero)
+    state.update(live_values(zero, lab, coverage=0.25))  # the heuristic spread since
+    assert state.noticed.startswith("Radius 0: coverage fell from 60% to 25%")
+    assert not state.happened("param", live_values(zero, lab), params=zero)  # only once
+    assert state.step(1, live_values(zero, lab)) and not state.done  # a new chapter, afresh
+
+
+def test_keys_count_towards_the_thing_to_try_and_chapters_stop_at_the_ends(lab):
+    from hfdlab.core.params import Params
+    from hfdlab.tui.lesson_state import LessonState, live_values
+
+    values = live_values(Params(), lab, pose=(*lab.centre(10, 7), 0.0))
+    assert (values["i"], values["j"], values["k"], values["state"]) == ("10", "7", "0",
+                                                                        f"{lab.state(10, 7, 0):,}")
+    state = LessonState(load_lesson())
+    state.open(0, values)
+    assert not state.step(-1, values) and state.first
+    assert not state.happened("key", values, key="right")
+    assert state.progress() == "1 of 2"
+    assert state.happened("key", values, key="right") and "s = " in state.noticed
+    while state.step(1, values):
+        pass
+    assert state.last and state.chapter_index == 7
+
+
+def test_live_values_fill_every_placeholder_once_trained(lab):
+    from hfdlab.core.experiment import Experiment, run_experiment
+    from hfdlab.core.params import Params
+    from hfdlab.tui.lesson_state import live_values
+
+    results = run_experiment(lab, Experiment(episodes=3, sessions=2, params=Params(
+        max_steps=20_000)))  # fmt: skip
+    values = live_values(Params(), lab, coverage=0.64, demonstrations=results.demonstrations,
+                         pose=(*lab.centre(10, 7), 0.0), h=results.heuristic, results=results)
+    assert set(values) == set(PLACEHOLDERS)
+    assert "—" not in values.values(), [k for k, v in values.items() if v == "—"]
+    assert values["reach"] == "44" and values["coverage"] == "64%"
+    assert values["ep1_q"] == f"{results.field('steps')[0, :, 0].mean():,.0f}"

@@ -1,0 +1,77 @@
+"""The lesson pane: one chapter of the lesson with its live values, the thing to try,
+and what the lesson noticed. Beside the map at 120 columns and more, over the lower
+part of the screen below that; the app mounts one on whichever screen is on view and
+tells it what to show (attributes down). All text is plain: a lesson file's text is
+never read as markup.
+"""
+
+from __future__ import annotations
+
+from rich.console import Group
+from rich.text import Text
+from textual.containers import VerticalScroll
+from textual.widgets import Static
+
+from .lesson_state import LessonState
+
+KEYS = "PgDn PgUp: chapters · L: close · ?: keys"
+
+
+class LessonPane(VerticalScroll, can_focus=False):
+    """Shows a :class:`LessonState`."""
+
+    DEFAULT_CSS = """
+    LessonPane {
+        dock: right;
+        width: 40;
+        height: 1fr;
+        layer: lesson;
+        padding: 0 1;
+        background: $panel;
+        border-left: tall $accent;
+        scrollbar-size: 1 1;
+    }
+    LessonPane.-narrow {
+        dock: bottom;
+        width: 100%;
+        height: 45%;
+        max-height: 14;
+        border-left: none;
+        border-top: tall $accent;
+    }
+    """
+
+    def compose(self):
+        yield Static(id="lesson-body")
+
+    def show(self, state: LessonState) -> None:
+        self.query_one("#lesson-body", Static).update(render(state))
+
+
+def render(state: LessonState) -> Group:
+    chapter = state.chapter
+    n, total = state.chapter_index + 1, len(state.lesson.chapters)
+    head = Text(f"{state.lesson.title} · chapter {n} of {total}", style="dim")
+    title = Text(chapter.title, style="bold reverse")
+    parts: list = [head, title, Text(state.fill(chapter.text))]
+    if chapter.equations:
+        eqs = Text()
+        for line in chapter.equations:
+            eqs.append(state.fill(line) + "\n", style="bold cyan")
+        eqs.rstrip()
+        parts += [Text(""), eqs]
+    tried = chapter.tried
+    if tried is not None:
+        parts.append(Text(""))
+        if state.done:
+            parts.append(Text("✓ " + state.noticed, style="bold green"))
+        else:
+            line = Text("Try: ", style="bold yellow")
+            line.append(state.fill(tried.say), style="yellow")
+            progress = state.progress()
+            if progress:
+                line.append(f"  ({progress})", style="dim")
+            parts.append(line)
+    where = "next: PgDn" if not state.last else "the last chapter"
+    parts += [Text(""), Text(f"{where} · {KEYS}", style="dim")]
+    return Group(*parts)

@@ -1,0 +1,181 @@
+"""Where a lesson stands: the chapter open, the live values its text shows, and whether
+the chapter's thing to try has happened yet.
+
+Plain Python (no Textual): the app tells a :class:`LessonState` what happens (a key, a
+parameter set, a demonstration recorded, a back-off, a training finished, an inspector
+step, a cell selected) and shows what it says. The live values come from
+:func:`live_values`, one string per placeholder of :data:`lessons.PLACEHOLDERS`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from hfdlab.core.params import Params
+from hfdlab.core.stats import format_duration
+
+from .lessons import PLACEHOLDERS, Chapter, Lesson, fill
+
+if TYPE_CHECKING:
+    from hfdlab.core.experiment import Results
+    from hfdlab.sim.lab import Lab
+
+DASH = "—"
+
+
+def _g(v: float) -> str:
+    return f"{v:g}"
+
+
+def live_values(params: Params, lab: Lab | None = None, *, coverage: float | None = None,
+                demonstrations: Sequence = (), pose: tuple[float, float, float] | None = None,
+                h: np.ndarray | None = None, results: Results | None = None,
+                episodes: int = 500, sessions: int = 10, seed: int = 0) -> dict[str, str]:
+    """Every placeholder's value as text ("—" where there is none yet): the parameters,
+    the lab, the heuristic, the robot at `pose` (x, y, θ in radians) and the results."""
+    from hfdlab.core.policy import reward_reach
+
+    p = params
+    v = dict.fromkeys(PLACEHOLDERS, DASH)
+    v.update(alpha=_g(p.alpha), gamma=_g(p.gamma), epsilon=_g(p.epsilon), xi=_g(p.xi),
+             eta=_g(p.eta), tau=f"{p.tau:.2f}", radius=str(p.radius), adhoc=_g(p.adhoc),
+             reach=str(reward_reach(p.gamma)), episodes=f"{episodes:,}",
+             sessions=f"{sessions:,}", seed=str(seed),
+             demos=str(len(demonstrations)),
+             demo_actions=f"{sum(len(d) for d in demonstrations):,}")  # fmt: skip
+    if coverage is not None:
+        v["coverage"] = f"{coverage:.0%}"
+    if lab is not None:
+        m = lab.map
+        v.update(nx=str(lab.nx), ny=str(lab.ny), cell=_g(lab.cell), width=f"{m.width:.2f}",
+                 height=f"{m.height:.2f}", states=f"{lab.n_states:,}",
+                 free_cells=f"{int(lab.free.sum()):,}")  # fmt: skip
+        if pose is not None:
+            x, y, theta = pose
+            s = lab.pose_state(x, y, theta)
+            i, j, k = lab.decode(s)
+            v.update(i=str(i), j=str(j), k=str(k), theta=f"{k * 22.5:g}", state=f"{s:,}")
+            if h is not None:
+                v.update(h_forward=f"{h[s, 0]:.3g}", h_cw=f"{h[s, 1]:.3g}",
+                         h_ccw=f"{h[s, 2]:.3g}")  # fmt: skip
+    if results is not None:
+        _result_values(v, results)
+    return v
+
+
+def _result_values(v: dict[str, str], results: Results) -> None:
+    """ep1_*, time1_*, last50_*: means over the sessions that ran them."""
+    steps = results.field("steps")
+    seconds = results.field("robot_seconds")
+    for a, name in enumerate(results.experiment.algorithms):
+        done = results.done[a]
+        ran = done > 0
+        if not ran.any():
+            continue
+        v[f"ep1_{name}"] = f"{steps[a, ran, 0].mean():,.0f}"
+        v[f"time1_{name}"] = format_duration(float(seconds[a, ran, 0].mean()))
+        reached = int(done[ran].min())
+        tail = steps[a, ran, max(0, reached - 50):reached]
+        if tail.size:
+            v[f"last50_{name}"] = f"{tail.mean():,.0f}"
+
+
+@dataclass
+class LessonState:
+    """The chapter open and its thing to try; `values` are the live values last given."""
+
+    lesson: Lesson
+    chapter_index: int = 0
+    values: Mapping[str, str] = field(default_factory=dict)
+    was: dict[str, str] = field(default_factory=dict)  # the values when the chapter opened
+    count: int = 0  # towards the thing to try
+    done: bool = False  # the thing to try has happened
+
+    @property
+    def noticed(self) -> str:
+        """What the lesson says now that the thing to try happened ("" until then), with
+        the live values of now: a coverage that is still being spread follows."""
+        tried = self.chapter.tried
+        return self.fill(tried.noticed) if self.done and tried is not None else ""
+
+    @property
+    def chapter(self) -> Chapter:
+        return self.lesson.chapters[self.chapter_index]
+
+    @property
+    def first(self) -> bool:
+        return self.chapter_index == 0
+
+    @property
+    def last(self) -> bool:
+        return self.chapter_index == len(self.lesson.chapters) - 1
+
+    def open(self, index: int, values: Mapping[str, str]) -> Chapter:
+        """Open chapter `index` (clamped): its thing to try starts from nothing."""
+        self.chapter_index = min(max(index, 0), len(self.lesson.chapters) - 1)
+        self.values = dict(values)
+        self.was = dict(values)
+        self.count, self.done = 0, False
+        return self.chapter
+
+    def step(self, by: int, values: Mapping[str, str]) -> bool:
+        """The next (+1) or previous (−1) chapter; False if there is none."""
+        index = self.chapter_index + by
+        if not 0 <= index < len(self.lesson.chapters):
+            return False
+        self.open(index, values)
+        return True
+
+    def fill(self, text: str) -> str:
+        """A text of the chapter with its live values (and {was_…} those at its opening)."""
+        both = dict(self.values)
+        both.update({f"was_{k}": v for k, v in self.was.items()})
+        return fill(text, both)
+
+    # -- what happens in the app --------------------------------------------------------
+
+    def update(self, values: Mapping[str, str]) -> None:
+        """New live values (a heuristic spread, the robot moved)."""
+        self.values = dict(values)
+
+    def happened(self, what: str, values: Mapping[str, str], *, key: str = "",
+                 params: Params | None = None, count: int = 1) -> bool:
+        """Something happened: a "key" (its name), "param" (the new parameters),
+        "demonstration", "backoff", "steps", "h-decided" (`count` of them), "training"
+        or "cell". True when it completes the chapter's thing to try, which is then
+        noticed (once)."""
+        self.values = dict(values)
+        tried = self.chapter.tried
+        if tried is None or self.done or tried.when != what:
+            return False
+        if what == "key":
+            if key != tried.key:
+                return False
+            self.count += 1
+            done = self.count >= tried.times
+        elif what == "param":
+            value = getattr(params, tried.name) if params is not None else math.nan
+            done = tried.param_reached(float(value))
+        elif what in ("demonstration", "backoff", "steps", "h-decided"):
+            self.count += count
+            done = self.count >= tried.count
+        else:  # training, cell
+            done = True
+        self.done = done
+        return done
+
+    def progress(self) -> str:
+        """How far the thing to try has got, e.g. "1 of 2", or "" when there is nothing to
+        count."""
+        tried = self.chapter.tried
+        if tried is None or self.done:
+            return ""
+        target = tried.times if tried.when == "key" else tried.count
+        if tried.when in ("key", "demonstration", "backoff", "steps", "h-decided") and target > 1:
+            return f"{min(self.count, target)} of {target}"
+        return ""
