@@ -138,3 +138,12 @@ def covered_cells(lab: Lab, h: np.ndarray) -> np.ndarray:
 def coverage(lab: Lab, h: np.ndarray) -> float:
     """The share of free cells that the heuristic covers (the paper: 64% with 5 demos)."""
     return float(covered_cells(lab, h).sum()) / float(lab.free.sum())
+
+
+def favoured(lab: Lab, h: np.ndarray, k: int) -> np.ndarray:
+    """(ny, nx) the action H favours in each cell at heading k (the one with the largest
+    H, which eq. (4) adds to Q), -1 where H is 0 or its largest value is tied."""
+    at_k = h.reshape(lab.ny, lab.nx, HEADINGS, N_ACTIONS)[:, :, k, :]
+    top = at_k.max(axis=2)
+    ties = (at_k == top[:, :, None]).sum(axis=2) > 1
+    return np.where((top > 0) & ~ties, at_k.argmax(axis=2), -1)
