@@ -74,6 +74,7 @@ class ReplayScreen(Screen[None]):
         Binding("plus,equals_sign", "speed(1)", "faster", show=False),
         Binding("v", "view", "results"),
         Binding("r", "rerun", "re-run"),
+        Binding("escape", "tracks", "tracks", key_display="esc"),  # in the results
         Binding("escape,q", "close", "lab", key_display="esc"),
         Binding("question_mark,f1", "help", "help", key_display="?"),
     ]
@@ -90,6 +91,7 @@ class ReplayScreen(Screen[None]):
         "view": "switch between the replay and the saved results (curves, t, tables)",
         "rerun": "re-run the experiment from the file's seeds: does it reproduce?",
         "help": "this screen",
+        "tracks": "in the results: back to the list of tracks",
         "close": "back to the lab, with this session's demonstrations and parameters",
     }
 
@@ -505,10 +507,21 @@ class ReplayScreen(Screen[None]):
         self.app.push_screen(HelpScreen(rows, about=HELP_ABOUT, foot="Esc, ? or F1 closes this "
                                         "screen."))  # fmt: skip
 
+    def action_tracks(self) -> None:
+        """Esc in the results goes back to the tracks, not out of replay mode."""
+        if self._showing_results():
+            self.action_view()
+
     def action_close(self) -> None:
         self.dismiss(None)
 
+    def _showing_results(self) -> bool:
+        return self.is_mounted and self.query_one(ContentSwitcher).current == "replay-results"
+
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        if action in ("tracks", "close") and self.is_mounted:
+            # One Esc: back to the tracks from the results, back to the lab from the tracks.
+            return self._showing_results() == (action == "tracks")
         replaying = self.is_mounted and self.query_one(ContentSwitcher).current == "replay-pane"
         if action in ("play", "step", "restart", "speed") and not replaying:
             return False  # the results are shown
