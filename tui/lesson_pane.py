@@ -41,11 +41,24 @@ class LessonPane(VerticalScroll, can_focus=False):
     }
     """
 
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._state: LessonState | None = None
+
     def compose(self):
         yield Static(id="lesson-body")
 
+    def on_mount(self) -> None:
+        self._draw()
+
     def show(self, state: LessonState) -> None:
-        self.query_one("#lesson-body", Static).update(render(state))
+        self._state = state
+        self._draw()
+
+    def _draw(self) -> None:
+        bodies = self.query("#lesson-body")
+        if self._state is not None and bodies:
+            bodies.first(Static).update(render(self._state))
 
 
 def render(state: LessonState) -> Group:
