@@ -18,7 +18,6 @@ from typing import TYPE_CHECKING
 from textual.message import Message
 from textual.screen import ModalScreen, Screen
 
-from .lesson_pane import LessonPane
 from .lesson_state import LessonState, live_values
 from .lessons import Lesson
 from .messages import (
@@ -29,6 +28,7 @@ from .messages import (
     ResultsChanged,
     SessionAdopted,
 )
+from .widgets.lesson_pane import LessonPane
 
 if TYPE_CHECKING:
     from .app import HfdLabApp

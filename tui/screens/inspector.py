@@ -28,9 +28,9 @@ from hfdlab.core.experiment import default_demonstrations
 from hfdlab.core.inspector import EpisodeRecord, Inspector, StepRecord
 from hfdlab.core.params import ALGORITHMS, Experiment
 
+from ..widgets.inspector_panel import InspectorInfo, InspectorPanel
+from ..widgets.map_view import LabMap, Robot
 from .help import HelpScreen
-from .inspector_panel import InspectorInfo, InspectorPanel
-from .map_view import LabMap, Robot
 
 if TYPE_CHECKING:
     from hfdlab.core.demonstrations import Demonstration

@@ -12,7 +12,7 @@ from rich.text import Text
 from textual.containers import VerticalScroll
 from textual.widgets import Static
 
-from .lesson_state import LessonState
+from ..lesson_state import LessonState
 
 KEYS = "PgDn PgUp: chapters · L: close · ?: keys"
 
