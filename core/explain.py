@@ -61,6 +61,32 @@ def choice_text(r: StepRecord, exact: bool = False) -> str:
     return f"{eq}: q = {num(r.draw, exact)} ≥ ε = {num(r.epsilon)}: greedy, {rule}"
 
 
+def short_choice(r: StepRecord, exact: bool = False) -> str:
+    """choice_text in a few words: q = 0.634 ≥ ε = 0.2: greedy (eq. (2))"""
+    eq = "(4)" if r.uses_h else "(2)"
+    if r.explored:
+        return f"q = {num(r.draw, exact)} < ε = {num(r.epsilon)}: random, eq. {eq}"
+    return f"q = {num(r.draw, exact)} ≥ ε = {num(r.epsilon)}: greedy, eq. {eq}"
+
+
+def short_why(r: StepRecord, exact: bool = False) -> str:
+    """why() in a few words: H decided (Q ties at 0); tie of 2 at 0: u = 0.87 → TURN_CW"""
+    chosen = NAMES[r.action]
+    if r.explored:
+        return f"u = {num(r.action_draw, exact)}, ⌊3u⌋ = {r.action} → {chosen}"
+    if r.h_decided:
+        q_top = num(r.q[r.q_best[0]])
+        text = (f"H decided: Q ties at {q_top}" if len(r.q_best) > 1
+                else f"H decided: Q alone takes {NAMES[r.q_best[0]]}")  # fmt: skip
+    else:
+        text = "Q decided" if len(r.greedy) == 1 else ""
+    if r.tie_broken:
+        tie = (f"tie of {len(r.greedy)} at {num(r.values[r.greedy[0]])}: u = "
+               f"{num(r.action_draw, exact)} → {chosen}")  # fmt: skip
+        text = f"{text}; {tie}" if text else tie
+    return text
+
+
 def _names(actions) -> str:
     names = [NAMES[a] for a in actions]
     return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]

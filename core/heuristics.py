@@ -86,6 +86,11 @@ class Source:
     eta: float
     tau: float
 
+    def short(self) -> str:
+        """10·0.5^(1+2) = 1.25: demo 3, step 17 (n 1, d 2)"""
+        return (f"{self.eta:g}·{self.tau:g}^({self.n}+{self.d}) = {self.value:.4g}: demo "
+                f"{self.demonstration}, step {self.step} (n {self.n}, d {self.d})")  # fmt: skip
+
     def formula(self) -> str:
         """10·0.5^(1+2) = 1.25 from demonstration 3, step 17: n = 1 turn, d = 2 cells"""
         turns = "turn" if self.n == 1 else "turns"

@@ -24,6 +24,7 @@ from hfdlab.sim.robot import Action
 
 from . import keys
 from . import teleop as teleop_mod
+from .lesson_mode import LessonController, LessonEvent
 from .messages import (
     DeleteDemonstration,
     LabFailed,
@@ -42,6 +43,7 @@ if TYPE_CHECKING:
     from hfdlab.saves.session import Session
     from hfdlab.sim.lab import Lab
 
+    from .lessons import Chapter, Lesson
     from .screens.training import TrainingScreen
 
 # Wide layout from this size on: the 82 × 31 map beside the panel, the log below.
@@ -70,11 +72,13 @@ class HfdLabApp(App[None]):
         launched: float | None = None,
         session: Session | None = None,
         session_path: str | Path | None = None,
+        lesson: Lesson | None = None,
     ):
         """`room` is the map to open (or the lab itself, ready made); `start` the pose
         (x, y, heading bin) of the first demonstration, else a seeded random one. A
         `session` (loaded from `session_path`) is adopted once the lab is ready and
-        opens in replay mode; pass its lab as `lab`."""
+        opens in replay mode; pass its lab as `lab`. A `lesson` opens lesson mode on its
+        first chapter (L opens the built-in lesson otherwise)."""
         super().__init__()
         if room is None and lab is None:
             raise ValueError("HfdLabApp needs a map or a lab")
@@ -89,6 +93,9 @@ class HfdLabApp(App[None]):
         self._opening = session
         self._lab_screen: LabScreen | None = None
         self._training: TrainingScreen | None = None
+        self.lesson: LessonController | None = None
+        if lesson is not None:
+            self.lesson = LessonController(self, lesson, open_pane=True)
 
     # -- the screens --------------------------------------------------------------------
 
@@ -103,6 +110,8 @@ class HfdLabApp(App[None]):
         return self._lab_screen
 
     def on_mount(self) -> None:
+        if self.lesson is not None:
+            self.lesson.attach()
         self.sub_title = self.model.room.name
         self._layout_for(self.size.width, self.size.height)
         self.call_after_refresh(self._first_frame_shown)
@@ -116,6 +125,8 @@ class HfdLabApp(App[None]):
 
     def on_resize(self, event: events.Resize) -> None:
         self._layout_for(event.size.width, event.size.height)
+        if self.lesson is not None:
+            self.lesson.resized()
 
     def _layout_for(self, width: int, height: int) -> None:
         compact = width < WIDE[0] or height < WIDE[1]
@@ -192,6 +203,8 @@ class HfdLabApp(App[None]):
             self.open_replay(session, self.model.path)
             return
         self.lab_screen.begin()
+        if self.lesson is not None:
+            self.lesson.lab_ready()
 
     @property
     def ready(self) -> bool:
@@ -219,11 +232,72 @@ class HfdLabApp(App[None]):
             return True
         if action in ("save_session", "open_session"):
             return self._session_keys(action)
+        if action in ("lesson", "chapter"):
+            return self._lesson_keys(action)
         if self.screen is not self.lab_screen:  # the other screens have their own keys
             return False
         if action == "help":
             return True
         return True if self.ready else None  # Textual's own (ctrl+c's reminder)
+
+    # -- the lesson (tui/lesson_mode.py): its pane on every screen ----------------------------
+
+    async def on_event(self, event: events.Event) -> None:
+        # Every key, before any binding takes it: the lesson may be waiting for it.
+        lesson = self.lesson
+        if (isinstance(event, events.Key) and not event.is_forwarded and lesson is not None
+                and not isinstance(self.screen, ModalScreen)):  # fmt: skip
+            lesson.key(event.key)
+        await super().on_event(event)
+
+    def action_lesson(self) -> None:
+        if self.lesson is None:
+            from .lessons import load_lesson
+
+            self.lesson = LessonController(self, load_lesson())
+            self.lesson.attach()
+        self.lesson.toggle()
+
+    def action_chapter(self, step: int) -> None:
+        if self.lesson is None:
+            self.action_lesson()
+            return
+        self.lesson.step(step)
+
+    def _lesson_keys(self, action: str) -> bool | None:
+        from textual.widgets import Input
+
+        if isinstance(self.screen, ModalScreen) or isinstance(self.focused, Input):
+            return False  # a dialog or a value being typed has the keys
+        if not self.ready:
+            return None
+        # PgDn and PgUp scroll as usual while no lesson is shown.
+        return action != "chapter" or (self.lesson is not None and self.lesson.pane_open)
+
+    def on_lesson_event(self, message: LessonEvent) -> None:
+        if self.lesson is not None:
+            self.lesson.event(message)
+
+    def on_inspector_screen_stepped(self, message) -> None:
+        if self.lesson is not None:
+            self.lesson.event(LessonEvent("steps"))
+            if message.record.h_decided:
+                self.lesson.event(LessonEvent("h-decided"))
+
+    def show_for_lesson(self, chapter: Chapter) -> None:
+        """The screen and view a chapter asks for: the lab (its map, heat map, sonar or H
+        inspector) or the training screen (the inspector, a figure, the policy, where H
+        decides)."""
+        while len(self.screen_stack) > 1 and not (
+            chapter.screen == "training" and self.screen is self._training
+        ):
+            self.pop_screen()
+        if chapter.screen == "lab":
+            self.lab_screen.show_view(chapter.show)
+            return
+        if self.screen is not self._training:
+            self.open_training()
+        self._training.show_view(chapter.show, chapter.algorithm)
 
     # -- saved sessions: ctrl+s saves, ctrl+o opens ------------------------------------------
 

@@ -10,12 +10,25 @@ import argparse
 import sys
 import time
 
+from rich.text import Text
+
 from hfdlab.saves.container import SessionError
 from hfdlab.sim.maps import MapError
 
-from .commands import UsageError, app, err_console, explain, lab, sessions, study, train, verify
+from .commands import (
+    UsageError,
+    app,
+    err_console,
+    explain,
+    lab,
+    lesson,
+    sessions,
+    study,
+    train,
+    verify,
+)
 
-COMMANDS = (lab, train, explain, sessions, study, verify)
+COMMANDS = (lab, train, explain, lesson, sessions, study, verify)
 DESCRIPTION = ("hfdlab: a terminal teaching lab for reinforcement learning accelerated by "
                "heuristics from demonstrations (HfDAQL). With no command: open the lab in "
                "the terminal (the Textual app).")  # fmt: skip
@@ -63,7 +76,9 @@ def main(argv: list[str] | None = None) -> int:
             args.map = args.app_map  # hfdlab --map FILE lab
         return args.run(args)
     except (UsageError, MapError, SessionError) as exc:
-        err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+        # The message may hold a file's name or text: never read it as markup.
+        err_console.print(Text.assemble(("error: ", "bold red"), str(exc)), highlight=False,
+                          soft_wrap=True)  # fmt: skip
         return 2
     except KeyboardInterrupt:
         err_console.print("interrupted")

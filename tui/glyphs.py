@@ -59,6 +59,10 @@ HEAT_LEVELS = len(HEAT_GLYPHS)
 POLICY_TURNS = {1: "↻", 2: "↺"}
 POLICY = Style(bold=True)
 POLICY_UNLEARNT = Style(dim=True)  # where V ≤ 0: the goal's reward has not reached it yet
+# The action H favours in a cell (the heat map's H inspector): the same glyphs as the policy.
+FAVOURED = Style(bold=True)
+CURSOR = Style(reverse=True, bold=True)  # the cell selected in the H inspector
+CURSOR_GLYPHS = "[]"
 
 
 def heat_bucket(value: float, eta: float) -> int:

@@ -31,6 +31,11 @@ LAB_BINDINGS = [
     Binding("minus,underscore", "speed(-1)", "slower", show=False),
     Binding("plus,equals_sign", "speed(1)", "faster", show=False),
     Binding("T,f5", "training", "train", key_display="T"),
+    # The H inspector: a cell selected; the arrow keys move it instead of driving.
+    Binding("c", "cells", "H cells"),
+    Binding("down,j", "cursor('down')", "cell down", show=False),
+    Binding("enter", "cell_sources", "sources", show=False),
+    Binding("escape", "cells_off", "cells off", show=False),
 ]
 
 # The app's own keys (tui/app.py), on every screen: the footer lists them after the
@@ -42,6 +47,20 @@ APP_BINDINGS = [
     Binding("ctrl+q", "quit", "quit", key_display="^q"),
 ]
 
+# The lesson's keys (tui/lesson_mode.py), on every screen: priority, so that a list or a
+# scrolling pane with focus does not take PgDn; the app switches them off under a dialog.
+LESSON_BINDINGS = [
+    Binding("L,f4", "lesson", "lesson", key_display="L", priority=True),
+    Binding("pagedown,ctrl+n", "chapter(1)", "next chapter", show=False, priority=True),
+    Binding("pageup,ctrl+p", "chapter(-1)", "previous chapter", show=False, priority=True),
+]
+LESSON_ROWS = [
+    ("L F4", "the lesson: open / close its pane, on any screen (hfdlab lesson opens it)"),
+    ("PgDn ctrl+n", "the lesson's next chapter (it opens the screen the chapter shows)"),
+    ("PgUp ctrl+p", "the lesson's previous chapter"),
+]
+APP_BINDINGS = [*APP_BINDINGS, *LESSON_BINDINGS]
+
 BINDINGS = LAB_BINDINGS + APP_BINDINGS  # what the lab's help screen lists
 
 KEY_NAMES = {"up": "↑", "left": "←", "right": "→", "down": "↓", "question_mark": "?",
@@ -49,7 +68,8 @@ KEY_NAMES = {"up": "↑", "left": "←", "right": "→", "down": "↓", "questio
              "full_stop": ".", "less_than_sign": "<", "greater_than_sign": ">",
              "delete": "Del", "escape": "Esc", "f1": "F1", "f2": "F2", "f5": "F5", "f3": "F3",
              "right_square_bracket": "]", "left_square_bracket": "[",
-             "backspace": "Backspace"}  # fmt: skip
+             "backspace": "Backspace", "enter": "Enter", "pagedown": "PgDn",
+             "pageup": "PgUp", "f4": "F4", "space": "space"}  # fmt: skip
 
 LONG = {
     "drive('forward')": "FORWARD: drive until the cell changes",
@@ -67,8 +87,16 @@ LONG = {
     "save_session": "save the session (lab, demonstrations, results) to a .hfd file",
     "open_session": "open a saved session (.hfd) and replay it",
     "training": "training: Q-learning, HAQL and HfDAQL, their curves, t tests and policy",
+    "cells": "the H inspector: select a cell (arrows or a click) to see H of its 16 "
+             "headings × 3 actions and where each value came from; c again leaves",
+    "cursor('down')": "the H inspector: the cell below",
+    "cell_sources": "the H inspector: every value of the cell with its source",
+    "cells_off": "leave the H inspector (back to driving)",
     "help": "this screen",
     "quit": "quit",
+    "lesson": LESSON_ROWS[0][1],
+    "chapter(1)": LESSON_ROWS[1][1],
+    "chapter(-1)": LESSON_ROWS[2][1],
 }
 
 
@@ -78,5 +106,6 @@ def key_rows() -> list[tuple[str, str]]:
     for binding in BINDINGS:
         keys = " ".join(KEY_NAMES.get(k, k) for k in binding.key.split(","))
         rows.append((keys, LONG.get(binding.action, binding.description)))
-    rows.append(("click", "start a demonstration from the free cell clicked"))
+    rows.append(("click", "start a demonstration from the free cell clicked (in the H "
+                 "inspector: select the cell)"))
     return rows

@@ -35,18 +35,11 @@ if TYPE_CHECKING:
 
 BESIDE = 120  # columns from which the pane sits beside the map, not over it
 
-# The lesson's keys, for the help screen of every screen.
-KEY_ROWS = [
-    ("L F4", "open / close the lesson pane (on any screen)"),
-    ("PgDn ctrl+n", "the lesson's next chapter (it opens the screen the chapter shows)"),
-    ("PgUp ctrl+p", "the lesson's previous chapter"),
-]
-
-
 @dataclass
 class LessonEvent(Message):
     """Something a lesson may be waiting for, posted up by a screen: "backoff",
-    "steps", "h-decided" (`count` of them) or "cell"."""
+    "steps", "h-decided" (`count` of them) or "cell"; or "moved": the robot moved, the
+    live values have changed."""
 
     what: str
     count: int = 1
@@ -103,7 +96,10 @@ class LessonController:
         self._happened("key", key=key)
 
     def event(self, event: LessonEvent) -> None:
-        self._happened(event.what, count=event.count)
+        if event.what == "moved":
+            self.refresh()
+        else:
+            self._happened(event.what, count=event.count)
 
     def refresh(self) -> None:
         """New live values (the robot moved, a heuristic arrived): redraw the pane."""

@@ -274,7 +274,7 @@ class _Checker:
                 raise self.fail(f"{key} must be {'a table' if kind is dict else 'a list'}"
                                 if kind is not str else f"{key} must be text")  # fmt: skip
         title = self.text(chapter, "title", required=True)
-        self.where += f' ("{title[:40]}")'
+        self.where += f' ("{title if len(title) <= 50 else title[:49] + "…"}")'
         text = self.text(chapter, "text", required=True)
         screen = chapter.get("screen", "lab")
         if screen not in SCREENS:

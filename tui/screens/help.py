@@ -33,10 +33,14 @@ class HelpScreen(ModalScreen[None]):
         self.about, self.foot = about, foot
 
     def compose(self) -> ComposeResult:
+        from ..keys import LESSON_ROWS
+
         table = Table(box=None, padding=(0, 2), show_header=True, header_style="bold")
         table.add_column("keys", no_wrap=True, style="bold cyan")
         table.add_column("what they do")
-        for keys, description in self.rows:
+        listed = {keys for keys, _ in self.rows}
+        # Every screen's help lists the lesson's keys: they work on every screen.
+        for keys, description in [*self.rows, *(r for r in LESSON_ROWS if r[0] not in listed)]:
             table.add_row(keys, description)
         with VerticalScroll(id="help-body"):
             yield Static(self.about, id="help-about")

@@ -134,7 +134,6 @@ class InspectorScreen(Screen[None]):
         return self.query_one("#insp-map", LabMap)
 
     def on_mount(self) -> None:
-        self.query_one(InspectorPanel).compact = self.app.has_class("compact")
         self.map.show_lab(self.lab.free, self.lab.reachable)
         self.map.border_title = "one-step inspector"
         self._composed = True
@@ -338,12 +337,10 @@ class InspectorScreen(Screen[None]):
             self.query_one("#insp-log", RichLog).write(Text(line, style=style))
 
     def on_resize(self) -> None:
-        self.query_one(InspectorPanel).compact = self.app.has_class("compact")
         self.call_after_refresh(self._show_robot)
 
     def on_screen_resume(self) -> None:
         if self._composed:
-            self.query_one(InspectorPanel).compact = self.app.has_class("compact")
             self.call_after_refresh(self._show_robot)
 
     @property

@@ -22,13 +22,15 @@ from textual.binding import Binding
 from textual.containers import Container, Vertical, VerticalScroll
 from textual.reactive import reactive
 from textual.screen import Screen
-from textual.widgets import Footer, Header, RichLog
+from textual.widgets import Footer, Header, RichLog, Static
 
 from hfdlab.core.params import Params
 from hfdlab.sim.robot import Action
 
 from .. import keys
 from .. import teleop as teleop_mod
+from ..h_inspector import HInspector, favoured_marks
+from ..lesson_mode import LessonEvent
 from ..messages import (
     DemonstrationsChanged,
     HeuristicChanged,
@@ -52,6 +54,11 @@ if TYPE_CHECKING:
 
 HEADINGS = 16
 TAU_STEP, ETA_STEP = 0.05, 1.0
+# The heat map's scale: the paper's η, whatever η is now, so that changing η shows.
+HEAT_SCALE = Params().eta
+CELL_MOVES = {"forward": "up", "ccw": "left", "cw": "right"}  # the drive keys, on cells
+NAMES = {"tau": "τ", "eta": "η", "radius": "radius", "alpha": "α", "gamma": "γ",
+         "epsilon": "ε", "xi": "ξ"}  # fmt: skip
 ACTIONS = {"forward": Action.FORWARD, "ccw": Action.TURN_CCW, "cw": Action.TURN_CW}
 
 
@@ -89,6 +96,8 @@ class LabScreen(Screen[None]):
         self._frame: Frame | None = None  # the latest pose shown while moving
         self._readings: np.ndarray | None = None
         self._key_time: float | None = None
+        self.cells = HInspector()  # the H inspector's selected cell, when it is on
+        self._param_change: tuple[Params, float | None] | None = None  # to log, once spread
 
     # -- layout -------------------------------------------------------------------------
 
@@ -102,6 +111,7 @@ class LabScreen(Screen[None]):
             side.can_focus = False
             with side:
                 yield StatusPanel(id="status").data_bind(compact=LabScreen.compact)
+                yield Static(id="hcell")
         log = RichLog(id="log", max_lines=500, wrap=True)
         log.can_focus = False
         yield log
@@ -139,11 +149,14 @@ class LabScreen(Screen[None]):
                 self._trails_changed()
                 self._recompute_heuristic()
                 self._refresh()
-            case ParamsChanged():
+            case ParamsChanged(before=before):
+                if self._param_change is None:  # a burst of presses logs as one change
+                    self._param_change = (before, self.model.coverage)
                 self._recompute_heuristic()
                 self._refresh()
             case HeuristicChanged():
                 self._show_heat()
+                self._log_param_change()
                 self._refresh()
             case ResultsChanged(results=results):
                 self.write_log(f"training {'stopped' if not results.complete else 'finished'}: "
@@ -223,6 +236,9 @@ class LabScreen(Screen[None]):
     # -- driving ----------------------------------------------------------------------------
 
     def action_drive(self, name: str) -> None:
+        if self.cells.active:  # the H inspector: the arrow keys move the selected cell
+            self.action_cursor(CELL_MOVES[name])
+            return
         if self.recorder is None:
             return
         now = time.perf_counter()
@@ -264,6 +280,7 @@ class LabScreen(Screen[None]):
         if outcome.backed_off:
             self.write_log(f"back-off: a sonar read under its threshold, reward "
                            f"{outcome.reward:+g}")  # fmt: skip
+            self.post_message(LessonEvent("backoff"))
             self.set_timer(0.6, self._end_flash)
         waiting = self.teleop.finish()
         if outcome.terminal:
@@ -282,12 +299,19 @@ class LabScreen(Screen[None]):
         physics = self.model.physics
         self._readings = physics.readings() if not self.teleop.busy else self._readings
         self._show_robot()
+        if self.heat_heading is None:  # the favoured actions shown are the robot's heading's
+            self._show_marks()
         self._refresh()
+        self.post_message(LessonEvent("moved"))  # the lesson's live values follow the robot
 
     def _end_flash(self) -> None:
         self.backoff = False
         self._show_robot()
         self._refresh()
+
+    def robot_pose(self) -> tuple[float, float, float] | None:
+        """The robot's pose (x, y, θ) as shown, or None before the lab is ready."""
+        return self._pose()
 
     def _pose(self) -> tuple[float, float, float] | None:
         if self.model.physics is None:
@@ -355,13 +379,56 @@ class LabScreen(Screen[None]):
         eta = self.model.params.eta
         if not self.overlay or self.model.h is None:
             self.map.show_heat(None, eta)
+            self.map.show_marks(None)
             legend.heat = ""
             legend.set_class(False, "-heat")
             return
-        self.map.show_heat(self.heat_values(), eta)
-        legend.eta = eta
-        legend.heat = self._heat_label()
+        self.map.show_heat(self.heat_values(), HEAT_SCALE)
+        self._show_marks()
+        legend.eta = HEAT_SCALE
+        legend.heat = (f"{self._heat_label()}; → ↻ ↺ what H favours at "
+                       f"θ {self._marks_heading() * 22.5:g}°; scale: η = {HEAT_SCALE:g}, "
+                       f"now η = {eta:g}")  # fmt: skip
         legend.set_class(True, "-heat")
+
+    def _marks_heading(self) -> int:
+        """The heading whose favoured actions the heat map shows: the one chosen (, .),
+        else the robot's."""
+        if self.heat_heading is not None:
+            return self.heat_heading
+        physics = self.model.physics
+        return int(physics.k) if physics is not None else 0
+
+    def _show_marks(self) -> None:
+        if self.overlay and self.model.h is not None:
+            self.map.show_marks(favoured_marks(self.model, self._marks_heading()))
+
+    def _log_param_change(self) -> None:
+        """τ 0.50 → 0.40: H re-spread, coverage unchanged (once H has been spread)."""
+        if self._param_change is None:
+            return
+        before, was = self._param_change
+        self._param_change = None
+        now = self.model.params
+        changes = [f"{NAMES.get(name, name)} {_fmt(getattr(before, name))} → "
+                   f"{_fmt(getattr(now, name))}" for name in Params.names()
+                   if getattr(before, name) != getattr(now, name)]  # fmt: skip
+        if not changes:
+            return
+        cov = self.model.coverage
+        if was is None or cov is None:
+            coverage = f"coverage {cov:.0%}" if cov is not None else ""
+        elif round(was, 3) == round(cov, 3):
+            coverage = f"coverage unchanged ({cov:.0%})"
+        else:
+            coverage = f"coverage {was:.0%} → {cov:.0%}"
+        line = f"{', '.join(changes)}: H re-spread, {coverage}"
+        if before.eta != now.eta:
+            line += (f"; in eq. (4) ξ·H now outweighs a difference in Q of up to "
+                     f"{now.xi * now.eta:g} where demonstrated")  # fmt: skip
+        if not self.model.demonstrations:
+            line += " (no demonstrations yet: t for the teacher's)"
+        self.write_log(line)
 
     # -- the teacher ---------------------------------------------------------------------------
 
@@ -414,6 +481,9 @@ class LabScreen(Screen[None]):
         if lab is None:
             return
         i, j = message.i, message.j
+        if self.cells.active:  # the H inspector: a click selects, it starts nothing
+            self._select_cell((i, j))
+            return
         if not lab.reachable[j, i] or lab.goal[j, i]:
             self.write_log(f"cell ({i}, {j}) is no start cell: the robot does not fit there, "
                            f"it lies in the goal or the goal cannot be reached from "
@@ -444,6 +514,72 @@ class LabScreen(Screen[None]):
         else:
             value = min(max(p.radius + step, 0), 40)
         self.model.set_params(replace(p, **{name: value}))
+
+    def show_view(self, view: str) -> None:
+        """What a lesson's chapter shows here: the map, the heat map, the sonars or the
+        H inspector (lessons.SCREENS["lab"])."""
+        if view != "h-inspector" and self.cells.active:
+            self.action_cells_off()
+        self.overlay = view in ("heat", "h-inspector")
+        self.sonar = view == "sonar"
+        self._show_heat()
+        self._show_robot()
+        if view == "h-inspector" and not self.cells.active and self.model.ready:
+            self.action_cells()
+        self._refresh()
+
+    # -- the H inspector ---------------------------------------------------------------------
+
+    def action_cells(self) -> None:
+        if self.cells.active:
+            self.action_cells_off()
+            return
+        pose = self._pose()
+        cell = self.model.lab.cell_of(*pose[:2]) if pose is not None else (0, 0)
+        if not self.overlay:
+            self.overlay = True
+            self._show_heat()
+        self.write_log("H inspector: the arrow keys (or a click) select a cell, Enter lists "
+                       "every value with its source, c or Esc goes back to driving")  # fmt: skip
+        self._select_cell(cell)
+
+    def action_cells_off(self) -> None:
+        self.cells.select(None)
+        self.map.show_cursor(None)
+        self.query_one("#side").set_class(False, "-cells")
+        self._refresh()
+
+    def action_cursor(self, direction: str) -> None:
+        if self.cells.active:
+            lab = self.model.lab
+            self._select_cell(self.cells.move(direction, lab.nx, lab.ny))
+
+    def _select_cell(self, cell: tuple[int, int]) -> None:
+        self.cells.select(cell)
+        self.map.show_cursor(cell)
+        self.query_one("#side").set_class(True, "-cells")
+        self._show_cell(log=True)
+        self.post_message(LessonEvent("cell"))
+        self.refresh_bindings()
+
+    def _show_cell(self, log: bool = False) -> None:
+        if not self.cells.active or self.model.lab is None:
+            return
+        heading = self._marks_heading()
+        self.query_one("#hcell", Static).update(self.cells.panel(self.model, heading))
+        if log and self.compact:  # no room beside the map: the log says it in one line
+            i, j = self.cells.cell
+            src = self.cells.sources(self.model)[heading]
+            best = max(range(3), key=lambda a: 0.0 if src[a] is None else src[a].value)
+            what = (src[best].formula() if src[best] is not None else "H = 0 here")
+            self.write_log(f"cell ({i}, {j}), k {heading}: {what} · Enter: all 48")
+
+    def action_cell_sources(self) -> None:
+        from .h_cell import CellSourcesScreen
+
+        if self.cells.active:
+            i, j = self.cells.cell
+            self.app.push_screen(CellSourcesScreen(i, j, self.cells.listing(self.model)))
 
     def action_sonar(self) -> None:
         self.sonar = not self.sonar
@@ -481,6 +617,8 @@ class LabScreen(Screen[None]):
             enabled = bool(self.model.demonstrations)
         elif action == "heading":
             enabled = self.overlay
+        elif action in ("cursor", "cell_sources", "cells_off"):
+            return self.cells.active
         elif action == "speed":
             enabled = self._speed_can_change(int(parameters[0]))
         else:
@@ -525,10 +663,17 @@ class LabScreen(Screen[None]):
             tau=p.tau, eta=p.eta, radius=p.radius, coverage=m.coverage,
             speed=self.teleop.speed if self.teleop else self._speed,
             overlay=self._heat_label() if self.overlay else "",
+            h_here=tuple(float(v) for v in m.h[state[3]]) if state and m.h is not None else None,
+            xi=p.xi,
         )  # fmt: skip
         self.query_one(StatusPanel).show(info)
+        self._show_cell()
 
     @property
     def settled(self) -> bool:
         """Ready, not moving, the teacher not driving."""
         return self.model.ready and not self.teleop.busy and not self.teacher_loading
+
+
+def _fmt(v: float) -> str:
+    return f"{v:.2f}" if isinstance(v, float) and not float(v).is_integer() else f"{v:g}"

@@ -472,6 +472,18 @@ class TrainingScreen(Screen[None]):
         self.view.action_figure("policy")
         self.policy_view.run_greedy()
 
+    def show_view(self, view: str, algorithm: str = "hfdaql") -> None:
+        """What a lesson's chapter shows here (lessons.SCREENS["training"]): the one-step
+        inspector on `algorithm`, a figure, the policy or where H decides."""
+        if view == "inspector":
+            self.action_inspect(algorithm)
+        elif not self.is_mounted:  # just pushed: shown once it is mounted
+            self.call_after_refresh(self.show_view, view, algorithm)
+        elif view == "decides":
+            self.action_decides()
+        else:
+            self.view.action_figure(view)
+
     def action_inspect(self, algorithm: str | None = None) -> None:
         """The one-step inspector with these settings and the lab's demonstrations."""
         from .inspector import InspectorScreen

@@ -41,10 +41,10 @@ def cell_table(sources: list[list[Source | None]], heading: int | None = None) -
 def source_lines(sources: list[list[Source | None]], heading: int) -> list[Text]:
     """Where the three values of one heading came from, one line each."""
     lines = []
-    for a, name in enumerate(NAMES):
+    for a, name in enumerate(SHORT):
         s = sources[heading][a]
-        text = Text(f"{name}: ", style="bold")
-        text.append(s.formula() if s is not None else "0: no demonstrated pair within reach")
+        text = Text(f"{name} ", style="bold")
+        text.append(s.short() if s is not None else "0: no demonstrated pair within reach")
         lines.append(text)
     return lines
 
@@ -52,12 +52,11 @@ def source_lines(sources: list[list[Source | None]], heading: int) -> list[Text]
 def render_cell(i: int, j: int, sources: list[list[Source | None]], heading: int,
                 eta: float, tau: float, radius: int, xi: float) -> Group:  # fmt: skip
     """The panel for cell (i, j) at the heading shown."""
-    head = Text(f"H at cell (i {i}, j {j})", style="bold")
-    head.append(f"  η {eta:g} · τ {tau:g} · radius {radius}", style="dim")
-    where = Text(f"k = {heading} (θ {heading * 22.5:g}°), from the demonstrations:",
-                 style="bold")  # fmt: skip
-    eta_line = Text(f"eq. (4) adds ξ·H = {xi:g}·H to Q: H overrides a difference in Q smaller "
-                    f"than its own (η = {eta:g} where demonstrated)", style="dim")  # fmt: skip
+    head = Text(f"H at cell (i {i}, j {j})\n", style="bold")
+    head.append(f"η {eta:g} · τ {tau:g} · radius {radius} · Enter: all sources", style="dim")
+    where = Text(f"k {heading} (θ {heading * 22.5:g}°) came from:", style="bold")
+    eta_line = Text(f"eq. (4) ranks Q + {xi:g}·H: H outweighs a difference in Q smaller than "
+                    f"itself", style="dim")  # fmt: skip
     return Group(head, cell_table(sources, heading), where, *source_lines(sources, heading),
                  eta_line)  # fmt: skip
 

@@ -56,6 +56,10 @@ class InspectorPanel(Static):
         if self._info is not None:
             self.show(self._info)
 
+    def on_resize(self, event) -> None:
+        # Under 100 columns (80 × 24, or beside the lesson pane) it words things shorter.
+        self.compact = event.size.width < 100
+
 
 def render(info: InspectorInfo, compact: bool = False) -> Group:
     head = Text(f"{ALGORITHMS[info.algorithm]} · session {info.session} · episode "
@@ -81,8 +85,10 @@ def render(info: InspectorInfo, compact: bool = False) -> Group:
         style = "bold reverse" if mark else ""
         table.add_row(Text(name, style=style), q, xh, Text(total, style="bold" if mark else ""),
                       Text("◀" if mark else ""))  # fmt: skip
-    choice = Text(explain.choice_text(r, exact), style="bold" if r.explored else "")
-    why = Text(explain.why(r, exact), style="bold magenta" if r.h_decided else "")
+    choice = Text(explain.short_choice(r, exact) if compact else explain.choice_text(r, exact),
+                  style="bold" if r.explored else "")  # fmt: skip
+    why = Text(explain.short_why(r, exact) if compact else explain.why(r, exact),
+               style="bold magenta" if r.h_decided else "")  # fmt: skip
     outcome = Text(f"r = {explain.num(r.reward)}{_reward_kind(r)}  " if compact
                    else f"{explain.reward_text(r)}  ")
     outcome.stylize("bold red" if r.backed_off else "bold green" if r.terminal else "", 0, None)
@@ -99,10 +105,13 @@ def render(info: InspectorInfo, compact: bool = False) -> Group:
     lines = [head, state, body, update]
     if info.ended is not None:
         e = info.ended
-        line = (f"episode {e.episode}: {'cut' if e.truncated else 'the goal'} after "
-                f"{e.steps:,} actions, return {explain.num(e.total)}" if compact
-                else explain.episode_line(e) + ". n: the next episode")  # fmt: skip
-        lines.append(Text(line, style="bold green"))
+        if compact:  # in place of the head line: seven lines in all
+            lines[0] = Text(f"{ALGORITHMS[info.algorithm]} · episode {e.episode}: "
+                            f"{'cut' if e.truncated else 'the goal'} after {e.steps:,} actions, "
+                            f"return {explain.num(e.total)} · n: next", style="bold green")
+        else:
+            lines.append(Text(explain.episode_line(e) + ". n: the next episode",
+                              style="bold green"))  # fmt: skip
     return Group(*lines)
 
 

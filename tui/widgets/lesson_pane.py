@@ -14,7 +14,7 @@ from textual.widgets import Static
 
 from ..lesson_state import LessonState
 
-KEYS = "PgDn PgUp: chapters · L: close · ?: keys"
+KEYS = "PgUp: back · L: close · ?: keys"
 
 
 class LessonPane(VerticalScroll, can_focus=False):
@@ -23,9 +23,9 @@ class LessonPane(VerticalScroll, can_focus=False):
     DEFAULT_CSS = """
     LessonPane {
         dock: right;
-        width: 40;
+        width: 38;
         height: 1fr;
-        layer: lesson;
+        margin: 1 0 1 0;
         padding: 0 1;
         background: $panel;
         border-left: tall $accent;
@@ -33,9 +33,11 @@ class LessonPane(VerticalScroll, can_focus=False):
     }
     LessonPane.-narrow {
         dock: bottom;
+        layer: lesson;
         width: 100%;
         height: 45%;
         max-height: 14;
+        margin: 0 0 1 0;
         border-left: none;
         border-top: tall $accent;
     }
@@ -64,7 +66,8 @@ class LessonPane(VerticalScroll, can_focus=False):
 def render(state: LessonState) -> Group:
     chapter = state.chapter
     n, total = state.chapter_index + 1, len(state.lesson.chapters)
-    head = Text(f"{state.lesson.title} · chapter {n} of {total}", style="dim")
+    head = Text(f"chapter {n} of {total} · {state.lesson.title}", style="dim", no_wrap=True,
+                overflow="ellipsis")  # fmt: skip
     title = Text(chapter.title, style="bold reverse")
     parts: list = [head, title, Text(state.fill(chapter.text))]
     if chapter.equations:
@@ -85,6 +88,6 @@ def render(state: LessonState) -> Group:
             if progress:
                 line.append(f"  ({progress})", style="dim")
             parts.append(line)
-    where = "next: PgDn" if not state.last else "the last chapter"
+    where = "PgDn: next" if not state.last else "the last chapter"
     parts += [Text(""), Text(f"{where} · {KEYS}", style="dim")]
     return Group(*parts)

@@ -69,6 +69,7 @@ class LabMap(ScrollView, can_focus=False):
         self._trail: set[Cell] = set()
         self._trails: dict[Cell, int] = {}  # cell -> index of the latest trail through it
         self._marks: dict[Cell, tuple[str, Style]] = {}
+        self._cursor: Cell | None = None  # a selected cell, drawn in reverse
         self._heat: np.ndarray | None = None  # (ny, nx) bucket, -1 where H = 0
         self.heat_values: np.ndarray | None = None  # (ny, nx) the values shown
         self._strips: dict[int, Strip] = {}  # grid row j -> its rendered strip
@@ -86,6 +87,7 @@ class LabMap(ScrollView, can_focus=False):
         self._free = self._reachable = None
         self._robot, self._robot_cell = None, None
         self._rays, self._trail, self._trails, self._marks = {}, set(), {}, {}
+        self._cursor = None
         self._heat, self.heat_values = None, None
         self.virtual_size = Size(self.nx * CELL_WIDTH, self.ny)
         self._strips.clear()
@@ -150,6 +152,13 @@ class LabMap(ScrollView, can_focus=False):
         old = self._marks
         self._marks = cells
         self._touch({c for c in old.keys() | cells.keys() if old.get(c) != cells.get(c)})
+
+    def show_cursor(self, cell: Cell | None) -> None:
+        """A selected cell (i, j), drawn in reverse over every layer; None: none."""
+        old, self._cursor = self._cursor, cell
+        self._touch({c for c in (old, cell) if c is not None})
+        if cell is not None and self.follow:
+            self._scroll_to_cell(*cell)
 
     def show_heat(self, values: np.ndarray | None, eta: float) -> None:
         """The heat map of per-cell heuristic values (ny, nx), or None to hide it."""
@@ -227,6 +236,8 @@ class LabMap(ScrollView, can_focus=False):
             robot = self._robot
             look = glyphs.ROBOT_FLASH if robot.flash else glyphs.ROBOT
             chars[self._robot_cell[2]] = (glyphs.arrow(robot.theta), look)
+        if (i, j) == self._cursor:  # brackets, so that it shows without colour too
+            chars = [(glyphs.CURSOR_GLYPHS[n], s + glyphs.CURSOR) for n, (_, s) in enumerate(chars)]
         if chars[0][1] == chars[1][1]:
             return [(chars[0][0] + chars[1][0], chars[0][1])]
         return chars

@@ -16,6 +16,8 @@ from textual.widgets import Static
 
 from hfdlab.sim import robot
 
+from . import h_panel
+
 
 @dataclass(frozen=True)
 class StatusInfo:
@@ -39,6 +41,8 @@ class StatusInfo:
     coverage: float | None = None
     speed: float = 4.0
     overlay: str = ""  # what the heat map shows, "" when it is off
+    h_here: tuple[float, float, float] | None = None  # H(s,·) at the robot's state
+    xi: float = 1.0
 
 
 def _under_threshold(n: int, reading: float) -> bool:
@@ -93,6 +97,8 @@ class StatusPanel(Static):
         grid.add_row("H", f"τ {info.tau:.2f}  η {info.eta:g}  radius {info.radius}")
         grid.add_row("coverage", "–" if info.coverage is None
                      else f"{info.coverage:.1%} of free cells")  # fmt: skip
+        if info.h_here is not None:
+            grid.add_row("H(s,·)", h_panel.at_robot(info.h_here, info.xi))
         parts: list = [grid]
         if info.readings is not None:
             sonars = Table.grid(padding=(0, 1))
@@ -118,7 +124,10 @@ class StatusPanel(Static):
             text.append(f"x {x:.2f} y {y:.2f} θ {math.degrees(theta) % 360:.1f}° ({i},{j},{k})  ")
         text.append("r ")
         text.append_text(_reward_text(info))
-        text.append(f"  steps {info.steps}  return {info.ret:+g}\n")
+        text.append(f"  steps {info.steps}  return {info.ret:+g}")
+        if info.h_here is not None:
+            text.append("  H " + "/".join(f"{v:.3g}" for v in info.h_here))
+        text.append("\n")
         text.append("sonar")
         for n, r in enumerate(info.readings if info.readings is not None else ()):
             low = _under_threshold(n, float(r))

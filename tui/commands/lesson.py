@@ -1,0 +1,40 @@
+"""``hfdlab lesson [FILE]``: the app in lesson mode, on the built-in lesson or a lesson
+file (checked before the screen changes: a bad one is one line and exit 2)."""
+
+from __future__ import annotations
+
+import argparse
+
+from . import UsageError, add_map
+
+
+def add(commands) -> None:
+    lesson = commands.add_parser(
+        "lesson", help="open the app in lesson mode: the paper, chapter by chapter",
+        description="Open the lab with the lesson pane: the built-in lesson (the paper in "
+        "eight chapters) or a lesson FILE in the format the README documents. PgDn / PgUp "
+        "step through the chapters, L closes and opens the pane, ? lists every key.",
+    )  # fmt: skip
+    lesson.add_argument("file", metavar="FILE", nargs="?", help="a lesson file (TOML)")
+    add_map(lesson)
+    lesson.add_argument("--seed", type=int, default=None,
+                        help="the app's seed for start poses and the teacher (default 0)")
+    lesson.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from hfdlab.sim.maps import MapError, load_map
+
+    from ..app import HfdLabApp
+    from ..lessons import LessonError, load_lesson
+
+    try:
+        lesson = load_lesson(args.file)
+    except LessonError as exc:
+        raise UsageError(f"hfdlab lesson: {exc}") from None
+    seed = args.seed if args.seed is not None else getattr(args, "app_seed", 0)
+    app = HfdLabApp(load_map(args.map), seed=seed, launched=args.launched, lesson=lesson)
+    app.run()
+    if app.error:
+        raise MapError(app.error)
+    return app.return_code or 0
