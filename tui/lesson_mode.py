@@ -169,6 +169,8 @@ class LessonController:
                 pane = LessonPane()
                 screen.mount(pane)
             pane.set_class(not beside, "-narrow")
+            # Beside the map: from under the header to above the footer.
+            pane.styles.height = max(app.size.height - 2, 5) if beside else None
             self._show()
 
     def _show(self) -> None:

@@ -43,6 +43,7 @@ REDRAW = 0.25  # seconds: the curves are redrawn at most 4 times a second
 PROGRESS_EVERY = 0.05  # seconds between progress messages from the worker
 BIG_RUN = 50_000  # algorithm × session × episodes: more stages on the way (the paper: 15,000)
 FIGURE_KEYS = Binding.Group("figures", compact=True)
+INSPECTOR = "inspector"  # the name the one-step inspector's screen is installed under
 
 ABOUT = (
     "Train Q-learning, HAQL (ad hoc heuristic) and HfDAQL (heuristic spread from the "
@@ -493,6 +494,10 @@ class TrainingScreen(Screen[None]):
             first = "hfdaql" if "hfdaql" in exp.algorithms else exp.algorithms[0]
             self.inspector = InspectorScreen(self.lab, exp, self.demonstrations,
                                              algorithm or first)  # fmt: skip
+            # Installed, so that going back keeps it (and the episode under way).
+            if self.app.is_screen_installed(INSPECTOR):
+                self.app.uninstall_screen(INSPECTOR)  # a training screen of an older lab's
+            self.app.install_screen(self.inspector, INSPECTOR)
         else:
             self.inspector.configure(exp, self.demonstrations, algorithm)
         self.app.push_screen(self.inspector)

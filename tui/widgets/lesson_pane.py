@@ -1,8 +1,8 @@
 """The lesson pane: one chapter of the lesson with its live values, the thing to try,
-and what the lesson noticed. Beside the map at 120 columns and more, over the lower
-part of the screen below that; the app mounts one on whichever screen is on view and
-tells it what to show (attributes down). All text is plain: a lesson file's text is
-never read as markup.
+and what the lesson noticed. Beside the map at 120 columns and more; below that, nine
+lines over the map (the map scrolls to keep the robot in view). The app mounts one on
+whichever screen is on view and tells it what to show (attributes down). All text is
+plain: a lesson file's text is never read as markup.
 """
 
 from __future__ import annotations
@@ -24,7 +24,6 @@ class LessonPane(VerticalScroll, can_focus=False):
     LessonPane {
         dock: right;
         width: 38;
-        height: 1fr;
         margin: 1 0 1 0;
         padding: 0 1;
         background: $panel;
@@ -32,14 +31,12 @@ class LessonPane(VerticalScroll, can_focus=False):
         scrollbar-size: 1 1;
     }
     LessonPane.-narrow {
-        dock: bottom;
-        layer: lesson;
+        dock: top;
         width: 100%;
-        height: 45%;
-        max-height: 14;
-        margin: 0 0 1 0;
+        height: 9;
+        margin: 0;
         border-left: none;
-        border-top: tall $accent;
+        border-bottom: tall $accent;
     }
     """
 
@@ -60,34 +57,45 @@ class LessonPane(VerticalScroll, can_focus=False):
     def _draw(self) -> None:
         bodies = self.query("#lesson-body")
         if self._state is not None and bodies:
-            bodies.first(Static).update(render(self._state))
+            bodies.first(Static).update(render(self._state, self.has_class("-narrow")))
 
 
-def render(state: LessonState) -> Group:
+def render(state: LessonState, narrow: bool = False) -> Group:
+    """The chapter: its text, equations and thing to try. Narrow (a few lines over the
+    map), the thing to try and the equations come first and the text follows."""
     chapter = state.chapter
     n, total = state.chapter_index + 1, len(state.lesson.chapters)
-    head = Text(f"chapter {n} of {total} · {state.lesson.title}", style="dim", no_wrap=True,
-                overflow="ellipsis")  # fmt: skip
-    title = Text(chapter.title, style="bold reverse")
-    parts: list = [head, title, Text(state.fill(chapter.text))]
-    if chapter.equations:
-        eqs = Text()
-        for line in chapter.equations:
-            eqs.append(state.fill(line) + "\n", style="bold cyan")
-        eqs.rstrip()
-        parts += [Text(""), eqs]
+    where = "PgDn: next" if not state.last else "the last chapter"
+    if narrow:
+        head = Text(f"{n}/{total} ", style="dim")
+        head.append(chapter.title, style="bold reverse")
+        head.append(f"  {where} · {KEYS}", style="dim")
+    else:
+        head = Group(Text(f"chapter {n} of {total} · {state.lesson.title}", style="dim",
+                          no_wrap=True, overflow="ellipsis"),
+                     Text(chapter.title, style="bold reverse"))  # fmt: skip
+    text = Text(state.fill(chapter.text))
+    eqs = Text()
+    for line in chapter.equations:
+        eqs.append(state.fill(line) + "\n", style="bold cyan")
+    eqs.rstrip()
     tried = chapter.tried
+    todo = None
     if tried is not None:
-        parts.append(Text(""))
         if state.done:
-            parts.append(Text("✓ " + state.noticed, style="bold green"))
+            todo = Text("✓ " + state.noticed, style="bold green")
         else:
-            line = Text("Try: ", style="bold yellow")
-            line.append(state.fill(tried.say), style="yellow")
+            todo = Text("Try: ", style="bold yellow")
+            todo.append(state.fill(tried.say), style="yellow")
             progress = state.progress()
             if progress:
-                line.append(f"  ({progress})", style="dim")
-            parts.append(line)
-    where = "PgDn: next" if not state.last else "the last chapter"
+                todo.append(f"  ({progress})", style="dim")
+    if narrow:
+        return Group(head, *(p for p in (todo, eqs, text) if p is not None and p.plain))
+    parts: list = [head, text]
+    if eqs.plain:
+        parts += [Text(""), eqs]
+    if todo is not None:
+        parts += [Text(""), todo]
     parts += [Text(""), Text(f"{where} · {KEYS}", style="dim")]
     return Group(*parts)

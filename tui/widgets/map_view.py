@@ -232,12 +232,12 @@ class LabMap(ScrollView, can_focus=False):
         elif trail is not None:
             # On the heat map the trail takes the second character, else the first.
             chars[1 if heat_style is not None else 0] = (trail[0], _over(trail[1], heat_style))
+        if (i, j) == self._cursor:  # brackets, so that it shows without colour too
+            chars = [(glyphs.CURSOR_GLYPHS[n], s + glyphs.CURSOR) for n, (_, s) in enumerate(chars)]
         if self._robot_cell is not None and self._robot_cell[:2] == (i, j):
             robot = self._robot
             look = glyphs.ROBOT_FLASH if robot.flash else glyphs.ROBOT
             chars[self._robot_cell[2]] = (glyphs.arrow(robot.theta), look)
-        if (i, j) == self._cursor:  # brackets, so that it shows without colour too
-            chars = [(glyphs.CURSOR_GLYPHS[n], s + glyphs.CURSOR) for n, (_, s) in enumerate(chars)]
         if chars[0][1] == chars[1][1]:
             return [(chars[0][0] + chars[1][0], chars[0][1])]
         return chars
