@@ -129,11 +129,12 @@ def test_explain_exact_redoes_every_update_bit_for_bit(capsys):
 
 @pytest.mark.parametrize("argv, words", [
     (["--algorithm", "sarsa"], "invalid choice: 'sarsa'"),
-    (["--steps", "0"], "--steps 0 must be between 1 and"),
-    (["--session", "0"], "--session 0 must be between 1 and"),
-    (["--episode", "-3"], "--episode -3 must be between 1 and"),
+    (["--steps", "0"], "--steps: 0 is not between 1 and"),
+    (["--session", "0"], "--session: 0 is not between 1 and"),
+    (["--episode", "-3"], "--episode: -3 is not between 1 and"),
     (["--alpha", "2"], "alpha = 2.0 is outside"),
-    (["--steps", "many"], "invalid int value: 'many'"),
+    (["--steps", "many"], "'many' is not a whole number"),
+    (["--seed", "9" * 3000], "is not between 0 and 2**63 - 1"),
     (["--map", "/no/such/map.toml"], "/no/such/map.toml: no such map file"),
 ])  # fmt: skip
 def test_explain_mistakes_are_one_line_and_exit_2(capsys, argv, words):

@@ -7,7 +7,7 @@ import argparse
 
 from hfdlab.core.params import ALGORITHMS, Experiment
 
-from . import UsageError, add_learning_flags, add_map, console, learning_params
+from . import UsageError, add_learning_flags, add_map, console, learning_params, seed, whole
 
 MAX_STEPS_SHOWN = 1_000_000
 
@@ -24,15 +24,15 @@ def add(commands) -> None:
     add_map(explain)
     explain.add_argument("--algorithm", choices=tuple(ALGORITHMS), default="hfdaql",
                          help="q, haql or hfdaql (default hfdaql)")
-    explain.add_argument("--session", type=int, default=1,
+    explain.add_argument("--session", type=whole(1, 10_000), default=1,
                          help="the training session, from 1 (its seeds; default 1)")
-    explain.add_argument("--episode", type=int, default=1,
+    explain.add_argument("--episode", type=whole(1, 1_000_000), default=1,
                          help="the first episode shown, from 1; the ones before it are learnt "
                          "unseen (default 1)")  # fmt: skip
-    explain.add_argument("--steps", type=int, default=10,
+    explain.add_argument("--steps", type=whole(1, MAX_STEPS_SHOWN), default=10,
                          help="how many actions to print (default 10); the episodes that end "
                          "on the way are followed by the next")  # fmt: skip
-    explain.add_argument("--seed", type=int, default=exp.seed)
+    explain.add_argument("--seed", type=seed, default=exp.seed)
     explain.add_argument("--demos", type=int, default=exp.demos,
                          help="scripted teacher demonstrations for HfDAQL")
     add_learning_flags(explain)
@@ -45,11 +45,6 @@ def add(commands) -> None:
 def _check(args: argparse.Namespace) -> Experiment:
     exp = Experiment(algorithms=(args.algorithm,), demos=args.demos, seed=args.seed,
                      params=learning_params(args))  # fmt: skip
-    for name, value, top in (("session", args.session, 10_000),
-                             ("episode", args.episode, 1_000_000),
-                             ("steps", args.steps, MAX_STEPS_SHOWN)):  # fmt: skip
-        if not 1 <= value <= top:
-            raise UsageError(f"hfdlab explain: --{name} {value} must be between 1 and {top:,}")
     try:
         exp.check()
     except ValueError as exc:
@@ -66,6 +61,8 @@ def run(args: argparse.Namespace) -> int:
     from hfdlab.core.inspector import Inspector
     from hfdlab.sim.lab import Lab
 
+    from ..safe_text import printable
+
     lab = Lab.load(args.map)
     demos = default_demonstrations(lab, exp) if args.algorithm == "hfdaql" else []
     inspector = Inspector.for_session(lab, exp, args.algorithm, args.session, demos)
@@ -76,8 +73,8 @@ def run(args: argparse.Namespace) -> int:
     p = exp.params
     say(f"hfdlab explain: {ALGORITHMS[args.algorithm]}, session {args.session} of seed "
         f"{args.seed}, from episode {args.episode}, {args.steps:,} actions", "bold")  # fmt: skip
-    say(f"map {lab.map.name}: {lab.nx} × {lab.ny} cells × 16 headings = {lab.n_states:,} "
-        f"states, s = (j·{lab.nx} + i)·16 + k")  # fmt: skip
+    say(f"map {printable(lab.map.name)}: {lab.nx} × {lab.ny} cells × 16 headings = "
+        f"{lab.n_states:,} states, s = (j·{lab.nx} + i)·16 + k")  # fmt: skip
     say(f"α = {p.alpha:g}, γ = {p.gamma:g}, ε = {p.epsilon:g}, ξ = {p.xi:g}; "
         f"{_heuristic_line(lab, args.algorithm, p, demos, inspector.h, heuristics)}")
     say("rewards: −1 an action, −50 one that ended in a back-off, +1000 the goal (terminal)")

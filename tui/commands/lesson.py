@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import argparse
 
-from . import UsageError, add_map
+from . import UsageError, add_map, seed
 
 
 def add(commands) -> None:
@@ -17,7 +17,7 @@ def add(commands) -> None:
     )  # fmt: skip
     lesson.add_argument("file", metavar="FILE", nargs="?", help="a lesson file (TOML)")
     add_map(lesson)
-    lesson.add_argument("--seed", type=int, default=None,
+    lesson.add_argument("--seed", type=seed, default=None,
                         help="the app's seed for start poses and the teacher (default 0)")
     lesson.set_defaults(run=run)
 
