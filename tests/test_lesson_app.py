@@ -174,6 +174,14 @@ def test_question_mark_lists_the_lesson_keys_on_every_screen(lab):
             await pilot.press("L")
             await pilot.pause()
             assert app.screen.query(LessonPane)
+            # Resized while it runs: over the map when small, beside it when wide again.
+            for width, height, narrow in ((80, 24, True), (120, 40, False)):
+                await pilot.resize_terminal(width, height)
+                await quiet(pilot)
+                (pane,) = app.screen.query(LessonPane)
+                assert pane.has_class("-narrow") == narrow
+                assert pane.region.right <= width and pane.region.bottom <= height
+                assert (pane.region.width == width) == narrow
 
     run(scenario())
 

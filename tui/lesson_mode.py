@@ -180,4 +180,5 @@ class LessonController:
             pane.show(self.state)
 
     def resized(self) -> None:
-        self._place()
+        # After the app has taken its new size and classes.
+        self.app.call_after_refresh(self._place)

@@ -69,7 +69,7 @@ def render(state: LessonState, narrow: bool = False) -> Group:
     if narrow:
         head = Text(f"{n}/{total} ", style="dim")
         head.append(chapter.title, style="bold reverse")
-        head.append(f"  {where} · {KEYS}", style="dim")
+        head.append(f"  {where} · L: close", style="dim")
     else:
         head = Group(Text(f"chapter {n} of {total} · {state.lesson.title}", style="dim",
                           no_wrap=True, overflow="ellipsis"),
