@@ -34,6 +34,7 @@ if TYPE_CHECKING:
     from .app import HfdLabApp
 
 BESIDE = 120  # columns from which the pane sits beside the map, not over it
+BESIDE_SCREENS = {"LabScreen", "TrainingScreen", "InspectorScreen"}
 
 @dataclass
 class LessonEvent(Message):
@@ -154,7 +155,11 @@ class LessonController:
         the others; the app's classes say whether it is beside the map or over it."""
         app = self.app
         screen = app.screen
-        beside = app.size.width >= BESIDE and not app.has_class("compact")
+        # Beside the map on the screens laid out for it (by name: the training screens
+        # import the learning code, which the first frame must not wait for); over the
+        # top of the others (replay mode keeps its list of tracks on the right).
+        laid_out = type(screen).__name__ in BESIDE_SCREENS
+        beside = app.size.width >= BESIDE and not app.has_class("compact") and laid_out
         full = not isinstance(screen, ModalScreen)
         app.set_class(self.pane_open and beside and full, "lesson-beside")
         app.set_class(self.pane_open and not beside and full, "lesson-over")
