@@ -23,6 +23,7 @@ from .commands import (
     app,
     err_console,
     explain,
+    export,
     lab,
     lesson,
     sessions,
@@ -32,7 +33,7 @@ from .commands import (
 )
 from .safe_text import printable
 
-COMMANDS = (lab, train, explain, lesson, sessions, study, verify)
+COMMANDS = (lab, train, explain, lesson, sessions, export, study, verify)
 DESCRIPTION = ("hfdlab: a terminal teaching lab for reinforcement learning accelerated by "
                "heuristics from demonstrations (HfDAQL). With no command: open the lab in "
                "the terminal (the Textual app).")  # fmt: skip

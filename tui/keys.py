@@ -85,7 +85,7 @@ LONG = {
     "speed(-1)": "slower animation (0.5× … 32× robot time)",
     "speed(1)": "faster animation",
     "save_session": "save the session (lab, demonstrations, results) to a .hfd file",
-    "open_session": "open a saved session (.hfd) and replay it",
+    "open_session": "open a saved session (.hfd) or a Minari dataset (minari:ID), replay it",
     "training": "training: Q-learning, HAQL and HfDAQL, their curves, t tests and policy",
     "cells": "the H inspector: select a cell (arrows or a click) to see H of its 16 "
              "headings × 3 actions and where each value came from; c again leaves",
