@@ -26,6 +26,7 @@ from .commands import (
     export,
     lab,
     lesson,
+    serve,
     sessions,
     study,
     train,
@@ -33,7 +34,7 @@ from .commands import (
 )
 from .safe_text import printable
 
-COMMANDS = (lab, train, explain, lesson, sessions, export, study, verify)
+COMMANDS = (lab, train, explain, lesson, sessions, export, study, verify, serve)
 DESCRIPTION = ("hfdlab: a terminal teaching lab for reinforcement learning accelerated by "
                "heuristics from demonstrations (HfDAQL). With no command: open the lab in "
                "the terminal (the Textual app).")  # fmt: skip
