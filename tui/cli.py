@@ -24,6 +24,7 @@ from .commands import (
     err_console,
     explain,
     export,
+    figures,
     lab,
     lesson,
     serve,
@@ -34,7 +35,7 @@ from .commands import (
 )
 from .safe_text import printable
 
-COMMANDS = (lab, train, explain, lesson, sessions, export, study, verify, serve)
+COMMANDS = (lab, train, explain, lesson, sessions, figures, export, study, verify, serve)
 DESCRIPTION = ("hfdlab: a terminal teaching lab for reinforcement learning accelerated by "
                "heuristics from demonstrations (HfDAQL). With no command: open the lab in "
                "the terminal (the Textual app).")  # fmt: skip

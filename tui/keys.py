@@ -36,6 +36,8 @@ LAB_BINDINGS = [
     Binding("down,j", "cursor('down')", "cell down", show=False),
     Binding("enter", "cell_sources", "sources", show=False),
     Binding("escape", "cells_off", "cells off", show=False),
+    Binding("pageup,shift+up", "scroll_map(-1)", "scroll up", show=False),
+    Binding("pagedown,shift+down", "scroll_map(1)", "scroll down", show=False),
 ]
 
 # The app's own keys (tui/app.py), on every screen: the footer lists them after the
@@ -80,8 +82,9 @@ KEY_NAMES = {"up": "↑", "left": "←", "right": "→", "down": "↓", "questio
              "full_stop": ".", "less_than_sign": "<", "greater_than_sign": ">",
              "delete": "Del", "escape": "Esc", "f1": "F1", "f2": "F2", "f5": "F5", "f3": "F3",
              "right_square_bracket": "]", "left_square_bracket": "[",
-             "backspace": "Backspace", "enter": "Enter", "pagedown": "PgDn",
-             "pageup": "PgUp", "f4": "F4", "space": "space"}  # fmt: skip
+             "backspace": "Backspace", "enter": "Enter", "pageup": "PgUp",
+             "pagedown": "PgDn", "shift+up": "shift+↑", "shift+down": "shift+↓", "f4": "F4",
+             "space": "space"}  # fmt: skip
 
 LONG = {
     "drive('forward')": "FORWARD: drive until the cell changes",
@@ -104,6 +107,9 @@ LONG = {
     "cursor('down')": "the H inspector: the cell below",
     "cell_sources": "the H inspector: every value of the cell with its source",
     "cells_off": "leave the H inspector (back to driving)",
+    "scroll_map(-1)": "scroll the map up (a small terminal: it follows the robot again when "
+                      "it moves)",
+    "scroll_map(1)": "scroll the map down",
     "help": "this screen",
     "quit": "quit",
     "lesson": LESSON_ROWS[0][1],

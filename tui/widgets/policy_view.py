@@ -240,9 +240,9 @@ class PolicyView(Vertical):
             return
         top = float(np.nanmax(self.values)) if np.isfinite(self.values).any() else 0.0
         top = top if top > 0 else 1.0
-        self.map.show_heat(np.nan_to_num(self.values, nan=0.0), top)
-        legend.symbol, legend.eta = "V", top
-        legend.heat = f"max Q at θ {k * 22.5:g}°; blank: V ≤ 0"
+        self.map.show_heat(np.nan_to_num(self.values, nan=0.0), top, glyphs.VALUE)
+        legend.symbol, legend.eta, legend.look = "V = max Q", top, glyphs.VALUE
+        legend.heat = f"at θ {k * 22.5:g}°; blank: V ≤ 0"
 
     def _draw_decides(self, key: Key | None) -> None:
         """The cells where H decides the greedy action, at one checkpoint episode."""
@@ -265,7 +265,7 @@ class PolicyView(Vertical):
         k = self.heading
         counts = influence.per_cell(self.lab, snap.mask)
         self.map.show_heat(np.maximum(counts, 0).astype(np.float64), 16.0)
-        legend.symbol, legend.eta = "headings", 16.0
+        legend.symbol, legend.eta, legend.look = "headings", 16.0, glyphs.HEAT
         legend.heat = f"headings of 16, episode {snap.episode}"
         actions = snap.actions.reshape(self.lab.ny, self.lab.nx, 16)[:, :, k]
         forward = glyphs.arrow(k * math.pi / 8)
