@@ -61,15 +61,17 @@ class Results:
         return self.records[..., RECORD_FIELDS.index(name)]
 
 
-def finished_part(results: Results) -> tuple[Results | None, str]:
+def finished_part(results: Results, live: bool = False) -> tuple[Results | None, str]:
     """The part of `results` that statistics may use, and a note when it is not all:
-    all of a finished run; of a stopped one, the sessions that every algorithm
-    finished, else the episodes that every session reached, else nothing. (Episodes
-    that never ran hold zeros, which no mean should count.)"""
+    all of a finished run; of a stopped one (or, `live`, of one under way), the
+    sessions that every algorithm finished, else the episodes that every session
+    reached, else nothing. (Episodes that never ran hold zeros, which no mean should
+    count.)"""
     if results.complete:
         return results, ""
     exp, done = results.experiment, results.done
-    ran = f"stopped after {int(done.sum()):,} of {done.size * exp.episodes:,} episodes"
+    ran = (f"{'so far' if live else 'stopped after'} {int(done.sum()):,} of "
+           f"{done.size * exp.episodes:,} episodes")  # fmt: skip
     whole = np.flatnonzero((done == exp.episodes).all(axis=0))
     if len(whole):
         renumber = {int(s): n for n, s in enumerate(whole)}
@@ -82,6 +84,8 @@ def finished_part(results: Results) -> tuple[Results | None, str]:
         part = replace(results, experiment=replace(exp, episodes=reached),
                        records=results.records[:, :, :reached], done=np.minimum(done, reached))
         return part, f"{ran}: the first {reached} episodes, which every session ran"
+    if live:
+        return None, f"{ran}: the figures come when a session has run every algorithm"
     return None, f"{ran}: no session finished an episode yet"
 
 
@@ -126,7 +130,19 @@ def _interpreted_engine(lab: Lab, name: str):
     return ReferenceEngine(lab)
 
 
+def demonstration_set(lab: Lab, exp: Experiment, index: int = 0) -> list[Demonstration]:
+    """The `index`-th set of `exp.demos` scripted demonstrations of the teacher stream:
+    set 0 is the one `hfdlab train` uses, the others come from further seeds."""
+    seed = derive_seed(exp.seed, STREAM_TEACHER)
+    if index:
+        seed = derive_seed(exp.seed, STREAM_TEACHER, index)
+    return teacher_demonstrations(lab, exp.demos, seed)
+
+
 Progress = Callable[[str, int, int], None]  # (algorithm, session, episodes done)
+# (algorithm index, session, first episode, records of the chunk): called as each chunk
+# of episodes ends, from the thread that ran it, with a read-only view of its records.
+OnChunk = Callable[[int, int, int, np.ndarray], None]
 
 
 def run_experiment(
@@ -136,9 +152,14 @@ def run_experiment(
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
     workers: int | None = None,
+    on_chunk: OnChunk | None = None,
+    sessions: Sequence[int] | None = None,
 ) -> Results:
     """Run every (algorithm, session) of `exp`; a set `cancel` stops between chunks
-    of episodes and the results say how far each got."""
+    of episodes and the results say how far each got. `on_chunk` is handed each chunk
+    of records as it is finished, so that a caller can show or store them at once.
+    `sessions` runs only those (the others stay at 0 episodes done): a session's
+    records do not depend on which others ran."""
     exp.check()
     if demonstrations is None:
         demonstrations = default_demonstrations(lab, exp) if "hfdaql" in exp.algorithms else []
@@ -151,6 +172,12 @@ def run_experiment(
     cancel = cancel or threading.Event()
 
     path_rows = first_path_poses(n_alg, exp.sessions, exp.params.max_steps)
+
+    def hand_out(a: int, session: int, first: int, n: int) -> None:
+        if on_chunk is not None:
+            view = records[a, session, first:first + n]
+            view.flags.writeable = False
+            on_chunk(a, session, first, view)
 
     def job(a: int, session: int) -> None:
         name = exp.algorithms[a]
@@ -183,6 +210,7 @@ def run_experiment(
             starts, explore, rows = generator(start_seed), generator(explore_seed), needed
         paths[(a, session)] = path if path_len[0] == rows else path[: path_len[0]].copy()
         done[a, session] = 1
+        hand_out(a, session, 0, 1)
         if progress is not None:
             progress(name, session, 1)
         no_path = np.zeros((0, 3))
@@ -195,10 +223,14 @@ def run_experiment(
                 starts, explore, records[a, session, first:first + n], no_path,
                 path_len)  # fmt: skip
             done[a, session] = first + n
+            hand_out(a, session, first, n)
             if progress is not None:
                 progress(name, session, first + n)
 
-    jobs = [(a, s) for s in range(exp.sessions) for a in range(n_alg)]
+    chosen = range(exp.sessions) if sessions is None else sorted(set(sessions))
+    if chosen and not 0 <= chosen[0] <= chosen[-1] < exp.sessions:
+        raise ValueError(f"sessions {list(chosen)} outside 0 … {exp.sessions - 1}")
+    jobs = [(a, s) for s in chosen for a in range(n_alg)]
     pool = ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1)
     try:
         for future in [pool.submit(job, a, s) for a, s in jobs]:
