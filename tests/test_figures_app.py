@@ -191,7 +191,10 @@ def test_at_80x24_the_keys_scroll_the_footprints_the_summary_the_policy_and_the_
             if box.max_scroll_y:
                 await pilot.press("pagedown")
                 assert box.scroll_y > 0
-            # The lab's map follows the robot; PageUp / PageDown scroll it too.
+            # The lab's map follows the robot; PageUp / PageDown scroll it too. (Esc
+            # goes from the results back to replay's tracks, and from there to the lab.)
+            await pilot.press("escape")
+            await settle(pilot)
             await pilot.press("escape")
             await settle(pilot)
             lab_map = app.lab_screen.map

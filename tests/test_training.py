@@ -66,7 +66,7 @@ async def trained(pilot, screen: TrainingScreen) -> None:
 async def press_while_training(pilot, key: str, done) -> None:
     """Send a key as the terminal does and wait until `done()` holds. (Pilot.press waits
     until the app is idle, which it is not while the worker reports progress.)"""
-    character = {"question_mark": "?", "down": None, "f6": None}.get(key, key)
+    character = {"question_mark": "?", "down": None, "f5": None, "f6": None}.get(key, key)
     pilot.app.post_message(events.Key(key, character))
     for _ in range(1000):
         await asyncio.sleep(0.005)
@@ -234,26 +234,26 @@ def test_a_bad_value_is_one_line_and_start_is_off_until_it_is_good(lab):
 
 
 def test_the_curves_grow_while_it_trains_from_the_sessions_that_finished(lab):
+    """A run long enough to be drawn live (a minute's work): the live figures show the
+    sessions that every algorithm finished, exactly as the run's own results hold them."""
+
     async def scenario():
         app = HfdLabApp(lab=lab, start=start_pose(lab), speed=32.0)
         async with app.run_test(size=(120, 40)) as pilot:
             screen = await open_training(pilot)
             await type_value(pilot, "episodes", "2000")
-            await type_value(pilot, "sessions", "6")
-            await pilot.press("f5")
-            for _ in range(6000):  # at most a minute
-                await pilot.pause(0.01)
-                if not screen.running or screen.view.shown is not None:
-                    break
+            await type_value(pilot, "sessions", "100")
+            await press_while_training(pilot, "f5", lambda: screen.view.shown is not None)
             assert screen.running, "the run ended before any curve was drawn"
-            live, so_far = screen.view.shown, screen.view.results
+            live = screen.view.shown
             assert screen.view.note.startswith("so far ")
-            assert 1 <= live.experiment.sessions < 6
+            assert 1 <= live.experiment.sessions < 100
+            await press_while_training(pilot, "f6", lambda: not screen.running)
             await trained(pilot, screen)
-            final = app.model.results
-            assert final.complete and screen.view.shown is final
-            whole = np.flatnonzero((so_far.done == 2000).all(axis=0))
-            np.testing.assert_array_equal(live.records, final.records[:, whole])
+            final = screen.results
+            assert final is not None and not final.complete
+            for n, session in enumerate(np.flatnonzero((live.done == 2000).all(axis=0))):
+                np.testing.assert_array_equal(live.records[:, n], final.records[:, session])
 
     run(scenario())
 
