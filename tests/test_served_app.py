@@ -168,10 +168,17 @@ def test_inside_follows_every_link_and_refuses_what_leads_out(folders):
     assert inside(saves, "here/d.hfd") == saves.resolve() / "sub" / "d.hfd"
 
 
-def _footer_keys(app) -> str:
-    footer = app.screen.query_one(Footer)
-    return " ".join(f"{key.key_display} {key.description}" for key in footer.children
-                    if hasattr(key, "key_display"))  # fmt: skip
+async def _footer_keys(pilot) -> str:
+    """The footer's keys, once it has drawn them (it recomposes after the bindings
+    change, later on a busy machine)."""
+    for _ in range(200):
+        footer = pilot.app.screen.query_one(Footer)
+        shown = " ".join(f"{key.key_display} {key.description}" for key in footer.children
+                         if hasattr(key, "key_display"))  # fmt: skip
+        if shown:
+            return shown
+        await pilot.pause(0.02)
+    raise AssertionError("the footer showed no key")
 
 
 @pytest.mark.parametrize("browser", [True, False], ids=["browser", "terminal"])
@@ -181,7 +188,7 @@ def test_the_footer_shows_the_letters_a_browser_leaves_to_the_page(lab, browser,
                         browser=browser)  # fmt: skip
         async with app.run_test(size=(142, 34)) as pilot:
             await settle(pilot)
-            shown = _footer_keys(app)
+            shown = await _footer_keys(pilot)
             if browser:
                 assert "Q quit" in shown and "S save" in shown and "O open" in shown
                 assert "^" not in shown
@@ -189,7 +196,7 @@ def test_the_footer_shows_the_letters_a_browser_leaves_to_the_page(lab, browser,
                 assert "^q quit" in shown and "^s save" in shown
             await pilot.press("T")  # the training screen: r starts, s stops in a browser
             await pilot.pause()
-            shown = _footer_keys(app)
+            shown = await _footer_keys(pilot)
             assert ("r start" in shown and "F5" not in shown) if browser else "F5 start" in shown
             await pilot.press("escape", "question_mark")
             await pilot.pause()
