@@ -115,7 +115,9 @@ def test_files_that_are_no_lesson_are_refused(tmp_path):
     assert "too big" in _broken(tmp_path, "# " + "x" * (1 << 20))
     assert "no such lesson file" in str(pytest.raises(LessonError, load_lesson,
                                                       tmp_path / "none.toml").value)
-    assert "is a folder" in str(pytest.raises(LessonError, load_lesson, tmp_path).value)
+    assert "is a directory" in str(pytest.raises(LessonError, load_lesson, tmp_path).value)
+    # A device never ends: refused from its kind, before a byte is read.
+    assert "character device" in str(pytest.raises(LessonError, load_lesson, "/dev/zero").value)
 
 
 def test_control_characters_in_a_lesson_are_stripped_and_markup_kept_as_text():

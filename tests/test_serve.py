@@ -262,6 +262,25 @@ def test_a_served_session_opens_in_replay_mode_in_every_tab(tmp_path):
     assert "replay: lecture.hfd" in text and "ep. 1 HfDAQL s1" in text, text
 
 
+def test_a_served_lesson_opens_every_tab_on_its_first_chapter(tmp_path):
+    """--lesson FILE: each tab is in lesson mode on that lesson, its pane beside the map."""
+    import asyncio
+
+    lesson = tmp_path / "week 3.toml"
+    lesson.write_text('[lesson]\ntitle = "Week 3"\nformat = 1\n\n[[chapter]]\n'
+                      'title = "The state of the robot"\nscreen = "lab"\n'
+                      'text = "Cell {i}, {j}, heading {k}."\n')  # fmt: skip
+    server = Served("--port", "0", "--lesson", str(lesson), "--save-dir", str(tmp_path),
+                    cwd=tmp_path)  # fmt: skip
+    try:
+        text = asyncio.run(_open_a_tab(server, "The state of the robot"))
+    finally:
+        assert server.stop() == 0
+    assert "chapter 1 of 1" in text and "The state of the robot" in text, text
+    printed = "\n".join(server.lines)
+    assert "hfdlab serves" in printed and "Week 3" in printed, printed
+
+
 def _running(process) -> bool:
     try:
         return process.status() != psutil.STATUS_ZOMBIE
@@ -306,6 +325,11 @@ def test_a_port_in_use_is_one_line_and_exit_2(capsys, busy_port, tmp_path):
     (lambda d: None, ["--host", "192.0.2.1"], "cannot listen on 192.0.2.1"),  # not ours
     (lambda d: (d / "m.toml").write_text(""), ["--map", "{d}/m.toml", "{d}/x.hfd"],
      "exclude each other"),
+    (lambda d: None, ["--lesson", "{d}/no-lesson.toml"], "no-lesson.toml: no such lesson file"),
+    (lambda d: (d / "l.toml").write_text("[lesson\n"), ["--lesson", "{d}/l.toml"], "l.toml"),
+    (lambda d: None, ["--lesson=/dev/zero"], "/dev/zero: is a character device"),
+    (lambda d: (d / "s.hfd").write_bytes(b""), ["--lesson", "--", "{d}/s.hfd"],
+     "--lesson and a session file exclude each other"),
 ])  # fmt: skip
 def test_bad_input_is_one_line_and_exit_2_before_the_server_starts(capsys, tmp_path, make,
                                                                    argv, words):  # fmt: skip

@@ -19,6 +19,8 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
+from hfdlab.sim.files import NotARegularFile, read_regular
+
 FORMAT = 1
 MAX_BYTES = 1 << 20  # a lesson is text; a bigger file is not one
 MAX_CHAPTERS = 100
@@ -170,14 +172,10 @@ def load_lesson(path: str | Path | None = None) -> Lesson:
         data = resources.files("hfdlab.tui").joinpath("data", BUILT_IN).read_bytes()
         return parse_lesson(data, f"built-in lesson {BUILT_IN}")
     source = str(path)
-    p = Path(path)
     try:
-        if p.is_dir():
-            raise LessonError(f"{source}: is a folder, not a lesson file")
-        if p.stat().st_size > MAX_BYTES:
-            raise LessonError(f"{source}: too big for a lesson ({p.stat().st_size:,} bytes; "
-                              f"at most {MAX_BYTES:,})")  # fmt: skip
-        data = p.read_bytes()
+        data = read_regular(path, MAX_BYTES)
+    except NotARegularFile as exc:
+        raise LessonError(f"{source}: {exc}") from None
     except FileNotFoundError:
         raise LessonError(f"{source}: no such lesson file") from None
     except OSError as exc:

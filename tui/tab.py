@@ -4,7 +4,7 @@ textual-serve, which runs it with Textual's web driver). Not a command for peopl
 quotes them into this module's command line.
 
 ``python -m hfdlab.tui.tab --server-pid=N --save-dir=DIR [--seed=N] [--map=FILE]
-[-- FILE.hfd]``
+[--lesson[=FILE]] [-- FILE.hfd]``
 """
 
 from __future__ import annotations
@@ -41,6 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--save-dir", required=True, metavar="DIR")
     parser.add_argument("--map", metavar="FILE")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--lesson", nargs="?", const="", metavar="FILE")
     parser.add_argument("file", nargs="?", metavar="FILE.hfd")
     args = parser.parse_args(argv)
     follow_the_server(args.server_pid)
@@ -49,6 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     from hfdlab.sim.maps import MapError, load_map
 
     from .app import HfdLabApp
+    from .lessons import LessonError, load_lesson
 
     served = {"save_dir": args.save_dir, "browser": True}
     try:
@@ -61,9 +63,10 @@ def main(argv: list[str] | None = None) -> int:
             app = HfdLabApp(lab=session.lab, seed=session.experiment.seed, session=session,
                             session_path=args.file, **served)  # fmt: skip
         else:
-            app = HfdLabApp(load_map(args.map), seed=args.seed, **served)
-    except (MapError, SessionError, OSError) as exc:
-        # The file changed since the server checked it: the server's log says why.
+            lesson = None if args.lesson is None else load_lesson(args.lesson or None)
+            app = HfdLabApp(load_map(args.map), seed=args.seed, lesson=lesson, **served)
+    except (MapError, SessionError, LessonError, OSError) as exc:
+        # A file changed since the server checked it: the server's log says why.
         from .safe_text import printable
 
         print(f"hfdlab tab: {printable(exc)}", file=sys.stderr)

@@ -42,13 +42,16 @@ MAX_SIZE = 1000  # terminal columns or rows a page may ask for
 
 @dataclass(frozen=True)
 class Tab:
-    """What every browser tab runs: the app on a map or a saved session, saving into
+    """What every browser tab runs: the app on a map (in lesson mode, if `lesson`) or a
+    saved session, saving into
     `save_dir` only. Paths are absolute: the tab's process works in `save_dir`."""
 
     save_dir: Path
     map_path: Path | None = None
     session_path: Path | None = None
     seed: int = 0
+    lesson: bool = False  # lesson mode: on `lesson_path`, else the built-in lesson
+    lesson_path: Path | None = None
     server_pid: int = field(default_factory=os.getpid)  # the tab's app ends with it
 
     def argv(self) -> list[str]:
@@ -58,6 +61,9 @@ class Tab:
                  f"--save-dir={self.save_dir}", f"--seed={self.seed}"]  # fmt: skip
         if self.map_path is not None:
             words.append(f"--map={self.map_path}")
+        if self.lesson:
+            words.append("--lesson" if self.lesson_path is None else
+                         f"--lesson={self.lesson_path}")  # fmt: skip
         if self.session_path is not None:
             words += ["--", str(self.session_path)]
         return words

@@ -23,7 +23,8 @@ DEFAULT_PORT = 8000
 def add(commands) -> None:
     serve = commands.add_parser(
         "serve", help="serve the lab to web browsers: each tab gets its own app",
-        description="Serve the lab (or a saved session, in replay mode) over HTTP: every "
+        description="Serve the lab (in lesson mode with --lesson, or a saved session in "
+        "replay mode) over HTTP: every "
         "browser tab that opens the printed URL gets its own app process. Binds to "
         "127.0.0.1 unless --host says otherwise. Sessions saved in the browser go into "
         "--save-dir and nowhere else.",
@@ -38,6 +39,9 @@ def add(commands) -> None:
     serve.add_argument("--save-dir", default=".", metavar="DIR",
                        help="the folder that saves from the browser go to, and the only one "
                        "they may open (default: the current folder)")  # fmt: skip
+    serve.add_argument("--lesson", nargs="?", const="", metavar="FILE",
+                       help="every tab opens in lesson mode: on the built-in lesson, or on "
+                       "a lesson FILE (see hfdlab lesson)")  # fmt: skip
     serve.add_argument("file", nargs="?", metavar="FILE.hfd",
                        help="a saved session that every tab opens in replay mode")
     serve.set_defaults(run=run)
@@ -57,6 +61,9 @@ def run(args: argparse.Namespace) -> int:
                              "holds its map")  # fmt: skip
         from hfdlab.saves.session import load_session
 
+        if args.lesson is not None:
+            raise UsageError("--lesson and a session file exclude each other: a lesson "
+                             "opens on a map, a session in replay mode")  # fmt: skip
         session_path = Path(args.file).resolve()
         session = load_session(session_path)
         name, map_path = session.lab.map.name, None
@@ -68,10 +75,21 @@ def run(args: argparse.Namespace) -> int:
         # The whole lab, as a tab builds it: a map whose goal no robot reaches is refused
         # here, and numba's cache is warm for the first tab.
         name = Lab.from_map(load_map(map_path)).map.name
+    lesson_path = None
+    if args.lesson is not None:
+        from ..lessons import LessonError, load_lesson
+
+        lesson_path = Path(args.lesson).resolve() if args.lesson else None
+        try:
+            lesson = load_lesson(lesson_path)
+        except LessonError as exc:
+            raise UsageError(f"--lesson {exc}") from None
+        name = f"{name} · {lesson.title}"
     sock = listen(host, args.port)
     loopback = is_loopback(host)
     tab = Tab(save_dir=save_dir, map_path=map_path, session_path=session_path,
-              seed=args.seed)  # fmt: skip
+              seed=args.seed, lesson=args.lesson is not None,
+              lesson_path=lesson_path)  # fmt: skip
     port = sock.getsockname()[1]
     shown = socket.gethostname() if _wildcard(host) else url_host(host)
     url = f"http://{shown}:{port}/"
