@@ -48,6 +48,15 @@ def size_text(size: int) -> str:
     return f"{size} bytes"
 
 
+def too_large(size: int, limit: int) -> str:
+    """Why a file of `size` bytes is refused; in bytes when the rounded sizes look alike
+    (1 MiB and a byte is "1 MiB" too)."""
+    big, most = size_text(size), size_text(limit)
+    if big == most:
+        big, most = f"{size:,} bytes", f"{limit:,} bytes"
+    return f"is {big}, larger than the {most} such a file may be"
+
+
 def open_regular(path: str | Path, limit: int) -> BinaryIO:
     """Open `path` for reading in binary if it is a regular file of at most `limit`
     bytes; otherwise raise :class:`NotARegularFile`. Errors of the system (no such
@@ -62,8 +71,7 @@ def open_regular(path: str | Path, limit: int) -> BinaryIO:
         if problem:
             raise NotARegularFile(problem)
         if info.st_size > limit:
-            raise NotARegularFile(f"is {size_text(info.st_size)}, larger than the "
-                                  f"{size_text(limit)} such a file may be")  # fmt: skip
+            raise NotARegularFile(too_large(info.st_size, limit))
         os.set_blocking(fd, True)
         return os.fdopen(fd, "rb")
     except BaseException:

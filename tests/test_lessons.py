@@ -112,7 +112,8 @@ def test_a_broken_lesson_is_one_line_naming_the_file_and_the_problem(tmp_path, c
 def test_files_that_are_no_lesson_are_refused(tmp_path):
     assert "not UTF-8" in _broken(tmp_path, b"\xff\xfe[lesson]")
     assert "no chapters" in _broken(tmp_path, '[lesson]\ntitle = "x"\nformat = 1\n')
-    assert "too big" in _broken(tmp_path, "# " + "x" * (1 << 20))
+    assert "is 1,048,578 bytes, larger than the 1,048,576 bytes" in _broken(
+        tmp_path, "# " + "x" * (1 << 20))
     assert "no such lesson file" in str(pytest.raises(LessonError, load_lesson,
                                                       tmp_path / "none.toml").value)
     assert "is a directory" in str(pytest.raises(LessonError, load_lesson, tmp_path).value)
