@@ -126,6 +126,13 @@ def heuristic_for(lab: Lab, algorithm: str, params: Params,
     return heuristics.from_params(lab, [p for d in demonstrations for p in d.pairs()], params)
 
 
+def default_demonstrations(lab: Lab, exp: Experiment) -> list[Demonstration]:
+    """The demonstrations HfDAQL's first sessions learn from when none are given: the
+    first teacher set at the target coverage (what ``hfdlab train``, the lab's teacher
+    key and the inspector take). A stream without such a set is a NoSetError."""
+    return list(teacher_sets(lab, exp, 1)[0].demonstrations)
+
+
 class _PhysicsStepper:
     """The physics engine behind the plain-Python loop's engine interface."""
 

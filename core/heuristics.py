@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections import defaultdict
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -104,20 +105,18 @@ def spread(
     acts = np.array([a for t in taught for _, a in t], dtype=np.int64)
     ci = np.array([c[0] for c in cells], dtype=np.int64)
     cj = np.array([c[1] for c in cells], dtype=np.int64)
-    _spread_kernel(lab.free, ci, cj, starts, ks, acts, float(eta), float(tau), int(radius),
-                   rule == "turn_back", bool(blocked), h)  # fmt: skip
+    _spread_kernel(lab.free, ci, cj, starts, ks, acts, spreading_values(eta, tau, radius),
+                   int(radius), rule == "turn_back", bool(blocked), h)  # fmt: skip
     return h.reshape(lab.n_states, N_ACTIONS)
 
 
 @njit(cache=True, nogil=True)
-def _spread_kernel(free, ci, cj, starts, ks, acts, eta, tau, radius, turn_back, blocked, h):
+def _spread_kernel(free, ci, cj, starts, ks, acts, values, radius, turn_back, blocked, h):
+    # values[m] = η·τ^m for every m = d + n that can occur (spreading_values)
     ny, nx = free.shape
     dist = np.full((ny, nx), -1, dtype=np.int64)
     qi = np.empty(ny * nx, dtype=np.int64)
     qj = np.empty(ny * nx, dtype=np.int64)
-    values = np.empty(radius + 9)  # η·τ^m for every m = d + n that can occur
-    for m in range(radius + 9):
-        values[m] = eta * tau ** float(m)
     for c in range(len(ci)):
         # Breadth-first over free cells (8 neighbours, a diagonal only past two free
         # sides), as Lab.free_distances; the demonstrated cell itself, free or not.
@@ -177,6 +176,7 @@ def spread_reference(
 ) -> np.ndarray:
     """:func:`spread` in plain numpy, from :meth:`Lab.free_distances`."""
     h = np.zeros((lab.ny, lab.nx, HEADINGS, N_ACTIONS))
+    powers = spreading_values(eta, tau, radius)
     for (i, j), taught in _by_cell(lab, pairs).items():
         if lab.free[j, i]:
             dist = lab.free_distances([(i, j)], radius)
@@ -191,10 +191,9 @@ def spread_reference(
                 dist[dist >= 0] += 1
         dist[j, i] = 0  # the demonstrated cell itself, free or not
         near = dist >= 0
-        d = dist[near].astype(np.float64)  # (cells,)
+        d = dist[near]  # (cells,)
         for k, a in taught:
-            n = turns_between(k).astype(np.float64)  # (16,)
-            value = eta * tau ** (d[:, None] + n[None, :])  # (cells, 16)
+            value = powers[d[:, None] + turns_between(k)[None, :]]  # (cells, 16): η·τ^(n+d)
             if rule == "same_action":
                 h[near, :, a] = np.maximum(h[near, :, a], value)
                 continue
@@ -203,6 +202,73 @@ def spread_reference(
                 for turn in turns:
                     h[near, kk, turn] = np.maximum(h[near, kk, turn], value[:, kk])
     return h.reshape(lab.n_states, N_ACTIONS)
+
+
+def spreading_values(eta: float, tau: float, radius: int) -> np.ndarray:
+    """η·τ^m for m = 0 … radius + 8 (the most turns): the only values spreading gives.
+    One table, computed once, so that every reader of H (the spreading and the
+    provenance of a value) holds the same floats bit for bit."""
+    return np.array([eta * tau**m for m in range(radius + HEADINGS // 2 + 1)])
+
+
+@dataclass(frozen=True)
+class Source:
+    """Where a value of H came from: η·τ^(n+d) from one demonstrated pair."""
+
+    value: float
+    demonstration: int  # 1-based, in the order given
+    step: int  # 1-based: the demonstration's action that was taught
+    n: int  # turns from the taught heading (connectivity)
+    d: int  # cells from the taught cell through free floor (neighbourhood)
+    eta: float
+    tau: float
+
+    def short(self) -> str:
+        """10·0.5^(1+2) = 1.25: demo 3, step 17 (n 1, d 2)"""
+        return (f"{self.eta:g}·{self.tau:g}^({self.n}+{self.d}) = {self.value:.4g}: demo "
+                f"{self.demonstration}, step {self.step} (n {self.n}, d {self.d})")  # fmt: skip
+
+    def formula(self) -> str:
+        """10·0.5^(1+2) = 1.25 from demonstration 3, step 17: n = 1 turn, d = 2 cells"""
+        turns = "turn" if self.n == 1 else "turns"
+        cells = "cell" if self.d == 1 else "cells"
+        return (f"{self.eta:g}·{self.tau:g}^({self.n}+{self.d}) = {self.value:.4g} from "
+                f"demonstration {self.demonstration}, step {self.step}: n = {self.n} {turns}, "
+                f"d = {self.d} {cells}")  # fmt: skip
+
+
+def provenance(
+    lab: Lab,
+    demonstrations: Sequence[Iterable[tuple[int, int]]],
+    i: int,
+    j: int,
+    eta: float = 10.0,
+    tau: float = 0.5,
+    radius: int = 4,
+) -> list[list[Source | None]]:
+    """For cell (i, j), sources[k][a]: the demonstrated pair that gave H(s, a) its value
+    in :func:`spread` of all the demonstrations' pairs (the same value, bit for bit), or
+    None where H = 0. Of several pairs that give the same value, the first demonstrated
+    keeps it: a later one only replaces a smaller value (Algorithm 2's test)."""
+    powers = spreading_values(eta, tau, radius)
+    # Free distances are symmetric, so the distance from every taught cell to (i, j)
+    # is the distance from (i, j) to it. A taught cell that is not free reaches no
+    # other cell, and itself at d = 0.
+    dist = lab.free_distances([(i, j)], radius)
+    dist[j, i] = 0
+    best: list[list[Source | None]] = [[None] * N_ACTIONS for _ in range(HEADINGS)]
+    for m, pairs in enumerate(demonstrations, start=1):
+        for t, (s, a) in enumerate(pairs, start=1):
+            ti, tj, tk = lab.decode(s)
+            d = int(dist[tj, ti]) if (ti, tj) == (i, j) or lab.free[tj, ti] else -1
+            if d < 0:
+                continue
+            for k, n in enumerate(turns_between(tk).tolist()):
+                value = float(powers[d + n])
+                held = best[k][int(a)]
+                if value > 0 and (held is None or value > held.value):
+                    best[k][int(a)] = Source(value, m, t, n, d, eta, tau)
+    return best
 
 
 def from_params(lab: Lab, pairs: Iterable[tuple[int, int]], params: Params) -> np.ndarray:
@@ -242,3 +308,12 @@ def coverage(lab: Lab, h: np.ndarray, rule: str = "any", xi: float = 1.0,
 def coverage_from_params(lab: Lab, h: np.ndarray, params: Params,
                          pairs: Iterable[tuple[int, int]] = ()) -> float:  # fmt: skip
     return coverage(lab, h, params.coverage_rule, params.xi, pairs)
+
+
+def favoured(lab: Lab, h: np.ndarray, k: int) -> np.ndarray:
+    """(ny, nx) the action H favours in each cell at heading k (the one with the largest
+    H, which eq. (4) adds to Q), -1 where H is 0 or its largest value is tied."""
+    at_k = h.reshape(lab.ny, lab.nx, HEADINGS, N_ACTIONS)[:, :, k, :]
+    top = at_k.max(axis=2)
+    ties = (at_k == top[:, :, None]).sum(axis=2) > 1
+    return np.where((top > 0) & ~ties, at_k.argmax(axis=2), -1)

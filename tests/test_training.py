@@ -260,9 +260,8 @@ def test_settings_at_which_no_teacher_set_covers_64_percent_are_one_line(lab):
 
 
 def test_the_curves_grow_while_it_trains_from_the_sessions_that_finished(lab):
-    """A run long enough to be drawn live (a minute's work, stopped once drawn): the live
-    figures show the sessions that every algorithm finished, exactly as the run's own
-    results hold them. (As main has it since f71b012: a short run could end first.)"""
+    """A run long enough to be drawn live (a minute's work): the live figures show the
+    sessions that every algorithm finished, exactly as the run's own results hold them."""
 
     async def scenario():
         app = HfdLabApp(lab=lab, start=start_pose(lab), speed=32.0)
@@ -272,15 +271,15 @@ def test_the_curves_grow_while_it_trains_from_the_sessions_that_finished(lab):
             await type_value(pilot, "sessions", "100")
             await press_while_training(pilot, "f5", lambda: screen.view.shown is not None)
             assert screen.running, "the run ended before any curve was drawn"
-            live, so_far = screen.view.shown, screen.view.results
+            live = screen.view.shown
             assert screen.view.note.startswith("so far ")
             assert 1 <= live.experiment.sessions < 100
             await press_while_training(pilot, "f6", lambda: not screen.running)
             await trained(pilot, screen)
             final = screen.results
             assert final is not None and not final.complete
-            whole = np.flatnonzero((so_far.done == 2000).all(axis=0))
-            np.testing.assert_array_equal(live.records, final.records[:, whole])
+            for n, session in enumerate(np.flatnonzero((live.done == 2000).all(axis=0))):
+                np.testing.assert_array_equal(live.records[:, n], final.records[:, session])
 
     run(scenario())
 

@@ -22,9 +22,11 @@ from .commands import (
     UsageError,
     app,
     err_console,
+    explain,
     export,
     figures,
     lab,
+    lesson,
     reproduce,
     serve,
     sessions,
@@ -35,7 +37,8 @@ from .commands import (
 )
 from .safe_text import printable
 
-COMMANDS = (lab, train, sessions, figures, export, study, reproduce, sweep, verify, serve)
+COMMANDS = (lab, train, explain, lesson, sessions, figures, export, study, reproduce, sweep,
+            verify, serve)
 DESCRIPTION = ("hfdlab: a terminal teaching lab for reinforcement learning accelerated by "
                "heuristics from demonstrations (HfDAQL). With no command: open the lab in "
                "the terminal (the Textual app).")  # fmt: skip
@@ -140,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
         args.launched = launched
         if getattr(args, "map", None) is None:
             args.map = args.app_map  # hfdlab --map FILE lab
-        if args.run in (app.run_app, app.run_replay):
+        if args.run in (app.run_app, app.run_replay, lesson.run):
             return args.run(args)  # the app reads its keys itself
         with interrupts:
             return args.run(args)

@@ -70,6 +70,11 @@ VALUE = (VALUE_GLYPHS, VALUE_STYLES)
 # circle arrows (TURN_CW ↻, TURN_CCW ↺); drawn in the first half of the cell.
 POLICY_TURNS = {1: "↻", 2: "↺"}
 POLICY = Style(bold=True)
+POLICY_UNLEARNT = Style(dim=True)  # where V ≤ 0: the goal's reward has not reached it yet
+# The action H favours in a cell (the heat map's H inspector): the same glyphs as the policy.
+FAVOURED = Style(bold=True)
+CURSOR = Style(reverse=True, bold=True)  # the cell selected in the H inspector
+CURSOR_GLYPHS = "[]"
 
 
 def heat_bucket(value: float, eta: float) -> int:

@@ -43,6 +43,7 @@ REDRAW = 0.25  # seconds: the worker sends the records so far at most 4 times a 
 LIVE_REDRAW = 1.0  # seconds: the live figures are drawn again at most once a second
 PROGRESS_EVERY = 0.05  # seconds between progress messages from the worker
 FIGURE_KEYS = Binding.Group("figures", compact=True)
+INSPECTOR = "inspector"  # the name the one-step inspector's screen is installed under
 
 ABOUT = (
     "Train Q-learning, HAQL (ad hoc heuristic) and HfDAQL (heuristic spread from the "
@@ -77,7 +78,9 @@ class TrainingScreen(Screen[None]):
         Binding("comma,less_than_sign", "heading(-1)", "previous heading", show=False),
         Binding("full_stop,greater_than_sign", "heading(1)", "next heading", show=False),
         Binding("v", "mode", "policy / V", show=False),
+        Binding("d", "decides", "where H decides", show=False),
         Binding("g", "greedy", "greedy"),
+        Binding("i", "inspect", "inspect"),
         Binding("e", "settings", "settings", show=False),
         Binding("question_mark,f1", "help", "help", key_display="?"),
         Binding("escape", "back", "lab", key_display="Esc"),
@@ -103,8 +106,10 @@ class TrainingScreen(Screen[None]):
         "session(1)": "Figure 5 and the policy: the next session",
         "heading(-1)": "the policy: the previous heading",
         "heading(1)": "the policy: the next heading",
-        "mode": "the policy: arrows and V, arrows only, V only",
+        "mode": "the policy: arrows and V, arrows only, V only, where H decides",
+        "decides": "where H decides (argmax Q + ξH ≠ argmax Q) at episodes 1, 10, 100, 500",
         "greedy": "the trained robot runs an episode from a random start (greedy)",
+        "inspect": "the one-step inspector: the learning loop one action at a time",
         "settings": "show / hide the settings",
         "help": "this screen",
         "back": "back to the lab (training goes on)",
@@ -170,6 +175,7 @@ class TrainingScreen(Screen[None]):
         self._pending: Results | None = None
         self._live_part: tuple | None = None  # what the live figures show, see below
         self._drawn_at = 0.0
+        self.inspector = None  # the one-step inspector, kept once opened
         self._side_lent = False  # the settings' column hidden while Figure 5 is shown
 
     def compose(self) -> ComposeResult:
@@ -287,7 +293,7 @@ class TrainingScreen(Screen[None]):
             return (not self.running and self.experiment is not None) or None
         if action == "stop":
             return self.running or None
-        if action in ("greedy", "heading", "mode", "save_figure", "play"):
+        if action in ("greedy", "heading", "mode", "decides", "save_figure", "play"):
             return self.results is not None or None
         return True
 
@@ -518,9 +524,42 @@ class TrainingScreen(Screen[None]):
         self.view.action_figure("policy")
         self.policy_view.next_mode()
 
+    def action_decides(self) -> None:
+        self.view.action_figure("policy")
+        self.policy_view.show_decides()
+
     def action_greedy(self) -> None:
         self.view.action_figure("policy")
         self.policy_view.run_greedy()
+
+    def show_view(self, view: str, algorithm: str = "hfdaql") -> None:
+        """What a lesson's chapter shows here (lessons.SCREENS["training"]): the one-step
+        inspector on `algorithm`, a figure, the policy or where H decides."""
+        if view == "inspector":
+            self.action_inspect(algorithm)
+        elif not self.is_mounted:  # just pushed: shown once it is mounted
+            self.call_after_refresh(self.show_view, view, algorithm)
+        elif view == "decides":
+            self.action_decides()
+        else:
+            self.view.action_figure(view)
+
+    def action_inspect(self, algorithm: str | None = None) -> None:
+        """The one-step inspector with these settings and the lab's demonstrations."""
+        from .inspector import InspectorScreen
+
+        exp = self.experiment or self.base
+        if self.inspector is None:
+            first = "hfdaql" if "hfdaql" in exp.algorithms else exp.algorithms[0]
+            self.inspector = InspectorScreen(self.lab, exp, self.demonstrations,
+                                             algorithm or first)  # fmt: skip
+            # Installed, so that going back keeps it (and the episode under way).
+            if self.app.is_screen_installed(INSPECTOR):
+                self.app.uninstall_screen(INSPECTOR)  # a training screen of an older lab's
+            self.app.install_screen(self.inspector, INSPECTOR)
+        else:
+            self.inspector.configure(exp, self.demonstrations, algorithm)
+        self.app.push_screen(self.inspector)
 
     # -- other keys ---------------------------------------------------------------------------
 

@@ -69,6 +69,7 @@ class LabMap(ScrollView, can_focus=False):
         self._trail: set[Cell] = set()
         self._trails: dict[Cell, int] = {}  # cell -> index of the latest trail through it
         self._marks: dict[Cell, tuple[str, Style]] = {}
+        self._cursor: Cell | None = None  # a selected cell, drawn in reverse
         self._heat: np.ndarray | None = None  # (ny, nx) bucket, -1 where H = 0
         self.heat_values: np.ndarray | None = None  # (ny, nx) the values shown
         self._look = glyphs.HEAT  # the heat map's glyphs and styles
@@ -87,6 +88,7 @@ class LabMap(ScrollView, can_focus=False):
         self._free = self._reachable = None
         self._robot, self._robot_cell = None, None
         self._rays, self._trail, self._trails, self._marks = {}, set(), {}, {}
+        self._cursor = None
         self._heat, self.heat_values = None, None
         self.virtual_size = Size(self.nx * CELL_WIDTH, self.ny)
         self._strips.clear()
@@ -151,6 +153,13 @@ class LabMap(ScrollView, can_focus=False):
         old = self._marks
         self._marks = cells
         self._touch({c for c in old.keys() | cells.keys() if old.get(c) != cells.get(c)})
+
+    def show_cursor(self, cell: Cell | None) -> None:
+        """A selected cell (i, j), drawn in reverse over every layer; None: none."""
+        old, self._cursor = self._cursor, cell
+        self._touch({c for c in (old, cell) if c is not None})
+        if cell is not None and self.follow:
+            self._scroll_to_cell(*cell)
 
     def show_heat(self, values: np.ndarray | None, eta: float,
                   look: tuple = glyphs.HEAT) -> None:  # fmt: skip
@@ -230,6 +239,8 @@ class LabMap(ScrollView, can_focus=False):
         elif trail is not None:
             # On the heat map the trail takes the second character, else the first.
             chars[1 if heat_style is not None else 0] = (trail[0], _over(trail[1], heat_style))
+        if (i, j) == self._cursor:  # brackets, so that it shows without colour too
+            chars = [(glyphs.CURSOR_GLYPHS[n], s + glyphs.CURSOR) for n, (_, s) in enumerate(chars)]
         if self._robot_cell is not None and self._robot_cell[:2] == (i, j):
             robot = self._robot
             look = glyphs.ROBOT_FLASH if robot.flash else glyphs.ROBOT
