@@ -11,12 +11,14 @@ comes from `sim`, `core` and `saves`; the screens wire keys, workers and widgets
 
 from __future__ import annotations
 
+import asyncio
 import time
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from textual import events, work
 from textual.app import App
+from textual.message import Message
 from textual.screen import ModalScreen, Screen
 
 from hfdlab.sim.maps import Map, MapError
@@ -37,6 +39,7 @@ from .screens.dialogs import ConfirmScreen, PathScreen
 from .screens.help import HelpScreen
 from .screens.lab import LabScreen
 from .screens.replay import ReplayScreen
+from .workers import DaemonExecutor
 
 if TYPE_CHECKING:
     from hfdlab.saves.session import Session
@@ -48,6 +51,7 @@ if TYPE_CHECKING:
 WIDE = (110, 36)
 DEFAULT_SESSION = "session.hfd"  # what ctrl+s offers first, in the current folder
 SUFFIX = ".hfd"
+QUIT_KEY = "ctrl+q"
 
 
 class HfdLabApp(App[None]):
@@ -89,6 +93,8 @@ class HfdLabApp(App[None]):
         self._opening = session
         self._lab_screen: LabScreen | None = None
         self._training: TrainingScreen | None = None
+        self.executor = DaemonExecutor()  # where the thread workers run (tui/workers.py)
+        self.quitting = False  # ctrl+q was pressed: input is dropped, the app ends
 
     # -- the screens --------------------------------------------------------------------
 
@@ -101,6 +107,38 @@ class HfdLabApp(App[None]):
     def lab_screen(self) -> LabScreen:
         """The lab: the bottom of the screen stack, there while the app runs."""
         return self._lab_screen
+
+    # -- quitting: at once, whatever is queued or running ----------------------------------
+
+    def post_message(self, message: Message) -> bool:
+        # ctrl+q jumps the queue: behind a flood of keys (thousands from an SSH session's
+        # key repeat take seconds to digest) it would wait its turn.
+        if isinstance(message, events.Key) and message.key == QUIT_KEY:
+            if not self.quitting:
+                self.quit_now()
+            return True
+        return super().post_message(message)
+
+    async def on_event(self, event: events.Event) -> None:
+        if self.quitting and isinstance(event, events.InputEvent):
+            return  # keys and clicks still queued when ctrl+q came
+        await super().on_event(event)
+
+    async def action_quit(self) -> None:
+        self.quit_now()
+
+    def quit_now(self) -> None:
+        """End the app: stop the workers that can stop, drop the input still queued, and
+        exit; the thread workers that cannot stop at once (a compile, a file being read)
+        are daemons and end with the process."""
+        self.quitting = True
+        self.workers.cancel_all()
+        self.exit()
+
+    def on_load(self) -> None:
+        # Before any worker: thread workers in daemon threads, so that quitting never
+        # waits for one (a numba compile, a slow file, a training's last chunk).
+        asyncio.get_running_loop().set_default_executor(self.executor)
 
     def on_mount(self) -> None:
         self.sub_title = self.model.room.name

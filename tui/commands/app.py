@@ -6,6 +6,14 @@ before the screen changes."""
 from __future__ import annotations
 
 import argparse
+import os
+import sys
+from typing import NoReturn
+
+# Seconds that a worker still running after the app has ended gets to finish; then the
+# process ends without it (a numba compile or a slow file read cannot be stopped, and
+# ctrl+q must end the app within two seconds whatever runs).
+GRACE = 0.3
 
 
 def add_flags(parser: argparse.ArgumentParser) -> None:
@@ -27,7 +35,7 @@ def run_app(args: argparse.Namespace) -> int:
     app.run()
     if app.error:
         raise MapError(app.error)
-    return app.return_code or 0
+    _exit(app, app.return_code or 0)
 
 
 def run_replay(args: argparse.Namespace) -> int:
@@ -40,4 +48,15 @@ def run_replay(args: argparse.Namespace) -> int:
     app = HfdLabApp(lab=session.lab, seed=session.experiment.seed, launched=args.launched,
                     session=session, session_path=args.file)  # fmt: skip
     app.run()
-    return app.return_code or 0
+    _exit(app, app.return_code or 0)
+
+
+def _exit(app, code: int) -> NoReturn:
+    """End the process with `code` once the app has ended: the workers get GRACE seconds
+    to finish, then ``os._exit`` ends the process without Python's shutdown, which
+    takes 1-2 s more (numba's and llvmlite's teardown) and would run beside any daemon
+    thread still at work. Called only after the app ran, never from a test in process."""
+    app.executor.join(GRACE)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)

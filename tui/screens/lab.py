@@ -11,6 +11,7 @@ under way and what is drawn (heat map, sonar, trails) are the screen's own.
 from __future__ import annotations
 
 import time
+from collections import deque
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -41,18 +42,27 @@ from ..messages import (
     TeacherReady,
 )
 from ..model import Recorded, SessionModel
+from ..safe_text import printable
 from ..widgets.legend import Legend
 from ..widgets.map_view import LabMap, Robot
 from ..widgets.status_panel import StatusInfo, StatusPanel
+from ..workers import FRAME, Latest, Throttle
 from .demos import DemosScreen
 
 if TYPE_CHECKING:
     from hfdlab.core.demonstrations import Recorder
+    from hfdlab.sim.lab import Lab
     from hfdlab.sim.physics import Frame, Outcome
 
 HEADINGS = 16
 TAU_STEP, ETA_STEP = 0.05, 1.0
+LOG_PER_FRAME = 5  # log lines written at once in a frame; more wait for its end
+LOG_BURST = 20  # of the lines waiting, the latest that are written
 ACTIONS = {"forward": Action.FORWARD, "ccw": Action.TURN_CCW, "cw": Action.TURN_CW}
+# The lab's keys that check_action switches on and off (the others are always on).
+KEYS_THAT_CHANGE = (("drive", ("forward",)), ("discard", ()), ("teacher", ()),
+                    ("demonstrations", ()), ("heading", (1,)), ("speed", (-1,)),
+                    ("speed", (1,)))  # fmt: skip
 
 
 class LabScreen(Screen[None]):
@@ -89,6 +99,16 @@ class LabScreen(Screen[None]):
         self._frame: Frame | None = None  # the latest pose shown while moving
         self._readings: np.ndarray | None = None
         self._key_time: float | None = None
+        # Keys change what is shown at once; the drawing follows at most once a frame and
+        # H is spread in one worker on the latest demonstrations and parameters, so that
+        # a flood of keys (an SSH session's key repeat) costs a few redraws, not thousands.
+        self._dirty: set[str] = set()
+        self._redraw = Throttle(self, self._draw_dirty)
+        self._spreader = Latest(self, self._spread, "heuristic")
+        self._keys_shown: tuple | None = None
+        self._log_pending: deque[str] = deque(maxlen=LOG_BURST)
+        self._log_skipped = 0
+        self._log_frame, self._log_written = 0.0, 0
 
     # -- layout -------------------------------------------------------------------------
 
@@ -122,8 +142,29 @@ class LabScreen(Screen[None]):
         self.model.unsubscribe(self._model_changed)
 
     def write_log(self, line: str) -> None:
-        """One line in the lab's log."""
-        self.query_one(RichLog).write(line)
+        """One line in the lab's log, its control characters shown as escapes (it may
+        quote a file). A flood of lines (of keys that each say something) is written
+        once a frame, its last LOG_BURST lines and how many were left out."""
+        line = printable(line)
+        now = time.monotonic()
+        if now - self._log_frame >= FRAME:
+            self._log_frame, self._log_written = now, 0
+        if self._log_written < LOG_PER_FRAME and not self._log_pending:
+            self._log_written += 1
+            self.query_one(RichLog).write(line)
+            return
+        if len(self._log_pending) == self._log_pending.maxlen:
+            self._log_skipped += 1
+        self._log_pending.append(line)
+        self._later()
+
+    def _flush_log(self) -> None:
+        log = self.query_one(RichLog)
+        if self._log_skipped:
+            log.write(f"… {self._log_skipped:,} more lines, too many at once to show")
+            self._log_skipped = 0
+        while self._log_pending:
+            log.write(self._log_pending.popleft())
 
     # -- what the session model announces ---------------------------------------------------
 
@@ -136,15 +177,13 @@ class LabScreen(Screen[None]):
             case DemonstrationsChanged(removed=removed):
                 for r in removed:
                     self.write_log(f"demonstration {r.number} deleted")
-                self._trails_changed()
                 self._recompute_heuristic()
-                self._refresh()
+                self._later("trails")
             case ParamsChanged():
                 self._recompute_heuristic()
-                self._refresh()
+                self._later()
             case HeuristicChanged():
-                self._show_heat()
-                self._refresh()
+                self._later("heat")
             case ResultsChanged(results=results):
                 self.write_log(f"training {'stopped' if not results.complete else 'finished'}: "
                                f"the results are the session's (ctrl+s saves them)")  # fmt: skip
@@ -179,10 +218,8 @@ class LabScreen(Screen[None]):
         self.write_log(f"session {m.path.name if m.path else ''}: {m.room.name}, "
                        f"{len(m.demonstrations)} demonstrations, {results}")  # fmt: skip
         self.start_demonstration(*m.next_start())
-        self._trails_changed()
-        self._show_heat()
         self._recompute_heuristic()
-        self._refresh()
+        self._later("trails", "heat")
 
     # -- demonstrations -------------------------------------------------------------------
 
@@ -201,12 +238,10 @@ class LabScreen(Screen[None]):
         self.number = self.model.next_number(self.number) if number is None else number
         self.episode = {"steps": 0, "return": 0.0, "seconds": 0.0}
         self.last_reward, self.backoff, self._frame = None, False, None
-        self._readings = physics.readings()
+        self._readings = None  # read when drawn: once a frame in a flood of n
         self.write_log(f"demonstration {self.number}: start at x {x:.2f} m, y {y:.2f} m, "
                        f"θ {k * 22.5:g}°")  # fmt: skip
-        self._show_robot()
-        self.map.show_trail([(x, y)])
-        self._refresh()
+        self._later("robot", "trail")
 
     def _finish_demonstration(self) -> None:
         demo = self.recorder.finish("keyboard")
@@ -216,9 +251,14 @@ class LabScreen(Screen[None]):
                        f"of robot time. n for a new one.")  # fmt: skip
         self.model.add_demonstrations([Recorded(self.number, demo)])
 
-    def _trails_changed(self) -> None:
+    def _draw_trails(self) -> None:
         demos = self.model.demonstrations
         self.map.show_trails([r.demonstration.poses for r in demos] if self.trails else [])
+
+    def _draw_trail(self) -> None:
+        """The trail of the demonstration under way."""
+        poses = self.recorder.poses if self.recorder is not None else []
+        self.map.show_trail([p[:2] for p in poses])
 
     # -- driving ----------------------------------------------------------------------------
 
@@ -286,8 +326,7 @@ class LabScreen(Screen[None]):
 
     def _end_flash(self) -> None:
         self.backoff = False
-        self._show_robot()
-        self._refresh()
+        self._later("robot")
 
     def _pose(self) -> tuple[float, float, float] | None:
         if self.model.physics is None:
@@ -316,18 +355,14 @@ class LabScreen(Screen[None]):
     # -- the heuristic ------------------------------------------------------------------------
 
     def _recompute_heuristic(self) -> None:
-        self._spread(self.model.pairs(), self.model.params)
+        self._spreader.request(self.model.lab, self.model.pairs(), self.model.params)
 
-    @work(thread=True, exclusive=True, group="heuristic")
-    def _spread(self, pairs: list[tuple[int, int]], params: Params) -> None:
-        from textual.worker import get_current_worker
-
+    def _spread(self, lab: Lab, pairs: list[tuple[int, int]], params: Params) -> None:
+        """In a thread worker (see `_spreader`): H of these pairs with these parameters."""
         from hfdlab.core.heuristics import coverage, spread
 
-        lab = self.model.lab
         h = spread(lab, pairs, params.eta, params.tau, params.radius)
-        if not get_current_worker().is_cancelled:
-            self.post_message(HeuristicReady(h, coverage(lab, h), params, len(pairs)))
+        self.post_message(HeuristicReady(h, coverage(lab, h), params, len(pairs)))
 
     def on_heuristic_ready(self, message: HeuristicReady) -> None:
         # A stale one (a newer spreading is on its way) is refused by the model.
@@ -350,7 +385,7 @@ class LabScreen(Screen[None]):
             return "max over θ, a"
         return f"θ {self.heat_heading * 22.5:g}° (k {self.heat_heading}), max over a"
 
-    def _show_heat(self) -> None:
+    def _draw_heat(self) -> None:
         legend = self.query_one(Legend)
         eta = self.model.params.eta
         if not self.overlay or self.model.h is None:
@@ -425,15 +460,13 @@ class LabScreen(Screen[None]):
 
     def action_overlay(self) -> None:
         self.overlay = not self.overlay
-        self._show_heat()
-        self._refresh()
+        self._later("heat")
 
     def action_heading(self, step: int) -> None:
         # max → 0 → 1 → … → 15 → max, and back
         order = [None, *range(HEADINGS)]
         self.heat_heading = order[(order.index(self.heat_heading) + step) % len(order)]
-        self._show_heat()
-        self._refresh()
+        self._later("heat")
 
     def action_param(self, name: str, step: int) -> None:
         p = self.model.params
@@ -447,18 +480,18 @@ class LabScreen(Screen[None]):
 
     def action_sonar(self) -> None:
         self.sonar = not self.sonar
-        self._show_robot()
+        self._later("robot")
 
     def action_trails(self) -> None:
         self.trails = not self.trails
-        self._trails_changed()
+        self._later("trails")
 
     def action_speed(self, step: int) -> None:
         speeds = teleop_mod.SPEEDS
         index = speeds.index(self.teleop.speed) if self.teleop.speed in speeds else 3
         speed = speeds[min(max(index + step, 0), len(speeds) - 1)]
         self.teleop.set_speed(speed, time.perf_counter())
-        self._refresh()
+        self._later()
 
     def action_training(self) -> None:
         self.app.open_training()
@@ -504,9 +537,47 @@ class LabScreen(Screen[None]):
         return "ready", ""
 
     def _refresh(self) -> None:
+        self._later()
+
+    def _later(self, *parts: str) -> None:
+        """Redraw the status, the footer's keys and these parts ("robot", "trail",
+        "trails", "heat") within a frame; a flood of changes redraws once a frame."""
+        self._dirty.update(parts)
+        self._redraw.request()
+
+    def _draw_dirty(self) -> None:
+        if not self.is_mounted:
+            return
+        dirty, self._dirty = self._dirty, set()
+        self._flush_log()
+        if self._readings is None and self.model.physics is not None and not self.teleop.busy:
+            self._readings = self.model.physics.readings()
+        if "trails" in dirty:
+            self._draw_trails()
+        if "trail" in dirty:
+            self._draw_trail()
+        if "heat" in dirty:
+            self._draw_heat()
+        if "robot" in dirty:
+            self._show_robot()
         phase, demo = self._phase()
         self._show_status(phase, demo)
-        self.refresh_bindings()
+        self._refresh_keys()
+
+    def _refresh_keys(self) -> None:
+        """Grey out or light up the footer's keys, if any changed (each refresh rebuilds
+        the footer, which a flood of keys cannot afford)."""
+        if self._keys_state() != self._keys_shown:
+            self.refresh_bindings()
+
+    def refresh_bindings(self) -> None:
+        self._keys_shown = self._keys_state() if self.is_mounted else None
+        super().refresh_bindings()
+
+    def _keys_state(self) -> tuple:
+        app = self.app
+        return (*(self.check_action(name, args) for name, args in KEYS_THAT_CHANGE),
+                *(app.check_action(name, ()) for name in ("save_session", "open_session")))
 
     def _show_status(self, phase: str, demo: str = "") -> None:
         m = self.model
@@ -530,5 +601,6 @@ class LabScreen(Screen[None]):
 
     @property
     def settled(self) -> bool:
-        """Ready, not moving, the teacher not driving."""
-        return self.model.ready and not self.teleop.busy and not self.teacher_loading
+        """Ready, not moving, the teacher not driving, H spread and everything drawn."""
+        return (self.model.ready and not self.teleop.busy and not self.teacher_loading
+                and not self._spreader.busy and not self._redraw.pending)  # fmt: skip
