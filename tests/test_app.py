@@ -237,6 +237,7 @@ def test_the_help_screen_lists_every_key(lab):
             keys = {k for keys, _ in app.key_rows() for k in keys.split()}
             assert {"↑", "w", "k", "←", "a", "h", "→", "d", "l", "?", "F1", "ctrl+q"} <= keys
             await pilot.press("escape")
+            await settle(pilot)  # it closes once its opening has been drawn
             assert app.screen is app.lab_screen
 
     run(scenario())

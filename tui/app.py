@@ -12,7 +12,9 @@ comes from `sim`, `core` and `saves`; the screens wire keys, workers and widgets
 from __future__ import annotations
 
 import asyncio
+import os
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -31,11 +33,13 @@ from .messages import (
     DeleteDemonstration,
     LabFailed,
     LabReady,
+    SaveChecked,
     SessionFailed,
     SessionOpened,
     SessionSaved,
 )
 from .model import SessionModel
+from .safe_text import printable
 from .screens.dialogs import ConfirmScreen, PathScreen
 from .screens.help import HelpScreen
 from .screens.lab import LabScreen
@@ -54,6 +58,7 @@ WIDE = (110, 36)
 DEFAULT_SESSION = "session.hfd"  # what ctrl+s offers first, in the current folder
 SUFFIX = ".hfd"
 QUIT_KEY = "ctrl+q"
+SESSION_TIMEOUT = 20.0  # seconds a file job may take before the app gives up waiting
 
 
 class HfdLabApp(App[None]):
@@ -89,6 +94,7 @@ class HfdLabApp(App[None]):
         self.metrics: dict[str, float | list[float]] = {"key_to_motion": []}
         self.error: str | None = None  # why the map was refused, for the command line
         self.session_busy = False  # saving or opening in a worker
+        self._job = 0  # the number of the file job last started (see _begin_job)
         self._given_lab = lab
         self._start, self._speed = start, speed
         self._launched = time.perf_counter() if launched is None else launched
@@ -97,6 +103,9 @@ class HfdLabApp(App[None]):
         self._training: TrainingScreen | None = None
         self.executor = DaemonExecutor()  # where the thread workers run (tui/workers.py)
         self.quitting = False  # ctrl+q was pressed: input is dropped, the app ends
+        self._modal_wanted: str | None = None  # the modal screen a key asked for (help, ...)
+        self._modal_makers: dict[str, Callable[[], Screen]] = {}
+        self._modal_drawing = False  # a change of the modal screen is not on screen yet
 
     # -- the screens --------------------------------------------------------------------
 
@@ -143,7 +152,7 @@ class HfdLabApp(App[None]):
         asyncio.get_running_loop().set_default_executor(self.executor)
 
     def on_mount(self) -> None:
-        self.sub_title = self.model.room.name
+        self.sub_title = printable(self.model.room.name)
         self._layout_for(self.size.width, self.size.height)
         self.call_after_refresh(self._first_frame_shown)
 
@@ -182,15 +191,61 @@ class HfdLabApp(App[None]):
         """Replay mode on `session` (in place of a replay already open)."""
         screen = ReplayScreen(session, path, self.lab_screen.teleop.speed)
         if not screen.tracks and session.results is None:
-            self.notify("the session holds no demonstrations, episodes or results to replay",
-                        title="opened")  # fmt: skip
+            self.say("the session holds no demonstrations, episodes or results to replay",
+                     title="opened")  # fmt: skip
             return
         if isinstance(self.screen, ReplayScreen):
             self.pop_screen()
         self.push_screen(screen)
 
     def action_help(self) -> None:
-        self.push_screen(HelpScreen(self.key_rows()))
+        self.toggle_modal("help", lambda: HelpScreen(self.key_rows()))
+
+    # -- modal screens that a key opens and closes: help, the demonstrations list ----------
+
+    def toggle_modal(self, name: str, make: Callable[[], Screen] | None = None) -> None:
+        """Open the modal screen `name` (made by `make`, else as the last time), or close it
+        if it is open or about to be. The screen stack follows once the last change has
+        been drawn: a flood of the key (each opening or closing redraws the whole
+        screen) opens and closes it a few times and leaves it as the last press would."""
+        if make is not None:
+            self._modal_makers[name] = make
+        self._modal_wanted = None if self._modal_wanted == name else name
+        self._apply_modal()
+
+    def close_modal(self, name: str) -> None:
+        """Close the modal screen `name` (Esc on it, or its last row deleted)."""
+        if self._modal_wanted == name:
+            self._modal_wanted = None
+        self._apply_modal()
+
+    def action_toggle_modal(self, name: str) -> None:
+        self.toggle_modal(name)
+
+    def action_close_modal(self, name: str) -> None:
+        self.close_modal(name)
+
+    def _apply_modal(self) -> None:
+        if self.quitting or self._modal_drawing:
+            return  # the change under way calls again once it is on screen
+        top = self.screen
+        shown = getattr(top, "modal_name", None)
+        wanted = self._modal_wanted
+        if shown == wanted:
+            return
+        if shown is None and isinstance(top, ModalScreen):
+            self._modal_wanted = None  # a dialog came on top meanwhile: it goes first
+            return
+        if shown is not None:
+            top.dismiss(None)
+        if wanted is not None:
+            self.push_screen(self._modal_makers[wanted]())
+        self._modal_drawing = True
+        self.call_after_refresh(self._modal_drawn)
+
+    def _modal_drawn(self) -> None:
+        self._modal_drawing = False
+        self._apply_modal()  # the key may have been pressed again meanwhile
 
     def key_rows(self) -> list[tuple[str, str]]:
         """The lab's keys and the app's, for the help screen."""
@@ -240,7 +295,8 @@ class HfdLabApp(App[None]):
     @property
     def settled(self) -> bool:
         """Ready, not moving, and no worker running: what tests and snapshots wait for."""
-        return self.lab_screen.settled and not any(w.is_running for w in self.workers)
+        return (self.lab_screen.settled and not self._modal_drawing
+                and not any(w.is_running for w in self.workers))  # fmt: skip
 
     # -- what the screens post up ----------------------------------------------------------
 
@@ -255,7 +311,7 @@ class HfdLabApp(App[None]):
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         """Keys that make no sense now are greyed out in the footer and do nothing."""
-        if action == "quit":
+        if action in ("quit", "toggle_modal", "close_modal"):
             return True
         if action in ("save_session", "open_session"):
             return self._session_keys(action)
@@ -266,6 +322,11 @@ class HfdLabApp(App[None]):
         return True if self.ready else None  # Textual's own (ctrl+c's reminder)
 
     # -- saved sessions: ctrl+s saves, ctrl+o opens ------------------------------------------
+    #
+    # Every file operation runs in a worker (a network folder can hang a stat), and each
+    # is a job with a number: the busy state it starts ends when its answer comes, or
+    # after SESSION_TIMEOUT seconds without one; an answer that comes later is noted in
+    # the log and changes nothing.
 
     def action_save_session(self) -> None:
         default = str(self.model.path or DEFAULT_SESSION)
@@ -275,14 +336,34 @@ class HfdLabApp(App[None]):
     def _save_to(self, answer: str | None) -> None:
         if answer is None:
             return
+        if answer.endswith(("/", os.sep)):
+            self._session_failed(f"{answer}: names a folder, not a file", "save")
+            return
         path = Path(answer).expanduser()
-        if not path.suffix:
+        if not path.suffix and path.name not in ("", ".", ".."):
             path = path.with_suffix(SUFFIX)
-        if path.is_dir():
-            self._session_failed(f"{path}: is a folder, not a file", "save")
-        elif not (path.parent if str(path.parent) else Path(".")).is_dir():
-            self._session_failed(f"{path}: no such folder {path.parent}", "save")
-        elif path.exists():
+        self._check_target(self._begin_job("save"), path)
+
+    @work(thread=True, group="session")
+    def _check_target(self, job: int, path: Path) -> None:
+        from hfdlab.core.results import TargetError, check_target
+
+        try:
+            check_target(path)
+        except TargetError as exc:
+            self.post_message(SessionFailed(str(exc), "save", job))
+            return
+        except OSError as exc:  # the file system's own error, say where
+            self.post_message(SessionFailed(f"{path}: cannot write ({exc.strerror or exc})",
+                                            "save", job))  # fmt: skip
+            return
+        self.post_message(SaveChecked(path, path.exists(), job))
+
+    def on_save_checked(self, message: SaveChecked) -> None:
+        if not self._job_answered(message.job, f"checked {message.path}"):
+            return
+        path = message.path
+        if message.exists:
             question = f"{path} exists. Overwrite it?"
             self.push_screen(ConfirmScreen(question, "overwrite", "keep it"),
                              lambda yes: self._save(path) if yes else None)  # fmt: skip
@@ -291,40 +372,36 @@ class HfdLabApp(App[None]):
 
     def _save(self, path: Path) -> None:
         session, note = self.model.current_session()
-        try:
-            session.experiment.check()
-        except ValueError as exc:
-            self._session_failed(f"{path}: cannot save this session ({exc})", "save")
-            return
-        self.session_busy = True
-        self.refresh_bindings()
-        self._write_session(session, path, note)
+        self._write_session(self._begin_job("save"), session, path, note)
 
-    @work(thread=True, exclusive=True, group="session")
-    def _write_session(self, session: Session, path: Path, note: str) -> None:
-        from hfdlab.saves.session import save_session
+    @work(thread=True, group="session")
+    def _write_session(self, job: int, session: Session, path: Path, note: str) -> None:
+        from hfdlab.saves.session import UnsavableSession, save_session
 
         started = time.perf_counter()
         try:
             save_session(path, session)
+        except UnsavableSession as exc:  # one line naming the file already
+            self.post_message(SessionFailed(str(exc), "save", job))
+            return
         except OSError as exc:
             self.post_message(SessionFailed(f"{path}: cannot write ({exc.strerror or exc})",
-                                            "save"))  # fmt: skip
+                                            "save", job))  # fmt: skip
             return
         self.post_message(SessionSaved(path, path.stat().st_size,
-                                       time.perf_counter() - started, note))  # fmt: skip
+                                       time.perf_counter() - started, note, job))  # fmt: skip
 
     def on_session_saved(self, message: SessionSaved) -> None:
-        self.session_busy = False
+        if not self._job_answered(message.job, f"saved the session to {message.path}"):
+            return
         self.model.saved_to(message.path)
         m = self.model
         what = f"{len(m.demonstrations)} demonstrations" if not m.results else "results"
         line = (f"saved the session to {message.path} ({message.size / 1e6:.2f} MB, "
                 f"{message.seconds:.2f} s)")  # fmt: skip
         self.lab_screen.write_log(line + (f"; {message.note}" if message.note else ""))
-        self.notify(f"{message.path.name}: {what} saved" + (f"; {message.note}"
-                    if message.note else ""), title="saved", markup=False)  # fmt: skip
-        self.refresh_bindings()
+        self.say(f"{message.path.name}: {what} saved" + (f"; {message.note}"
+                 if message.note else ""), title="saved")  # fmt: skip
 
     def action_open_session(self) -> None:
         default = str(self.model.path or DEFAULT_SESSION)
@@ -344,55 +421,90 @@ class HfdLabApp(App[None]):
         # A dataset brings demonstrations only: the app's protocol, seed and parameters stay.
         experiment = replace(self.model.current_session()[0].experiment, seed=self.model.seed,
                              params=self.model.params)  # fmt: skip
-        self.session_busy = True
-        self.refresh_bindings()
+        job = self._begin_job("open")
         self.lab_screen.write_log(f"opening {spec} …")
-        self._read_session(spec, experiment)
+        self._read_session(job, spec, experiment)
 
-    @work(thread=True, exclusive=True, group="session")
-    def _read_session(self, spec: str, experiment: Experiment) -> None:
+    @work(thread=True, group="session")
+    def _read_session(self, job: int, spec: str, experiment: Experiment) -> None:
         from hfdlab.saves.container import SessionError
         from hfdlab.saves.minari import DatasetError
+        from hfdlab.saves.replay import tracks
         from hfdlab.saves.sources import MINARI, session_from
 
         started = time.perf_counter()
         try:
             session = session_from(spec, experiment)
+            tracks(session)  # what replay mode will need: a failure is one line here
         except (SessionError, DatasetError) as exc:
-            self.post_message(SessionFailed(str(exc), "open"))
+            self.post_message(SessionFailed(str(exc), "open", job))
             return
         except Exception as exc:  # a hole in the checks: say so, and lose nothing
             self.post_message(SessionFailed(f"{spec}: cannot be read ({type(exc).__name__}: "
-                                            f"{exc})", "open"))  # fmt: skip
+                                            f"{exc})", "open", job))  # fmt: skip
             return
         path = None if spec.startswith(MINARI) else Path(spec)
-        self.post_message(SessionOpened(session, path, time.perf_counter() - started, spec))
+        self.post_message(SessionOpened(session, path, time.perf_counter() - started, spec,
+                                        job))  # fmt: skip
 
     def on_session_opened(self, message: SessionOpened) -> None:
-        self.session_busy = False
-        self.adopt_session(message.session, message.path)
         what = message.name or str(message.path)
+        if not self._job_answered(message.job, f"opened {what}; not taken, too late"):
+            return
+        self.adopt_session(message.session, message.path)
         if message.path is None:
             what += f": {len(message.session.demonstrations)} demonstrations"
         self.lab_screen.write_log(f"opened {what} in {message.seconds:.2f} s")
         self.open_replay(message.session, message.path or message.name)
 
     def on_session_failed(self, message: SessionFailed) -> None:
-        self._session_failed(message.error, message.doing)
+        title = "cannot save" if message.doing == "save" else "cannot open"
+        if self._job_answered(message.job, f"{title}: {message.error}"):
+            self._session_failed(message.error, message.doing)
 
     def _session_failed(self, error: str, doing: str) -> None:
         """One line, as a notification and in the log; the session in the app is as it was."""
-        self.session_busy = False
         title = "cannot save" if doing == "save" else "cannot open"
-        self.notify(error, title=title, severity="error", timeout=10, markup=False)
+        self.say(error, title=title, severity="error", timeout=10)
         self.lab_screen.write_log(f"{title}: {error}")
+
+    def _begin_job(self, doing: str) -> int:
+        """A file job starts: ctrl+s and ctrl+o wait until it answers or times out."""
+        self._job += 1
+        self.session_busy = True
+        self.set_timer(SESSION_TIMEOUT, lambda job=self._job: self._job_timed_out(job, doing))
         self.refresh_bindings()
+        return self._job
+
+    def _job_answered(self, job: int, late: str) -> bool:
+        """Whether the answer of `job` is the one awaited (the busy state ends); a late
+        one is only noted in the log."""
+        if job != self._job or not self.session_busy:
+            self.lab_screen.write_log(f"(late answer, after {SESSION_TIMEOUT:g} s) {late}")
+            return False
+        self.session_busy = False
+        self.refresh_bindings()
+        return True
+
+    def _job_timed_out(self, job: int, doing: str) -> None:
+        if job != self._job or not self.session_busy:
+            return
+        self.session_busy = False
+        self._job += 1  # its answer, if it ever comes, is late
+        self._session_failed(f"no answer from the file system after {SESSION_TIMEOUT:g} s "
+                             f"(a slow or hung network folder?); gave up waiting", doing)
+        self.refresh_bindings()
+
+    def say(self, message: str, **kwargs) -> None:
+        """A notification of text that may quote a user or a file: never read as markup,
+        its control characters shown as escapes."""
+        self.notify(printable(message), markup=False, **kwargs)
 
     def adopt_session(self, session: Session, path: Path | None = None) -> None:
         """Make a session the app's own: its lab, demonstrations, parameters, seed, results
         and greedy run replace what the model held (the lab screen follows)."""
         self.model.adopt(session, path)
-        self.sub_title = self.model.room.name
+        self.sub_title = printable(self.model.room.name)
 
     def _session_keys(self, action: str) -> bool | None:
         """ctrl+s and ctrl+o work in the lab and in replay mode; ctrl+s also on the other

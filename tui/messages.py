@@ -73,6 +73,16 @@ class SessionSaved(Message):
     size: int
     seconds: float
     note: str = ""  # anything the user should know about what the file holds
+    job: int = 0  # the app's number of the file job (tui/app.py)
+
+
+@dataclass
+class SaveChecked(Message):
+    """A save target was checked and can take the file; `exists`: it replaces one."""
+
+    path: Path
+    exists: bool
+    job: int = 0
 
 
 @dataclass
@@ -84,6 +94,7 @@ class SessionOpened(Message):
     path: Path | None
     seconds: float
     name: str = ""
+    job: int = 0
 
 
 @dataclass
@@ -92,6 +103,7 @@ class SessionFailed(Message):
 
     error: str
     doing: str  # "save" | "open"
+    job: int = 0
 
 
 # -- what the session model announces (tui/model.py): not Textual messages, but the

@@ -10,12 +10,12 @@ import os
 import sys
 from typing import NoReturn
 
+from . import seed
+
 # Seconds that a worker still running after the app has ended gets to finish; then the
 # process ends without it (a numba compile or a slow file read cannot be stopped, and
 # ctrl+q must end the app within two seconds whatever runs).
 GRACE = 0.3
-
-from . import seed
 
 
 def add_flags(parser: argparse.ArgumentParser) -> None:

@@ -10,6 +10,7 @@ from textual.widgets import OptionList, Static
 from textual.widgets.option_list import Option
 
 from ..messages import DeleteDemonstration
+from ..safe_text import safe_text
 
 
 class DemosScreen(ModalScreen[None]):
@@ -17,8 +18,10 @@ class DemosScreen(ModalScreen[None]):
 
     BINDINGS = [
         Binding("delete,backspace,x", "delete", "delete"),
-        Binding("escape,m,q", "close", "close"),
+        Binding("escape,q", "app.close_modal('demos')", "close"),
+        Binding("m", "app.toggle_modal('demos')", "close", show=False),
     ]
+    modal_name = "demos"  # what the app's toggle_modal knows it by
 
     def __init__(self, rows: list[tuple[int, str]]):
         super().__init__()
@@ -27,7 +30,9 @@ class DemosScreen(ModalScreen[None]):
     def compose(self) -> ComposeResult:
         with Vertical(id="demos-body"):
             yield Static("Recorded demonstrations", id="demos-title")
-            yield OptionList(*(Option(text, id=str(n)) for n, text in self.rows), id="demos-list")
+            # A row quotes a demonstration's source, which a file may hold: plain text.
+            yield OptionList(*(Option(safe_text(text), id=str(n)) for n, text in self.rows),
+                             id="demos-list")  # fmt: skip
             yield Static("↑/↓ choose · Del/x delete · Esc close", id="demos-foot")
 
     def on_mount(self) -> None:
@@ -42,7 +47,4 @@ class DemosScreen(ModalScreen[None]):
         options.remove_option_at_index(index)
         self.post_message(DeleteDemonstration(int(option.id)))
         if options.option_count == 0:
-            self.dismiss(None)
-
-    def action_close(self) -> None:
-        self.dismiss(None)
+            self.app.close_modal(self.modal_name)

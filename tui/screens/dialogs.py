@@ -1,4 +1,6 @@
-"""Small modal dialogs: a file path to save to or open, and a yes/no question."""
+"""Small modal dialogs: a file path to save to or open, and a yes/no question. Their
+text may quote a path or a file: it is shown as plain text (never read as markup),
+its control characters as escapes."""
 
 from __future__ import annotations
 
@@ -7,6 +9,8 @@ from textual.binding import Binding
 from textual.containers import Vertical
 from textual.screen import ModalScreen
 from textual.widgets import Input, Static
+
+from ..safe_text import safe_text
 
 
 class PathScreen(ModalScreen[str | None]):
@@ -22,10 +26,11 @@ class PathScreen(ModalScreen[str | None]):
 
     def compose(self) -> ComposeResult:
         with Vertical(id="dialog-body"):
-            yield Static(self.title_text, id="dialog-title")
+            yield Static(safe_text(self.title_text), id="dialog-title")
             yield Input(value=self.default, id="dialog-input")
             foot = "Enter: OK · Esc: cancel"
-            yield Static(f"{self.hint}\n{foot}" if self.hint else foot, id="dialog-foot")
+            yield Static(safe_text(f"{self.hint}\n{foot}" if self.hint else foot, lines=True),
+                         id="dialog-foot")  # fmt: skip
 
     def on_mount(self) -> None:
         self.query_one(Input).focus()
@@ -55,7 +60,7 @@ class ConfirmScreen(ModalScreen[bool]):
 
     def compose(self) -> ComposeResult:
         with Vertical(id="dialog-body"):
-            yield Static(self.question, id="dialog-title")
+            yield Static(safe_text(self.question), id="dialog-title")
             yield Static(f"y: {self.yes} · n / Esc: {self.no}", id="dialog-foot")
 
     def action_answer(self, yes: bool) -> None:

@@ -24,8 +24,10 @@ class HelpScreen(ModalScreen[None]):
     """Lists (keys, what they do) rows given by the app."""
 
     BINDINGS = [
-        Binding("escape,question_mark,f1,q", "dismiss", "close help"),
+        Binding("escape,q", "app.close_modal('help')", "close help"),
+        Binding("question_mark,f1", "app.toggle_modal('help')", "close help", show=False),
     ]
+    modal_name = "help"  # what the app's toggle_modal knows it by
 
     def __init__(self, rows: list[tuple[str, str]], about: str = ABOUT, foot: str = FOOT):
         super().__init__()
@@ -42,6 +44,3 @@ class HelpScreen(ModalScreen[None]):
             yield Static(self.about, id="help-about")
             yield Static(table)
             yield Static(self.foot, id="help-foot")
-
-    def action_dismiss(self) -> None:  # type: ignore[override]
-        self.dismiss(None)

@@ -423,6 +423,10 @@ class LabScreen(Screen[None]):
                                        for n, d in enumerate(message.demonstrations)])  # fmt: skip
 
     def action_demonstrations(self) -> None:
+        self.app.toggle_modal("demos", self._demos_screen)
+
+    def _demos_screen(self) -> DemosScreen:
+        """The list of the demonstrations recorded now."""
         rows = []
         for r in self.model.demonstrations:
             d = r.demonstration
@@ -430,7 +434,7 @@ class LabScreen(Screen[None]):
             rows.append((r.number, f"{r.number:>3}  {d.source:<8} {len(d):>4} actions  from "
                          f"x {x:.2f} y {y:.2f} θ {k * 22.5:g}°"))  # fmt: skip
         # Its deletions go up to the app, which hands them to the model.
-        self.app.push_screen(DemosScreen(rows))
+        return DemosScreen(rows)
 
     # -- other keys ------------------------------------------------------------------------------
 

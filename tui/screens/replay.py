@@ -31,6 +31,7 @@ from textual.widgets.option_list import Option
 from hfdlab.sim.robot import Action
 
 from ..keys import KEY_NAMES
+from ..safe_text import printable
 from ..teleop import FPS, Motion
 from ..widgets.legend import Legend
 from ..widgets.map_view import LabMap, Robot
@@ -135,7 +136,7 @@ class ReplayScreen(Screen[None]):
         self._rerun_seconds = 0.0
         self._cancel = threading.Event()
         name = self.path.name if self.path is not None else "session"
-        self.sub_title = f"replay: {name}"
+        self.sub_title = f"replay: {printable(name)}"
 
     # -- layout -------------------------------------------------------------------------
 
@@ -166,9 +167,11 @@ class ReplayScreen(Screen[None]):
         yield Footer()
 
     @staticmethod
-    def _track_line(track: Track, loaded: bool = False) -> str:
-        """A line of the list; the track being replayed is marked (not by colour alone)."""
-        return f"{'▸' if loaded else ' '}{track.short or track.label:<20}{len(track):>9,}"
+    def _track_line(track: Track, loaded: bool = False) -> Text:
+        """A line of the list; the track being replayed is marked (not by colour alone).
+        Its label may quote the file (a demonstration's source): plain text."""
+        name = printable(track.short or track.label)
+        return Text(f"{'▸' if loaded else ' '}{name:<20}{len(track):>9,}")
 
     def on_mount(self) -> None:
         self._timer = self.set_interval(1 / FPS, self._on_tick, pause=True)
@@ -326,7 +329,7 @@ class ReplayScreen(Screen[None]):
             return
         self._warned = True
         self.notify(f"the physics engine and the recording disagree at {check.describe()}",
-                    title="replay", severity="warning", timeout=8)  # fmt: skip
+                    title="replay", severity="warning", timeout=8, markup=False)  # fmt: skip
 
     def check_text(self) -> Text:
         """The verdict on the re-animation so far: agreement, or the first difference."""
@@ -468,11 +471,12 @@ class ReplayScreen(Screen[None]):
         recorded = "→ recorded" if moving else "recorded  "
         seconds = r.seconds(done)
         if self.compact:
-            return Text(f"{mode} {self.speed:g}× · {track.short or track.label}\n{doing}\n"
+            return Text(f"{mode} {self.speed:g}× · {printable(track.short or track.label)}\n"
+                        f"{doing}\n"
                         f"x {x:.2f} y {y:.2f} θ {math.degrees(theta) % 360:.1f}° "
                         f"({i},{j},{k}) · {seconds:,.1f} s")  # fmt: skip
         return Text(
-            f"{mode} at {self.speed:g}× robot time\n{track.label}\n{doing}\n"
+            f"{mode} at {self.speed:g}× robot time\n{printable(track.label)}\n{doing}\n"
             f"robot time {seconds:,.1f} s\n"
             f"physics   x {x:.3f} y {y:.3f} θ {math.degrees(theta) % 360:.1f}°\n"
             f"{recorded}x {rx:.3f} y {ry:.3f} θ {rk * 22.5:.1f}°\n"
@@ -502,8 +506,8 @@ class ReplayScreen(Screen[None]):
             rows.append((keys, self.LONG.get(binding.action, binding.description)))
         rows.append(("↑ ↓ Enter", "choose a demonstration or episode in the list and jump to it"))
         rows.append(("ctrl+s / ctrl+o", "save the session / open another one"))
-        self.app.push_screen(HelpScreen(rows, about=HELP_ABOUT, foot="Esc, ? or F1 closes this "
-                                        "screen."))  # fmt: skip
+        self.app.toggle_modal("help", lambda: HelpScreen(rows, about=HELP_ABOUT,
+                              foot="Esc, ? or F1 closes this screen."))  # fmt: skip
 
     def action_close(self) -> None:
         self.dismiss(None)

@@ -30,6 +30,7 @@ from textual.widgets import Footer, Header, Static, TabPane
 from hfdlab.core.experiment import Experiment, Results, run_experiment
 from hfdlab.core.params import ALGORITHMS, Params
 
+from ..safe_text import printable
 from ..widgets.policy_view import PolicyView
 from ..widgets.results_view import ResultsView, finished_part
 from ..widgets.settings_panel import SettingsPanel, experiment_of
@@ -194,7 +195,7 @@ class TrainingScreen(Screen[None]):
         return self.query_one(PolicyView)
 
     def on_mount(self) -> None:
-        self.sub_title = f"training · {self.lab.map.name}"
+        self.sub_title = f"training · {printable(self.lab.map.name)}"
         self._redraw_timer = self.set_interval(REDRAW, self._redraw_pending, pause=True)
         self.query_one(SettingsPanel).focus()
         self._show_demos()
@@ -487,7 +488,8 @@ class TrainingScreen(Screen[None]):
             keys = " ".join(names.get(k, k) for k in binding.key.split(","))
             rows.append((keys, self.LONG.get(binding.action, binding.description)))
         rows.append(("click", "the policy map: the greedy robot starts from that cell"))
-        self.app.push_screen(HelpScreen(rows, ABOUT, "Esc, ? or F1 closes this screen."))
+        self.app.toggle_modal("help", lambda: HelpScreen(rows, ABOUT,
+                                                         "Esc, ? or F1 closes this screen."))
 
     def action_back(self) -> None:
         if self.query_one(SettingsPanel).cancel_edit():

@@ -32,6 +32,7 @@ from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
 
 from .. import figures
+from ..safe_text import printable
 from ..train_view import summary_cells, summary_table
 from .legend import Legend
 from .map_view import LabMap, Robot
@@ -266,7 +267,7 @@ class ResultsView(Widget):
                               f"5%)"))  # fmt: skip
         if results.demonstrations and "hfdaql" in results.experiment.algorithms:
             demos = results.demonstrations
-            sources = ", ".join(sorted({d.source for d in demos}))
+            sources = printable(", ".join(sorted({d.source for d in demos})))  # from a file
             lines.append(Text(f"HfDAQL's heuristic: {len(demos)} demonstrations ({sources}) of "
                               f"{', '.join(str(len(d)) for d in demos)} actions, covering "
                               f"{results.coverage:.0%} of the free cells"))  # fmt: skip
