@@ -143,6 +143,10 @@ class HfdLabApp(App[None]):
         exit; the thread workers that cannot stop at once (a compile, a file being read)
         are daemons and end with the process."""
         self.quitting = True
+        for screen in {*self.screen_stack, self._training} - {None}:
+            stop = getattr(screen, "stop_now", None)
+            if stop is not None:
+                stop()  # a training or re-run stops at its next chunk of episodes
         self.workers.cancel_all()
         self.exit()
 

@@ -10,6 +10,8 @@ hold up quitting.
   the work at most twice, the first and the last.
 - :class:`Throttle` calls a redraw at most once per interval: at once when it has not
   run for that long, else once when the interval ends, however many requests came.
+- :class:`SteadyKeys` lets a screen refresh its footer only when a key was switched
+  on or off: each refresh rebuilds the footer, which a flood of keys cannot afford.
 """
 
 from __future__ import annotations
@@ -167,3 +169,25 @@ class Throttle:
         self._last = time.monotonic()
         self.calls += 1
         self.callback()
+
+
+class SteadyKeys:
+    """A mixin for screens: `refresh_keys()` refreshes the bindings (the footer) only if
+    the state of one of KEYS_THAT_CHANGE, or of the app's ctrl+s and ctrl+o, changed
+    since they were last refreshed."""
+
+    KEYS_THAT_CHANGE: tuple[tuple[str, tuple], ...] = ()
+    _keys_shown: tuple | None = None
+
+    def _keys_state(self) -> tuple:
+        app = self.app
+        return (*(self.check_action(name, args) for name, args in self.KEYS_THAT_CHANGE),
+                *(app.check_action(name, ()) for name in ("save_session", "open_session")))
+
+    def refresh_keys(self) -> None:
+        if not self.is_mounted or self._keys_state() != self._keys_shown:
+            self.refresh_bindings()
+
+    def refresh_bindings(self) -> None:
+        self._keys_shown = self._keys_state() if self.is_mounted else None
+        super().refresh_bindings()

@@ -46,7 +46,7 @@ from ..safe_text import printable
 from ..widgets.legend import Legend
 from ..widgets.map_view import LabMap, Robot
 from ..widgets.status_panel import StatusInfo, StatusPanel
-from ..workers import FRAME, Latest, Throttle
+from ..workers import FRAME, Latest, SteadyKeys, Throttle
 from .demos import DemosScreen
 
 if TYPE_CHECKING:
@@ -65,13 +65,14 @@ KEYS_THAT_CHANGE = (("drive", ("forward",)), ("discard", ()), ("teacher", ()),
                     ("speed", (1,)))  # fmt: skip
 
 
-class LabScreen(Screen[None]):
+class LabScreen(SteadyKeys, Screen[None]):
     """Teleoperate the Pioneer, record demonstrations, show H spread from them."""
 
     # The lab's footer has always led with quit (the App's binding comes first there).
     BINDINGS = [Binding("ctrl+q", "app.quit", "quit", key_display="^q"), *keys.LAB_BINDINGS]
 
     compact = reactive(False)  # set by the app: the terminal is small
+    KEYS_THAT_CHANGE = KEYS_THAT_CHANGE
 
     def __init__(self, model: SessionModel, *, start: tuple[float, float, int] | None = None,
                  speed: float = teleop_mod.DEFAULT_SPEED,
@@ -105,7 +106,6 @@ class LabScreen(Screen[None]):
         self._dirty: set[str] = set()
         self._redraw = Throttle(self, self._draw_dirty)
         self._spreader = Latest(self, self._spread, "heuristic")
-        self._keys_shown: tuple | None = None
         self._log_pending: deque[str] = deque(maxlen=LOG_BURST)
         self._log_skipped = 0
         self._log_frame, self._log_written = 0.0, 0
@@ -566,22 +566,7 @@ class LabScreen(Screen[None]):
             self._show_robot()
         phase, demo = self._phase()
         self._show_status(phase, demo)
-        self._refresh_keys()
-
-    def _refresh_keys(self) -> None:
-        """Grey out or light up the footer's keys, if any changed (each refresh rebuilds
-        the footer, which a flood of keys cannot afford)."""
-        if self._keys_state() != self._keys_shown:
-            self.refresh_bindings()
-
-    def refresh_bindings(self) -> None:
-        self._keys_shown = self._keys_state() if self.is_mounted else None
-        super().refresh_bindings()
-
-    def _keys_state(self) -> tuple:
-        app = self.app
-        return (*(self.check_action(name, args) for name, args in KEYS_THAT_CHANGE),
-                *(app.check_action(name, ()) for name in ("save_session", "open_session")))
+        self.refresh_keys()
 
     def _show_status(self, phase: str, demo: str = "") -> None:
         m = self.model

@@ -185,7 +185,11 @@ class ReplayScreen(Screen[None]):
         self._show()
 
     def on_unmount(self) -> None:
-        self._cancel.set()  # a re-run still going stops at its next chunk of episodes
+        self.stop_now()
+
+    def stop_now(self) -> None:
+        """A re-run still going stops at its next chunk of episodes."""
+        self._cancel.set()
 
     def on_resize(self) -> None:
         self.call_after_refresh(self._show)  # the app decides compact or wide first

@@ -2,13 +2,17 @@
 HAQL and HfDAQL side by side on the fast engine, watch the learning curves grow,
 then read the paper's figures, the greedy policy and a greedy episode.
 
-Training is core.experiment.run_experiment in a thread worker, with the worker's
-cancel event, so the screen stays live and a stop lands between chunks of 25
-episodes. run_experiment hands its records over only at the end, so the live view
-runs the experiment in stages of growing session counts (1, then all; for big runs
-1, 3, 9, ..., all): a run of the first k sessions gives exactly those sessions'
-results (sessions differ by seed only), each stage is drawn as it ends, and the
-last stage is the experiment itself.
+Training is core.experiment.run_experiment in a thread worker, with a cancel event
+of its own, so the screen stays live and a stop lands between chunks of 25 episodes.
+Start and stop are a small state machine (idle → running → stopping → idle) that
+only the worker's last message, or the worker's end, takes back to idle: however
+fast F5 and F6 come, it cannot stay "stopping".
+
+run_experiment hands its records over only at the end, so the live view runs the
+experiment in stages of growing session counts (1, then all; for big runs 1, 3, 9,
+..., all): a run of the first k sessions gives exactly those sessions' results
+(sessions differ by seed only), each stage is drawn as it ends, and the last stage
+is the experiment itself.
 """
 
 from __future__ import annotations
@@ -16,16 +20,18 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass, replace
+from functools import partial
 from typing import TYPE_CHECKING
 
 from rich.text import Text
-from textual import events, work
+from textual import events
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.message import Message
 from textual.screen import Screen
 from textual.widgets import Footer, Header, Static, TabPane
+from textual.worker import Worker
 
 from hfdlab.core.experiment import Experiment, Results, run_experiment
 from hfdlab.core.params import ALGORITHMS, Params
@@ -34,6 +40,7 @@ from ..safe_text import printable
 from ..widgets.policy_view import PolicyView
 from ..widgets.results_view import ResultsView, finished_part
 from ..widgets.settings_panel import SettingsPanel, experiment_of
+from ..workers import SteadyKeys
 from .help import HelpScreen
 
 if TYPE_CHECKING:
@@ -67,8 +74,10 @@ def stages(exp: Experiment) -> list[int]:
     return [*out, exp.sessions]
 
 
-class TrainingScreen(Screen[None]):
+class TrainingScreen(SteadyKeys, Screen[None]):
     """Settings and progress on the left, the figures on the right."""
+
+    KEYS_THAT_CHANGE = (("start", ()), ("stop", ()), ("greedy", ()))
 
     BINDINGS = [
         Binding("f5,r", "start", "start", key_display="F5"),
@@ -134,12 +143,14 @@ class TrainingScreen(Screen[None]):
 
     @dataclass
     class Trained(Message, bubble=False):
-        """The run ended: finished, or stopped (then `results` are partial or None)."""
+        """The run ended: finished, or stopped (then `results` are partial or None), or
+        failed (`error` says why)."""
 
         run: int
         results: Results | None
         stopped: bool
         seconds: float
+        error: str = ""
 
     @dataclass
     class ResultsReady(Message):
@@ -157,8 +168,10 @@ class TrainingScreen(Screen[None]):
         self.problem = ""
         self.demonstrations: list[Demonstration] = []  # the lab's, set by the app
         self.lab_params = self.base.params  # the lab's τ, η, radius last taken over
-        self.running = False
+        self.state = "idle"  # "idle" | "running" | "stopping"
+        self._cancel = threading.Event()  # of the run under way
         self.run = 0  # number of the latest training run
+        self.error = ""  # why the last run failed, if it did
         self.stage = (0, 0)  # (stage index, sessions) under way
         self.done: dict[str, int] = {}
         self.training: Experiment | None = None  # the experiment under way or last run
@@ -257,7 +270,7 @@ class TrainingScreen(Screen[None]):
         self.experiment = None if self.problem else exp
         self._show_problem()
         self._show_demos()
-        self.refresh_bindings()
+        self.refresh_keys()
 
     def _show_problem(self) -> None:
         error = self.query_one("#train-error", Static)
@@ -279,21 +292,28 @@ class TrainingScreen(Screen[None]):
 
     # -- training -------------------------------------------------------------------------
 
+    @property
+    def running(self) -> bool:
+        """A run is under way (or stopping)."""
+        return self.state != "idle"
+
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         if action == "start":
-            return (not self.running and self.experiment is not None) or None
+            return (self.state == "idle" and self.experiment is not None) or None
         if action == "stop":
-            return self.running or None
+            return self.state == "running" or None
         if action in ("greedy", "heading", "mode"):
             return self.results is not None or None
         return True
 
     def action_start(self) -> None:
         exp = self.experiment
-        if exp is None or self.running:
+        if exp is None or self.state != "idle":
             return
         self.run += 1
-        self.running = True
+        self.state = "running"
+        self._cancel = threading.Event()
+        self.error = ""
         self.training = exp
         self.done = {a: 0 for a in exp.algorithms}
         self.stage = (0, stages(exp)[0])
@@ -305,37 +325,49 @@ class TrainingScreen(Screen[None]):
                              f"the scripted teacher's {exp.demos} demonstrations")  # fmt: skip
         if self.app.has_class("compact"):
             self.query_one("#train-side").display = False
-        self._train(self.run, exp, demos or None)
+        self.run_worker(partial(self._train, self.run, exp, demos or None, self._cancel),
+                        name=f"training {self.run}", group="training", thread=True,
+                        exit_on_error=False)  # fmt: skip
         self._redraw_timer.resume()
         self._show_progress()
         self._show_status()
         self.refresh_bindings()
 
-    @work(thread=True, exclusive=True, group="training")
-    def _train(self, run: int, exp: Experiment, demonstrations: list | None) -> None:
-        from textual.worker import get_current_worker
-
-        worker = get_current_worker()
+    def _train(self, run: int, exp: Experiment, demonstrations: list | None,
+               cancel: threading.Event) -> None:  # fmt: skip
+        """In a thread worker: the stages of one run; its last message is always Trained."""
         started = time.perf_counter()
         best: Results | None = None
         results: Results | None = None
-        plan = stages(exp)
-        for n, sessions in enumerate(plan):
-            stage = replace(exp, sessions=sessions)
-            progress = _Progress(self, run, n, stage)
-            results = run_experiment(self.lab, stage, demonstrations, progress=progress,
-                                     cancel=worker.cancelled_event)  # fmt: skip
-            demonstrations = results.demonstrations  # the teacher's, once drawn
-            progress.flush()
-            if worker.is_cancelled:
-                break
-            best = results
-            self.post_message(self.Stage(run, results))
-        stopped = worker.is_cancelled
+        try:
+            for n, sessions in enumerate(stages(exp)):
+                stage = replace(exp, sessions=sessions)
+                progress = _Progress(self, run, n, stage)
+                results = run_experiment(self.lab, stage, demonstrations, progress=progress,
+                                         cancel=cancel)  # fmt: skip
+                demonstrations = results.demonstrations  # the teacher's, once drawn
+                progress.flush()
+                if cancel.is_set():
+                    break
+                best = results
+                self.post_message(self.Stage(run, results))
+        except Exception as exc:  # a bug: said on the screen; the screen goes on
+            self.post_message(self.Trained(run, best, True, time.perf_counter() - started,
+                                           f"{type(exc).__name__}: {exc}"))  # fmt: skip
+            raise
+        stopped = cancel.is_set()
         if stopped and results is not None and finished_part(results)[0] is None:
             results = best  # nothing to show in the stage that was stopped: keep the last
         self.post_message(self.Trained(run, results, stopped, time.perf_counter() - started))
 
+    def on_worker_state_changed(self, event: Worker.StateChanged) -> None:
+        # The worker's end takes a run back to idle even if its message never came.
+        worker = event.worker
+        if worker.group != "training" or not worker.is_finished:
+            return
+        if worker.name == f"training {self.run}" and self.state != "idle":
+            self._ended(None, True, None, f"its worker ended ({worker.state.name.lower()}) "
+                        f"before its last message")  # fmt: skip
     def on_training_screen_progress(self, message: Progress) -> None:
         if message.run != self.run or not self.running:
             return
@@ -362,24 +394,38 @@ class TrainingScreen(Screen[None]):
         self._show_status()
 
     def on_training_screen_trained(self, message: Trained) -> None:
-        if message.run != self.run:
+        if message.run != self.run or self.state == "idle":
             return  # an older run, replaced by this one
-        self.running = False
-        self.seconds = message.seconds
+        self._ended(message.results, message.stopped, message.seconds, message.error)
+
+    def _ended(self, results: Results | None, stopped: bool, seconds: float | None,
+               error: str = "") -> None:  # fmt: skip
+        self.state = "idle"
+        self.seconds = seconds
+        self.error = error
         self._pending = None
         self._redraw_timer.pause()
-        self._draw(message.results)
-        if message.results is not None:
-            self.post_message(self.ResultsReady(message.results))
-        self.stopped = message.stopped
+        self._draw(results)
+        if results is not None:
+            self.post_message(self.ResultsReady(results))
+        self.stopped = stopped
         self._show_progress()
         self._show_status()
         self.refresh_bindings()
 
     def action_stop(self) -> None:
-        if self.running:
-            self.workers.cancel_group(self, "training")
-            self._show_status("stopping …")
+        if self.state == "running":
+            self.state = "stopping"
+            self._cancel.set()
+            self._show_status()
+            self.refresh_bindings()
+
+    def stop_now(self) -> None:
+        """Stop a run under way at its next chunk (the app is quitting)."""
+        self._cancel.set()
+
+    def on_unmount(self) -> None:
+        self._cancel.set()
 
     def _show_progress(self) -> None:
         exp = self.training
@@ -417,9 +463,13 @@ class TrainingScreen(Screen[None]):
                                "train", style="italic"))  # fmt: skip
         else:
             shape = f"{len(exp.algorithms)} × {exp.sessions} sessions × {exp.episodes} episodes"
-            if self.running:
+            if self.state == "stopping":
+                state = f"stopping {shape} … at the end of its chunk of episodes"
+            elif self.running:
                 done = sum(self.done.values())
                 state = f"training {shape} …  {done:,} episodes of this stage · F6 stops"
+            elif self.error:
+                state = f"training failed ({self.error}) · {self.view.note or 'the last stage'}"
             elif self.stopped:
                 state = f"stopped: {shape} · {self.view.note or 'the last stage'}"
             elif self.seconds is None:
