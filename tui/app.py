@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import asyncio
 import os
+import signal
 import time
 from collections.abc import Callable
 from dataclasses import replace
@@ -29,7 +30,11 @@ from hfdlab.sim.robot import Action
 
 from . import keys
 from . import teleop as teleop_mod
+from .autosaver import Autosaver
 from .messages import (
+    AutosaveFailed,
+    AutosaveFound,
+    AutosaveWritten,
     DeleteDemonstration,
     LabFailed,
     LabReady,
@@ -81,11 +86,13 @@ class HfdLabApp(App[None]):
         launched: float | None = None,
         session: Session | None = None,
         session_path: str | Path | None = None,
+        autosave: Path | None = None,
     ):
         """`room` is the map to open (or the lab itself, ready made); `start` the pose
         (x, y, heading bin) of the first demonstration, else a seeded random one. A
         `session` (loaded from `session_path`) is adopted once the lab is ready and
-        opens in replay mode; pass its lab as `lab`."""
+        opens in replay mode; pass its lab as `lab`. `autosave` is the folder of the
+        autosaves (tui/autosaver.py); None: no autosave."""
         super().__init__()
         if room is None and lab is None:
             raise ValueError("HfdLabApp needs a map or a lab")
@@ -106,6 +113,7 @@ class HfdLabApp(App[None]):
         self._modal_wanted: str | None = None  # the modal screen a key asked for (help, ...)
         self._modal_makers: dict[str, Callable[[], Screen]] = {}
         self._modal_drawing = False  # a change of the modal screen is not on screen yet
+        self.autosaver = Autosaver(self, autosave) if autosave is not None else None
 
     # -- the screens --------------------------------------------------------------------
 
@@ -138,22 +146,35 @@ class HfdLabApp(App[None]):
     async def action_quit(self) -> None:
         self.quit_now()
 
-    def quit_now(self) -> None:
-        """End the app: stop the workers that can stop, drop the input still queued, and
-        exit; the thread workers that cannot stop at once (a compile, a file being read)
-        are daemons and end with the process."""
+    def quit_now(self, return_code: int = 0) -> None:
+        """End the app: write the autosave if a change waits for it, stop the workers that
+        can stop, drop the input still queued, and exit; the thread workers that cannot
+        stop at once (a compile, a file being read) are daemons and end with the process."""
+        if self.quitting:
+            return
         self.quitting = True
+        if self.autosaver is not None:
+            self.autosaver.flush()
         for screen in {*self.screen_stack, self._training} - {None}:
             stop = getattr(screen, "stop_now", None)
             if stop is not None:
                 stop()  # a training or re-run stops at its next chunk of episodes
         self.workers.cancel_all()
-        self.exit()
+        self.exit(return_code=return_code)
+
+    def _signalled(self, signum: int) -> None:
+        # SIGHUP (the terminal or the SSH connection is gone) or SIGTERM: the autosave
+        # keeps the work, and the app ends as ctrl+q ends it.
+        self.quit_now(128 + signum)
 
     def on_load(self) -> None:
         # Before any worker: thread workers in daemon threads, so that quitting never
         # waits for one (a numba compile, a slow file, a training's last chunk).
-        asyncio.get_running_loop().set_default_executor(self.executor)
+        loop = asyncio.get_running_loop()
+        loop.set_default_executor(self.executor)
+        if not self.is_headless:  # a real terminal: it can hang up
+            for signum in (signal.SIGHUP, signal.SIGTERM):
+                loop.add_signal_handler(signum, self._signalled, signum)
 
     def on_mount(self) -> None:
         self.sub_title = printable(self.model.room.name)
@@ -163,6 +184,8 @@ class HfdLabApp(App[None]):
     def on_ready(self) -> None:
         # After the lab screen is mounted (the app mounts first): it hears the lab.
         self._prepare_lab()
+        if self.autosaver is not None:
+            self.autosaver.start()
 
     def _first_frame_shown(self) -> None:
         self.metrics["first_frame"] = time.perf_counter() - self._launched
@@ -291,6 +314,22 @@ class HfdLabApp(App[None]):
             self.open_replay(session, self.model.path)
             return
         self.lab_screen.begin()
+        if self.autosaver is not None:
+            self.autosaver.offer()
+
+    def on_autosave_written(self, message: AutosaveWritten) -> None:
+        self.autosaver.written(message)
+
+    def on_autosave_failed(self, message: AutosaveFailed) -> None:
+        self.autosaver.failed(message)
+
+    def on_autosave_found(self, message: AutosaveFound) -> None:
+        self.autosaver.found(message)
+
+    def end_autosave(self) -> Path | None:
+        """Once the app has ended: write what is unsaved and keep the autosave if anything
+        is (its path), else remove it."""
+        return self.autosaver.close() if self.autosaver is not None else None
 
     @property
     def ready(self) -> bool:
@@ -300,6 +339,7 @@ class HfdLabApp(App[None]):
     def settled(self) -> bool:
         """Ready, not moving, and no worker running: what tests and snapshots wait for."""
         return (self.lab_screen.settled and not self._modal_drawing
+                and not (self.autosaver is not None and self.autosaver.busy)
                 and not any(w.is_running for w in self.workers))  # fmt: skip
 
     # -- what the screens post up ----------------------------------------------------------

@@ -14,6 +14,7 @@ if TYPE_CHECKING:  # the lab needs numba; this module must stay light to import
     from hfdlab.core.demonstrations import Demonstration
     from hfdlab.core.experiment import Results
     from hfdlab.core.params import Params
+    from hfdlab.saves.autosave import Orphan
     from hfdlab.saves.session import Session
     from hfdlab.sim.lab import Lab
     from hfdlab.sim.physics import PhysicsEngine
@@ -95,6 +96,32 @@ class SessionOpened(Message):
     seconds: float
     name: str = ""
     job: int = 0
+
+
+@dataclass
+class AutosaveWritten(Message):
+    """The session's autosave (of this `generation` of changes) is on disk at `path`."""
+
+    path: Path
+    generation: int
+
+
+@dataclass
+class AutosaveFailed(Message):
+    """The autosave could not be written; `error` is one line naming the file."""
+
+    error: str
+
+
+@dataclass
+class AutosaveFound(Message):
+    """An autosave left by an app that is gone, read and checked: `session` restores it
+    (None: it cannot be read, `error` says why); `others` more are kept in its folder."""
+
+    orphan: Orphan
+    session: Session | None
+    others: int
+    error: str = ""
 
 
 @dataclass

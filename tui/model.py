@@ -134,6 +134,24 @@ class SessionModel:
         exp = replace(self.saved_experiment or Experiment(), seed=self.seed, params=self.params)
         return Session(self.lab, exp, demos, None, self.greedy), ""
 
+    def autosave_session(self) -> Session:
+        """The session as the lab holds it, for the autosave: the recorded demonstrations,
+        the parameters and the seed; the results and the greedy run too while they
+        belong to these demonstrations and to the lab's τ, η and radius (else they are
+        left out: a training can be run again, a keyboard demonstration cannot)."""
+        from hfdlab.core.experiment import Experiment
+        from hfdlab.saves.session import Session
+
+        demos = [r.demonstration for r in self.demonstrations]
+        r = self.results
+        if r is not None and _same_demonstrations(list(r.demonstrations), demos) and all(
+            getattr(r.experiment.params, name) == getattr(self.params, name)
+            for name in ("tau", "eta", "radius")
+        ):  # fmt: skip
+            return self.current_session()[0]
+        exp = replace(self.saved_experiment or Experiment(), seed=self.seed, params=self.params)
+        return Session(self.lab, exp, demos, None, None)
+
     # -- changing it: every change goes through here ------------------------------------------
 
     def set_lab(self, lab: Lab, physics: PhysicsEngine) -> None:

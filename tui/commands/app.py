@@ -6,10 +6,12 @@ before the screen changes."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 from typing import NoReturn
 
+from ..safe_text import printable
 from . import seed
 
 # Seconds that a worker still running after the app has ended gets to finish; then the
@@ -29,12 +31,15 @@ def add_flags(parser: argparse.ArgumentParser) -> None:
 
 def run_app(args: argparse.Namespace) -> int:
     """The lab; the rest of it is prepared in the app."""
+    from hfdlab.saves.autosave import default_folder
     from hfdlab.sim.maps import MapError, load_map
 
     from ..app import HfdLabApp
 
-    app = HfdLabApp(load_map(args.app_map), seed=args.app_seed, launched=args.launched)
+    app = HfdLabApp(load_map(args.app_map), seed=args.app_seed, launched=args.launched,
+                    autosave=default_folder())  # fmt: skip
     app.run()
+    _end_autosave(app)
     if app.error:
         raise MapError(app.error)
     _exit(app, app.return_code or 0)
@@ -42,15 +47,27 @@ def run_app(args: argparse.Namespace) -> int:
 
 def run_replay(args: argparse.Namespace) -> int:
     """The app in replay mode on a saved session."""
+    from hfdlab.saves.autosave import default_folder
     from hfdlab.saves.session import load_session
 
     from ..app import HfdLabApp
 
     session = load_session(args.file)
     app = HfdLabApp(lab=session.lab, seed=session.experiment.seed, launched=args.launched,
-                    session=session, session_path=args.file)  # fmt: skip
+                    session=session, session_path=args.file,
+                    autosave=default_folder())  # fmt: skip
     app.run()
+    _end_autosave(app)
     _exit(app, app.return_code or 0)
+
+
+def _end_autosave(app) -> None:
+    """Write the last changes to the autosave; if work is unsaved, say where it is kept."""
+    kept = app.end_autosave()
+    if kept is not None:
+        with contextlib.suppress(OSError):  # the terminal is gone (SIGHUP)
+            print(f"hfdlab: the work not saved with ctrl+s is kept in {printable(kept)}; the "
+                  f"next hfdlab offers to restore it", file=sys.stderr)  # fmt: skip
 
 
 def _exit(app, code: int) -> NoReturn:

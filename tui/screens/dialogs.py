@@ -65,3 +65,28 @@ class ConfirmScreen(ModalScreen[bool]):
 
     def action_answer(self, yes: bool) -> None:
         self.dismiss(yes)
+
+
+class RestoreScreen(ModalScreen[str | None]):
+    """Offers an autosave left by an app that did not end cleanly: r restores it ("restore"),
+    d deletes it and starts fresh ("discard"), Esc starts fresh and keeps it for the
+    next start (None)."""
+
+    BINDINGS = [
+        Binding("r", "answer('restore')", "restore"),
+        Binding("d", "answer('discard')", "start fresh"),
+        Binding("escape", "answer(None)", "later"),
+    ]
+
+    def __init__(self, question: str):
+        super().__init__()
+        self.question = question
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="dialog-body"):
+            yield Static(safe_text(self.question, lines=True), id="dialog-title")
+            yield Static("r: restore it · d: start fresh (delete it) · Esc: start fresh, "
+                         "ask again next time", id="dialog-foot")
+
+    def action_answer(self, answer: str | None) -> None:
+        self.dismiss(answer)
