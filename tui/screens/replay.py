@@ -35,6 +35,7 @@ from ..safe_text import printable
 from ..teleop import FPS, Motion
 from ..widgets.legend import Legend
 from ..widgets.map_view import LabMap, Robot
+from ..workers import Throttle
 from .help import HelpScreen
 
 if TYPE_CHECKING:
@@ -135,6 +136,15 @@ class ReplayScreen(Screen[None]):
         self._rerun_progress = (0, 0)
         self._rerun_seconds = 0.0
         self._cancel = threading.Event()
+        # Keys change what is wanted at once; the drawing, the seeking and the switching
+        # follow within a frame, so that a flood of keys (] ] ] …, v v v …) costs a few
+        # redraws and at most the track's own length of re-animation.
+        self._redraw = Throttle(self, self._show)
+        self._target: int | None = None  # the position the keys asked for, not reached yet
+        self._view_wanted = "replay-pane"
+        self._view_drawing = False
+        self._track_wanted: int | None = None
+        self._track_apply = Throttle(self, self._load_wanted_track)
         name = self.path.name if self.path is not None else "session"
         self.sub_title = f"replay: {printable(name)}"
 
@@ -206,6 +216,7 @@ class ReplayScreen(Screen[None]):
         from hfdlab.saves.replay import Reanimation
 
         self._stop_motion()
+        self._target = None
         previous, self.index = self.index, index
         track = self.tracks[index]
         self.reanimation = Reanimation(self.physics, track)
@@ -220,11 +231,17 @@ class ReplayScreen(Screen[None]):
             options.highlighted = index
         if self.playing:
             self._timer.resume()
-        self._show()
+        self._redraw.request()
 
     def on_option_list_option_selected(self, event: OptionList.OptionSelected) -> None:
         event.stop()
-        self.load_track(int(event.option.id))
+        self._track_wanted = int(event.option.id)
+        self._track_apply.request()
+
+    def _load_wanted_track(self) -> None:
+        if self._track_wanted is not None and self.is_mounted:
+            index, self._track_wanted = self._track_wanted, None
+            self.load_track(index)
 
     # -- playing ------------------------------------------------------------------------
 
@@ -238,35 +255,57 @@ class ReplayScreen(Screen[None]):
             if r.at_end and self.motion is None:
                 r.seek(0)
                 self.query_one("#map", LabMap).show_trail([])
+            self._target = None
             self.playing = True
             self._timer.resume()
             self._on_tick()
-        self._show()
+        self._redraw.request()
 
     def action_step(self, count: int) -> None:
+        """`count` actions on (or back): one is animated, more are re-animated without
+        frames; presses that come faster add up, and the track gets there within its
+        ticks (a tick re-animates for TICK_BUDGET at most)."""
         r = self.reanimation
         if r is None:
             return
         self.playing = False
-        if count == 1 and self.motion is None and not r.at_end:
+        if count == 1 and self.motion is None and self._target is None and not r.at_end:
             self._start_motion(time.perf_counter())
             self._timer.resume()
             self._on_tick()
             return
+        base = self._target if self._target is not None else r.position
         self._stop_motion()
-        if count != 1:
-            before = len(r.disagreements)
-            r.seek(r.position + count)
-            if len(r.disagreements) > before:
-                self._announce(r.disagreements[before])
-        self._show()
+        self._target = min(max(base + count, 0), len(r.track))
+        self._seek_some()
+        self._redraw.request()
+
+    def _seek_some(self) -> None:
+        """Towards the position asked for: back at once, on for at most TICK_BUDGET."""
+        r, target = self.reanimation, self._target
+        if r is None or target is None:
+            return
+        if target <= r.position:
+            r.seek(target)
+        else:
+            deadline = time.perf_counter() + TICK_BUDGET
+            while r.position < target and time.perf_counter() < deadline:
+                _, check = r.advance()
+                if not check.agrees:
+                    self._announce(check)
+            r.seek(r.position)  # the robot where the re-animation stands
+        if r.position == target:
+            self._target = None
+        else:
+            self._timer.resume()  # the rest in the next ticks
 
     def action_restart(self) -> None:
         if self.reanimation is not None:
             self.playing = False
+            self._target = None
             self._stop_motion()
             self.reanimation.seek(0)
-            self._show()
+            self._redraw.request()
 
     def action_speed(self, step: int) -> None:
         index = SPEEDS.index(self.speed) + step
@@ -275,7 +314,7 @@ class ReplayScreen(Screen[None]):
         if m is not None:  # keep the action under way where it is
             m.started = now - (now - m.started) * self.speed / speed
         self.speed = speed
-        self._show()
+        self._redraw.request()
 
     def _start_motion(self, started: float) -> None:
         """Run the next action on the physics engine; its frames are shown when due."""
@@ -296,6 +335,12 @@ class ReplayScreen(Screen[None]):
             self._finish_motion()
 
     def _on_tick(self) -> None:
+        if self._target is not None:
+            self._seek_some()
+            if self._target is None:
+                self._timer.pause()
+            self._show()
+            return
         r = self.reanimation
         now = time.perf_counter()
         deadline = now + TICK_BUDGET
@@ -362,7 +407,7 @@ class ReplayScreen(Screen[None]):
         self._rerun_progress = (0, len(exp.algorithms) * exp.sessions * exp.episodes)
         self.refresh_bindings()
         self._rerun()
-        self._show()
+        self._redraw.request()
 
     @work(thread=True, exclusive=True, group="rerun")
     def _rerun(self) -> None:
@@ -387,14 +432,14 @@ class ReplayScreen(Screen[None]):
     def on_replay_screen_rerun_progress(self, message: RerunProgress) -> None:
         if self.rerun_state == "running":
             self._rerun_progress = (message.done, message.total)
-            self._show()
+            self._redraw.request()
 
     def on_replay_screen_rerun_done(self, message: RerunDone) -> None:
         self.reproduction = message.reproduction
         self.rerun_state = "reproduced" if message.reproduction.identical else "differs"
         self._rerun_seconds = message.seconds
         self.refresh_bindings()
-        self._show()
+        self._redraw.request()
 
     def rerun_text(self) -> Text:
         exp = self.session.experiment
@@ -490,9 +535,22 @@ class ReplayScreen(Screen[None]):
     # -- other keys ---------------------------------------------------------------------
 
     def action_view(self) -> None:
+        """Switch between the replay and the results; the switch follows once the last one
+        has been drawn (each redraws the whole screen): a flood of v ends as its last
+        press would."""
+        self._view_wanted = ("replay-results" if self._view_wanted == "replay-pane"
+                             else "replay-pane")  # fmt: skip
+        self._apply_view()
+
+    def _apply_view(self) -> None:
+        if self._view_drawing or not self.is_mounted:
+            return
         switcher = self.query_one(ContentSwitcher)
-        if switcher.current == "replay-pane":
+        if switcher.current == self._view_wanted:
+            return
+        if self._view_wanted == "replay-results":
             self.playing = False
+            self._target = None
             self._stop_motion()
             switcher.current = "replay-results"
             # the figures' own keys (1-4, a, [ ]) and ← → between their tabs
@@ -501,7 +559,13 @@ class ReplayScreen(Screen[None]):
             switcher.current = "replay-pane"
             self.query_one(OptionList).focus()
         self.refresh_bindings()
-        self._show()
+        self._redraw.request()
+        self._view_drawing = True
+        self.call_after_refresh(self._view_drawn)
+
+    def _view_drawn(self) -> None:
+        self._view_drawing = False
+        self._apply_view()
 
     def action_help(self) -> None:
         rows = []

@@ -18,7 +18,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from rich.text import Text
-from textual import work
 from textual.app import ComposeResult
 from textual.containers import Vertical
 from textual.message import Message
@@ -31,6 +30,7 @@ from hfdlab.sim.lab import Lab
 from hfdlab.sim.rng import derive_seed
 
 from .. import glyphs
+from ..workers import Latest, Throttle
 from .legend import Legend
 from .map_view import LabMap, Robot
 
@@ -79,6 +79,11 @@ class PolicyView(Vertical):
         self._physics: PhysicsEngine | None = None
         self._physics_lock = threading.Lock()
         self._play: tuple[float, list[float], list[float]] | None = None
+        # A flood of keys (, . a [ ] v g) draws once a frame, learns only the Q shown last
+        # and runs only the greedy episode asked for last.
+        self._redraw = Throttle(self, self._draw)
+        self._learner = Latest(self, self._learn_now, "policy")
+        self._greedier = Latest(self, self._greedy_now, "greedy")
 
     def compose(self) -> ComposeResult:
         yield LabMap(self.lab.map, id="policy-map")
@@ -98,8 +103,8 @@ class PolicyView(Vertical):
     @property
     def busy(self) -> bool:
         """Learning a Q, computing or playing a greedy episode."""
-        return self._play is not None or any(w.is_running for w in self.workers
-                                             if w.node is self)  # fmt: skip
+        return self._play is not None or self._redraw.pending or any(
+            w.is_running for w in self.workers if w.node is self)  # fmt: skip
 
     # -- what the host sets and forwards --------------------------------------------------
 
@@ -117,20 +122,20 @@ class PolicyView(Vertical):
     def step_algorithm(self, step: int) -> None:
         if self.results is not None:
             self.algorithm = (self.algorithm + step) % len(self.results.experiment.algorithms)
-            self._draw()
+            self._redraw.request()
 
     def step_session(self, step: int) -> None:
         if self.results is not None:
             self.session = (self.session + step) % self.results.experiment.sessions
-            self._draw()
+            self._redraw.request()
 
     def step_heading(self, step: int) -> None:
         self.heading = (self.heading + step) % 16
-        self._draw()
+        self._redraw.request()
 
     def next_mode(self) -> None:
         self.mode = MODES[(MODES.index(self.mode) + 1) % len(MODES)]
-        self._draw()
+        self._redraw.request()
 
     def run_greedy(self, start: tuple[float, float, int] | None = None) -> None:
         """The greedy robot from `start` (x, y, heading bin), else from a seeded random one."""
@@ -250,8 +255,13 @@ class PolicyView(Vertical):
 
     # -- workers --------------------------------------------------------------------------
 
-    @work(thread=True, exclusive=True, group="policy")
     def _learn(self, key: Key, results: Results) -> None:
+        self._learner.request(key, results)
+
+    def _learn_now(self, key: Key, results: Results) -> None:
+        """In a thread worker (see `_learner`)."""
+        if key in self.learned:
+            return  # learned meanwhile
         self.post_message(self.Learned(key, policy.rebuild_q(self.lab, results, key[1], key[2])))
 
     def on_policy_view_learned(self, message: Learned) -> None:
@@ -259,9 +269,13 @@ class PolicyView(Vertical):
         if message.key == self._key():
             self._draw()
 
-    @work(thread=True, exclusive=True, group="greedy")
     def _greedy(self, key: Key, results: Results, learned: policy.Learned | None,
                 start: tuple[float, float, int], seed: int) -> None:  # fmt: skip
+        self._greedier.request(key, results, learned, start, seed)
+
+    def _greedy_now(self, key: Key, results: Results, learned: policy.Learned | None,
+                    start: tuple[float, float, int], seed: int) -> None:  # fmt: skip
+        """In a thread worker (see `_greedier`)."""
         from hfdlab.sim.physics import PhysicsEngine
 
         if learned is None:
