@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 
 from textual import events, work
 from textual.app import App
+from textual.binding import Binding
 from textual.message import Message
 from textual.screen import ModalScreen, Screen
 
@@ -58,8 +59,11 @@ if TYPE_CHECKING:
 
     from .screens.training import TrainingScreen
 
-# Wide layout from this size on: the 82 × 31 map beside the panel, the log below.
-WIDE = (110, 36)
+# Wide layout from this size on: the 82 × 31 map beside the 38-column panel, the log
+# below. Medium from MEDIUM_HEIGHT rows (a browser window at its default text size is
+# about 140 × 34): the map unframed beside the panel, no header. Compact otherwise.
+WIDE = (120, 36)
+MEDIUM_HEIGHT = 32
 DEFAULT_SESSION = "session.hfd"  # what ctrl+s offers first, in the current folder
 SUFFIX = ".hfd"
 QUIT_KEY = "ctrl+q"
@@ -86,13 +90,17 @@ class HfdLabApp(App[None]):
         launched: float | None = None,
         session: Session | None = None,
         session_path: str | Path | None = None,
+        save_dir: str | Path | None = None,
+        browser: bool = False,
         autosave: Path | None = None,
     ):
         """`room` is the map to open (or the lab itself, ready made); `start` the pose
         (x, y, heading bin) of the first demonstration, else a seeded random one. A
         `session` (loaded from `session_path`) is adopted once the lab is ready and
-        opens in replay mode; pass its lab as `lab`. `autosave` is the folder of the
-        autosaves (tui/autosaver.py); None: no autosave."""
+        opens in replay mode; pass its lab as `lab`. With `save_dir` (a served lab),
+        sessions are saved and opened in that folder only; `browser` shows the keys
+        that a browser leaves to the page (S save, O open, Q quit) in the footer.
+        `autosave` is the folder of the autosaves (tui/autosaver.py); None: none."""
         super().__init__()
         if room is None and lab is None:
             raise ValueError("HfdLabApp needs a map or a lab")
@@ -102,6 +110,8 @@ class HfdLabApp(App[None]):
         self.error: str | None = None  # why the map was refused, for the command line
         self.session_busy = False  # saving or opening in a worker
         self._job = 0  # the number of the file job last started (see _begin_job)
+        self.save_dir = None if save_dir is None else Path(save_dir).resolve()
+        self.browser = browser
         self._given_lab = lab
         self._start, self._speed = start, speed
         self._launched = time.perf_counter() if launched is None else launched
@@ -194,8 +204,10 @@ class HfdLabApp(App[None]):
         self._layout_for(event.size.width, event.size.height)
 
     def _layout_for(self, width: int, height: int) -> None:
-        compact = width < WIDE[0] or height < WIDE[1]
+        medium = width >= WIDE[0] and MEDIUM_HEIGHT <= height < WIDE[1]
+        compact = not medium and (width < WIDE[0] or height < WIDE[1])
         self.set_class(compact, "compact")
+        self.set_class(medium, "medium")
         self.lab_screen.compact = compact
 
     def open_training(self) -> None:
@@ -273,6 +285,21 @@ class HfdLabApp(App[None]):
     def _modal_drawn(self) -> None:
         self._modal_drawing = False
         self._apply_modal()  # the key may have been pressed again meanwhile
+
+
+    def get_key_display(self, binding: Binding) -> str:
+        """In a browser, the footer shows the key the browser leaves to the page."""
+        if self.browser and binding.action in keys.BROWSER_KEYS:
+            return keys.BROWSER_KEYS[binding.action]
+        return super().get_key_display(binding)
+
+    def action_ask_quit(self) -> None:
+        """Q quits after a yes: one shifted letter (or caps lock) is easy to hit."""
+        if isinstance(self.screen, ModalScreen):
+            return
+        question = "Quit hfdlab? What is not saved (S) is lost."
+        self.push_screen(ConfirmScreen(question, "quit", "stay"),
+                         lambda yes: self.quit_now() if yes else None)  # fmt: skip
 
     def key_rows(self) -> list[tuple[str, str]]:
         """The lab's keys and the app's, for the help screen."""
@@ -355,7 +382,7 @@ class HfdLabApp(App[None]):
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         """Keys that make no sense now are greyed out in the footer and do nothing."""
-        if action in ("quit", "toggle_modal", "close_modal"):
+        if action in ("quit", "ask_quit", "toggle_modal", "close_modal"):
             return True
         if action in ("save_session", "open_session"):
             return self._session_keys(action)
@@ -366,16 +393,58 @@ class HfdLabApp(App[None]):
         return True if self.ready else None  # Textual's own (ctrl+c's reminder)
 
     # -- saved sessions: ctrl+s saves, ctrl+o opens ------------------------------------------
-    #
-    # Every file operation runs in a worker (a network folder can hang a stat), and each
-    # is a job with a number: the busy state it starts ends when its answer comes, or
-    # after SESSION_TIMEOUT seconds without one; an answer that comes later is noted in
-    # the log and changes nothing.
+
+    def _default_file(self) -> str:
+        """What the save and open dialogs offer: the file last saved or opened, else
+        session.hfd; in a save folder, named within it (the session a served lab
+        started with may lie elsewhere: then its name in the save folder)."""
+        path = self.model.path or Path(DEFAULT_SESSION)
+        if self.save_dir is None:
+            return str(path)
+        from hfdlab.saves.folder import OutsideFolder, inside
+
+        try:
+            return str(inside(self.save_dir, path).relative_to(self.save_dir))
+        except OutsideFolder:
+            return path.name
+
+    def _where(self, hint: str) -> str:
+        if self.save_dir is None:
+            return hint
+        return f"{hint} Only in this lab's save folder on the server."
+
+    def _session_file(self, answer: str, doing: str) -> Path | None:
+        """The file a dialog's answer names (a save gets .hfd when it has no suffix);
+        in a save folder only there: None, and one line, for a path out of it."""
+        path = Path(answer).expanduser()
+        if "\x00" in answer:
+            self._session_failed(f"{answer!r}: not a usable file name", doing)
+            return None
+        if path.name in ("", ".", ".."):
+            self._session_failed(f"{answer}: is a folder, not a file", doing)
+            return None
+        if doing == "save" and not path.suffix:
+            path = path.with_suffix(SUFFIX)
+        if self.save_dir is None:
+            return path
+        from hfdlab.saves.folder import OutsideFolder, inside
+
+        try:
+            return inside(self.save_dir, path)
+        except OutsideFolder as exc:
+            self._session_failed(str(exc), doing)
+            return None
+
+    def shown(self, path: Path) -> str:
+        """A session file as the user is told about it: in a save folder, relative to it."""
+        if self.save_dir is not None and path.is_relative_to(self.save_dir):
+            return str(path.relative_to(self.save_dir))
+        return str(path)
 
     def action_save_session(self) -> None:
-        default = str(self.model.path or DEFAULT_SESSION)
-        hint = "The lab, the demonstrations and any results; a .hfd file."
-        self.push_screen(PathScreen("Save the session to", default, hint), self._save_to)
+        hint = self._where("The lab, the demonstrations and any results; a .hfd file.")
+        self.push_screen(PathScreen("Save the session to", self._default_file(), hint),
+                         self._save_to)  # fmt: skip
 
     def _save_to(self, answer: str | None) -> None:
         if answer is None:
@@ -383,13 +452,13 @@ class HfdLabApp(App[None]):
         if answer.endswith(("/", os.sep)):
             self._session_failed(f"{answer}: names a folder, not a file", "save")
             return
-        path = Path(answer).expanduser()
-        if not path.suffix and path.name not in ("", ".", ".."):
-            path = path.with_suffix(SUFFIX)
-        self._check_target(self._begin_job("save"), path)
+        path = self._session_file(answer, "save")
+        if path is not None:
+            self._check_target(self._begin_job("save"), path)
 
     @work(thread=True, group="session")
     def _check_target(self, job: int, path: Path) -> None:
+        """In a worker (a stat may hang on a network folder): can `path` take the file?"""
         from hfdlab.core.results import TargetError, check_target
 
         try:
@@ -404,11 +473,11 @@ class HfdLabApp(App[None]):
         self.post_message(SaveChecked(path, path.exists(), job))
 
     def on_save_checked(self, message: SaveChecked) -> None:
-        if not self._job_answered(message.job, f"checked {message.path}"):
+        if not self._job_answered(message.job, f"checked {self.shown(message.path)}"):
             return
         path = message.path
         if message.exists:
-            question = f"{path} exists. Overwrite it?"
+            question = f"{self.shown(path)} exists. Overwrite it?"
             self.push_screen(ConfirmScreen(question, "overwrite", "keep it"),
                              lambda yes: self._save(path) if yes else None)  # fmt: skip
         else:
@@ -436,23 +505,24 @@ class HfdLabApp(App[None]):
                                        time.perf_counter() - started, note, job))  # fmt: skip
 
     def on_session_saved(self, message: SessionSaved) -> None:
-        if not self._job_answered(message.job, f"saved the session to {message.path}"):
+        shown = self.shown(message.path)
+        if not self._job_answered(message.job, f"saved the session to {shown}"):
             return
         self.model.saved_to(message.path)
         m = self.model
         what = f"{len(m.demonstrations)} demonstrations" if not m.results else "results"
-        line = (f"saved the session to {message.path} ({message.size / 1e6:.2f} MB, "
+        line = (f"saved the session to {shown} ({message.size / 1e6:.2f} MB, "
                 f"{message.seconds:.2f} s)")  # fmt: skip
         self.lab_screen.write_log(line + (f"; {message.note}" if message.note else ""))
         self.say(f"{message.path.name}: {what} saved" + (f"; {message.note}"
                  if message.note else ""), title="saved")  # fmt: skip
 
     def action_open_session(self) -> None:
-        default = str(self.model.path or DEFAULT_SESSION)
-        hint = ("A .hfd file, or minari:DATASET_ID for a Minari dataset's demonstrations "
-                "($MINARI_DATASETS_PATH or ~/.minari/datasets): it replaces the session in "
-                "the lab (save it first).")  # fmt: skip
-        self.push_screen(PathScreen("Open a session file or dataset", default, hint),
+        hint = self._where("A .hfd file, or minari:DATASET_ID for a Minari dataset's "
+                           "demonstrations ($MINARI_DATASETS_PATH or ~/.minari/datasets): it "
+                           "replaces the session in the lab (save it first).")  # fmt: skip
+        self.push_screen(PathScreen("Open a session file or dataset", self._default_file(),
+                                    hint),  # fmt: skip
                          self._open_from)  # fmt: skip
 
     def _open_from(self, answer: str | None) -> None:
@@ -460,13 +530,21 @@ class HfdLabApp(App[None]):
 
         if answer is None:
             return
+        # A dataset (the server's own, in a served lab: its id names no path) is read as
+        # it is; a file only where _session_file allows.
         dataset = answer.startswith(MINARI)
-        spec = answer if dataset else str(Path(answer).expanduser())
+        if dataset:
+            spec = shown = answer
+        else:
+            path = self._session_file(answer, "open")
+            if path is None:
+                return
+            spec, shown = str(path), self.shown(path)
         # A dataset brings demonstrations only: the app's protocol, seed and parameters stay.
         experiment = replace(self.model.current_session()[0].experiment, seed=self.model.seed,
                              params=self.model.params)  # fmt: skip
         job = self._begin_job("open")
-        self.lab_screen.write_log(f"opening {spec} …")
+        self.lab_screen.write_log(f"opening {shown} …")
         self._read_session(job, spec, experiment)
 
     @work(thread=True, group="session")
@@ -492,12 +570,13 @@ class HfdLabApp(App[None]):
                                         job))  # fmt: skip
 
     def on_session_opened(self, message: SessionOpened) -> None:
-        what = message.name or str(message.path)
+        if message.path is None:
+            what = f"{message.name}: {len(message.session.demonstrations)} demonstrations"
+        else:
+            what = self.shown(message.path)
         if not self._job_answered(message.job, f"opened {what}; not taken, too late"):
             return
         self.adopt_session(message.session, message.path)
-        if message.path is None:
-            what += f": {len(message.session.demonstrations)} demonstrations"
         self.lab_screen.write_log(f"opened {what} in {message.seconds:.2f} s")
         self.open_replay(message.session, message.path or message.name)
 

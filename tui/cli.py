@@ -18,10 +18,22 @@ from rich.text import Text
 from hfdlab.saves.container import SessionError
 from hfdlab.sim.maps import MapError
 
-from .commands import UsageError, app, err_console, export, lab, sessions, study, train, verify
+from .commands import (
+    UsageError,
+    app,
+    err_console,
+    export,
+    figures,
+    lab,
+    serve,
+    sessions,
+    study,
+    train,
+    verify,
+)
 from .safe_text import printable
 
-COMMANDS = (lab, train, sessions, export, study, verify)
+COMMANDS = (lab, train, sessions, figures, export, study, verify, serve)
 DESCRIPTION = ("hfdlab: a terminal teaching lab for reinforcement learning accelerated by "
                "heuristics from demonstrations (HfDAQL). With no command: open the lab in "
                "the terminal (the Textual app).")  # fmt: skip

@@ -31,16 +31,31 @@ LAB_BINDINGS = [
     Binding("minus,underscore", "speed(-1)", "slower", show=False),
     Binding("plus,equals_sign", "speed(1)", "faster", show=False),
     Binding("T,f5", "training", "train", key_display="T"),
+    Binding("pageup,shift+up", "scroll_map(-1)", "scroll up", show=False),
+    Binding("pagedown,shift+down", "scroll_map(1)", "scroll down", show=False),
 ]
 
 # The app's own keys (tui/app.py), on every screen: the footer lists them after the
 # screen's, so in an 80-column footer help stays in view.
+# Each ctrl and F key has a letter too: a browser keeps ctrl+w, ctrl+t and ctrl+n to
+# itself and may take F1, F3, F5, ctrl+s, ctrl+o or ctrl+q before the page sees them.
 APP_BINDINGS = [
     Binding("question_mark,f1", "help", "help", key_display="?"),
-    Binding("ctrl+s,f2", "save_session", "save", key_display="^s"),
-    Binding("ctrl+o,f3", "open_session", "open", key_display="^o"),
+    Binding("ctrl+s,f2,S", "save_session", "save", key_display="^s"),
+    Binding("ctrl+o,f3,O", "open_session", "open", key_display="^o"),
     Binding("ctrl+q", "quit", "quit", key_display="^q"),
+    Binding("Q", "ask_quit", "quit (asks first)", show=False),
 ]
+
+# What the footer shows in a browser (`hfdlab serve`): the letters, for every screen.
+BROWSER_KEYS = {"save_session": "S", "open_session": "O", "quit": "Q", "app.quit": "Q",
+                "training": "T", "start": "r", "stop": "s", "help": "?"}  # fmt: skip
+BROWSER_NOTE = (
+    "In a browser: the browser keeps ctrl+w, ctrl+t and ctrl+n, and may take F1, F3, F5 "
+    "(reload), ctrl+s, ctrl+o or ctrl+q. The letters always reach the lab: S saves, O "
+    "opens, Q quits (after a yes: it ends this tab's lab), T trains (there r starts, s "
+    "stops), ? helps. Sessions are saved on the server, in its save folder."
+)
 
 BINDINGS = LAB_BINDINGS + APP_BINDINGS  # what the lab's help screen lists
 
@@ -49,7 +64,8 @@ KEY_NAMES = {"up": "↑", "left": "←", "right": "→", "down": "↓", "questio
              "full_stop": ".", "less_than_sign": "<", "greater_than_sign": ">",
              "delete": "Del", "escape": "Esc", "f1": "F1", "f2": "F2", "f5": "F5", "f3": "F3",
              "right_square_bracket": "]", "left_square_bracket": "[",
-             "backspace": "Backspace"}  # fmt: skip
+             "backspace": "Backspace", "pageup": "PgUp", "pagedown": "PgDn",
+             "shift+up": "shift+↑", "shift+down": "shift+↓"}  # fmt: skip
 
 LONG = {
     "drive('forward')": "FORWARD: drive until the cell changes",
@@ -67,8 +83,12 @@ LONG = {
     "save_session": "save the session (lab, demonstrations, results) to a .hfd file",
     "open_session": "open a saved session (.hfd) or a Minari dataset (minari:ID), replay it",
     "training": "training: Q-learning, HAQL and HfDAQL, their curves, t tests and policy",
+    "scroll_map(-1)": "scroll the map up (a small terminal: it follows the robot again when "
+                      "it moves)",
+    "scroll_map(1)": "scroll the map down",
     "help": "this screen",
     "quit": "quit",
+    "ask_quit": "quit, after a yes (the browser's way: ctrl+q may close the browser)",
 }
 
 

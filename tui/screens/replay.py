@@ -74,6 +74,8 @@ class ReplayScreen(Screen[None]):
         Binding("0,backspace", "restart", "to the track's start", show=False),
         Binding("minus,underscore", "speed(-1)", "slower", show=False),
         Binding("plus,equals_sign", "speed(1)", "faster", show=False),
+        Binding("shift+up", "scroll_map(-1)", "scroll the map up", show=False),
+        Binding("shift+down", "scroll_map(1)", "scroll the map down", show=False),
         Binding("v", "view", "results"),
         Binding("r", "rerun", "re-run"),
         Binding("escape,q", "close", "lab", key_display="esc"),
@@ -534,6 +536,10 @@ class ReplayScreen(Screen[None]):
 
     # -- other keys ---------------------------------------------------------------------
 
+    def action_scroll_map(self, pages: int) -> None:
+        view = self.query_one("#map", LabMap)
+        (view.scroll_page_down if pages > 0 else view.scroll_page_up)(animate=False)
+
     def action_view(self) -> None:
         """Switch between the replay and the results; the switch follows once the last one
         has been drawn (each redraws the whole screen): a flood of v ends as its last
@@ -573,7 +579,10 @@ class ReplayScreen(Screen[None]):
             keys = " ".join(KEY_NAMES.get(k, k) for k in binding.key.split(","))
             rows.append((keys, self.LONG.get(binding.action, binding.description)))
         rows.append(("↑ ↓ Enter", "choose a demonstration or episode in the list and jump to it"))
-        rows.append(("ctrl+s / ctrl+o", "save the session / open another one"))
+        from ..widgets.results_view import ResultsView
+
+        rows.extend((keys, f"the results (v): {what}") for keys, what in ResultsView.KEYS)
+        rows.append(("ctrl+s S / ctrl+o O", "save the session / open another one"))
         self.app.toggle_modal("help", lambda: HelpScreen(rows, about=HELP_ABOUT,
                               foot="Esc, ? or F1 closes this screen."))  # fmt: skip
 
