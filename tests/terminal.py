@@ -1,0 +1,97 @@
+"""A program in a pseudo-terminal of its own, for the tests (and benchmarks) that need
+a real terminal process: its output is read as it comes, keys are written as a
+terminal sends them, and every wait is bounded."""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import pty
+import select
+import signal
+import struct
+import termios
+import time
+from pathlib import Path
+
+
+class Terminal:
+    """`argv` run in a pseudo-terminal of `size` (columns, rows)."""
+
+    def __init__(self, argv: list[str], env: dict[str, str], size: tuple[int, int] = (120, 40),
+                 cwd: str | Path | None = None):  # fmt: skip
+        self.output = bytearray()
+        self.status: int | None = None  # the exit status, once it ended
+        pid, fd = pty.fork()
+        if pid == 0:  # the child
+            try:
+                if cwd is not None:
+                    os.chdir(cwd)
+                os.execve(argv[0], argv, env)
+            finally:
+                os._exit(127)
+        self.pid, self.fd = pid, fd
+        self.resize(*size)
+
+    def resize(self, columns: int, rows: int) -> None:
+        fcntl.ioctl(self.fd, termios.TIOCSWINSZ, struct.pack("HHHH", rows, columns, 0, 0))
+        os.kill(self.pid, signal.SIGWINCH)
+
+    def send(self, data: bytes) -> None:
+        os.write(self.fd, data)
+
+    def _read(self, timeout: float) -> bool:
+        """Read what is there within `timeout` seconds; False once the terminal is closed."""
+        ready, _, _ = select.select([self.fd], [], [], timeout)
+        if not ready:
+            return True
+        try:
+            chunk = os.read(self.fd, 65536)
+        except OSError:  # the program ended and its side of the terminal is gone
+            return False
+        self.output.extend(chunk)
+        return bool(chunk)
+
+    def read_until(self, needle: bytes, timeout: float) -> bool:
+        """Read output until `needle` has been written (since the start), or `timeout`."""
+        end = time.monotonic() + timeout
+        while needle not in self.output:
+            if time.monotonic() > end or not self._read(0.05):
+                return needle in self.output
+        return True
+
+    def drain(self, quiet: float = 0.3, timeout: float = 30.0) -> None:
+        """Read until nothing has been written for `quiet` seconds (at most `timeout`)."""
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            before = len(self.output)
+            if not self._read(quiet) or len(self.output) == before:
+                return
+
+    def wait(self, timeout: float) -> int | None:
+        """The exit status once the program ends within `timeout` seconds (a signal that
+        killed it: minus its number), else None; its output is read meanwhile."""
+        end = time.monotonic() + timeout
+        while self.status is None:
+            pid, status = os.waitpid(self.pid, os.WNOHANG)
+            if pid:
+                self.status = os.waitstatus_to_exitcode(status)
+                break
+            if time.monotonic() > end:
+                return None
+            if not self._read(0.02):
+                time.sleep(0.02)
+        return self.status
+
+    def kill_with(self, signum: int) -> None:
+        os.kill(self.pid, signum)
+
+    def kill(self) -> None:
+        """End it if it still runs, and close the terminal."""
+        if self.status is None:
+            try:
+                os.kill(self.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+            self.wait(10)
+        os.close(self.fd)
