@@ -4,6 +4,7 @@ terminal sends them, and every wait is bounded."""
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import os
 import pty
@@ -89,9 +90,7 @@ class Terminal:
     def kill(self) -> None:
         """End it if it still runs, and close the terminal."""
         if self.status is None:
-            try:
+            with contextlib.suppress(ProcessLookupError):
                 os.kill(self.pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
             self.wait(10)
         os.close(self.fd)
