@@ -29,5 +29,12 @@ def test_every_data_file_is_package_data():
         for path in folder.rglob("*"):
             if path.is_dir() or path.suffix in (".py", ".pyc") or "__pycache__" in path.parts:
                 continue
-            rel = path.relative_to(folder).as_posix()
-            assert any(fnmatch(rel, g) for g in data.get(name, [])), f"{path} is not shipped"
+            # The package that holds it (a data folder is a package of its own), and its
+            # globs, relative to that package's folder.
+            parts = path.relative_to(folder).parts
+            shipped = False
+            for cut in range(len(parts)):
+                package = ".".join((name, *parts[:cut]))
+                rel = "/".join(parts[cut:])
+                shipped = shipped or any(fnmatch(rel, g) for g in data.get(package, []))
+            assert shipped, f"{path} is not shipped"
