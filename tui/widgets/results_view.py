@@ -44,6 +44,7 @@ from hfdlab.core.figures import (
 from hfdlab.sim.lab import Lab
 
 from .. import figures
+from ..safe_text import printable
 from ..train_view import statistics_lines, summary_cells, summary_table
 from .figure_plot import FigurePlot
 from .footprints_view import FootprintsView
@@ -360,8 +361,8 @@ class ResultsView(Widget):
         # significant raw and with the false discovery rate controlled (Benjamini-Hochberg).
         lines += [Text(line) for line in statistics_lines(results)]
         if results.demonstrations and "hfdaql" in results.experiment.algorithms:
-            lines.append(Text(f"HfDAQL's heuristic: "
-                              f"{describe_sets(results.sets, results.experiment)}"))
+            lines.append(Text(f"HfDAQL's heuristic: "  # a set's origin may come from a file
+                              f"{printable(describe_sets(results.sets, results.experiment))}"))
         p = results.experiment.params
         lines.append(Text(f"α {p.alpha:g}  γ {p.gamma:g}  ε {p.epsilon:g}  ξ {p.xi:g}  "
                           f"τ {p.tau:g}  η {p.eta:g}  radius {p.radius}", style="dim"))
