@@ -18,9 +18,10 @@ from textual import events
 from textual.widgets._toast import Toast
 from textual.worker import WorkerCancelled
 
-from hfdlab.core.demonstrations import teacher_demonstrations
+from hfdlab.core.demo_sets import default_set
 from hfdlab.core.experiment import Experiment, run_experiment
 from hfdlab.core.heuristics import spread
+from hfdlab.core.params import Params
 from hfdlab.saves.session import load_session
 from hfdlab.tui import teleop
 from hfdlab.tui.app import HfdLabApp
@@ -432,7 +433,7 @@ def test_resize_storms_on_training_while_it_runs_and_on_every_figure(lab):
 
 def test_the_autosave_holds_the_demonstrations_and_the_next_start_restores_them(lab, tmp_path):
     folder = tmp_path / "autosave"
-    teacher = teacher_demonstrations(lab, 5, 3)
+    teacher = default_set(lab, Params(), 3).demonstrations
 
     async def first():
         app = HfdLabApp(lab=lab, start=start_pose(lab), seed=3, speed=32.0, autosave=folder)

@@ -15,7 +15,8 @@ from pathlib import Path
 
 import pytest
 
-from hfdlab.core.demonstrations import teacher_demonstrations
+from hfdlab.core.demo_sets import default_set
+from hfdlab.core.params import Params
 from hfdlab.saves.session import load_session
 from hfdlab.tui.app import HfdLabApp
 from hfdlab.tui.screens.dialogs import RestoreScreen
@@ -62,7 +63,7 @@ def test_ctrl_q_ends_the_app_with_status_0_while_training_runs(terminal):
 def test_ctrl_q_ends_the_app_behind_a_flood_of_keys(terminal):
     lab_ready(terminal)
     terminal.send(b"t")
-    assert terminal.read_until(b"teacher: 5 demonstrations", 60)
+    assert terminal.read_until(b"5 demonstrations of", 60)
     flood = random.Random(5).choices(b"123456o,.sp-+", k=2000)
     for n in range(0, len(flood), 100):  # as key repeat delivers them: in bursts
         terminal.send(bytes(flood[n:n + 100]))
@@ -76,12 +77,12 @@ def test_a_hang_up_keeps_the_demonstrations_and_the_next_start_restores_them(
 ):
     lab_ready(terminal)
     terminal.send(b"t")
-    assert terminal.read_until(b"teacher: 5 demonstrations", 60)
+    assert terminal.read_until(b"5 demonstrations of", 60)
     terminal.kill_with(signum)  # at once: before the autosave's own delay is up
     assert terminal.wait(QUIT_WAIT) == 128 + signum
     folder = tmp_path / "autosave"
     (kept,) = folder.glob("autosave-*.hfd")
-    teacher = teacher_demonstrations(lab, 5, 0)  # the app's seed is 0
+    teacher = default_set(lab, Params(), 0).demonstrations  # the app's seed is 0
     assert same_demonstrations(load_session(kept).demonstrations, teacher)
     assert not list(folder.glob("*.partial*")), "a half-written autosave was left"
 
