@@ -328,7 +328,7 @@ def test_the_policy_dims_what_is_not_learnt_and_shows_where_h_decides(lab):
         app = HfdLabApp(lab=lab, start=start_pose(lab), speed=32.0)
         async with app.run_test(size=(120, 40)) as pilot:
             screen = await open_training(pilot)
-            await type_value(pilot, "episodes", "12")
+            await type_value(pilot, "episodes", "40")
             await type_value(pilot, "sessions", "2")
             await pilot.press("f5")
             await trained(pilot, screen)
@@ -357,7 +357,7 @@ def test_the_policy_dims_what_is_not_learnt_and_shows_where_h_decides(lab):
             await trained(pilot, screen)
             snaps = influence.where_h_decides(lab, app.model.results, 2, 0)
             assert [s.episode for s in view.decided[(id(app.model.results), 2, 0)]] == [1, 10,
-                                                                                          12]
+                                                                                          40]
             np.testing.assert_array_equal(view.map.heat_values,
                                           np.maximum(influence.per_cell(lab, snaps[0].mask),
                                                      0))  # fmt: skip
