@@ -1,9 +1,12 @@
-"""The paper's experiment (SPEC §7): algorithms × sessions × episodes.
+"""The paper's experiment (SPEC §7): algorithms × demonstration sets × sessions × episodes.
 
 Sessions differ by seed only. In one session every algorithm meets the same
 sequence of start poses (one generator, seeded by the session) and the same
 exploration stream; the heuristic of HfDAQL comes from the same demonstrations
-in every session. Sessions run in threads: the compiled loop releases the GIL.
+in every session of a demonstration set. With several sets the protocol runs once
+per set, each with sessions of its own: run g is session g % sessions of set
+g // sessions, seeded by g, so that the first set's sessions are those of a run
+with one set. Sessions run in threads: the compiled loop releases the GIL.
 """
 
 from __future__ import annotations
@@ -20,13 +23,15 @@ from hfdlab.sim.lab import Lab
 from hfdlab.sim.rng import SplitMix64, derive_seed, seed_state
 
 from . import heuristics
-from .demonstrations import Demonstration, teacher_demonstrations
-from .learning import STEPS, run_episodes, run_episodes_reference
+from .demo_sets import DemoSet, make_set, teacher_sets
+from .demonstrations import Demonstration
+from .learning import STEPS, run_episodes, run_episodes_reference, run_greedy, run_greedy_reference
 from .limits import first_path_poses
 from .params import RECORD_FIELDS, Experiment, Params
 
-# Streams of random numbers, each seeded from (seed, session, stream).
-STREAM_STARTS, STREAM_EXPLORE, STREAM_TEACHER = 1, 2, 3
+# Streams of random numbers, each seeded from (seed, run, stream); the teacher's is
+# STREAM_TEACHER (see demo_sets), the greedy evaluation's starts and tie-breaks 4, 5.
+STREAM_STARTS, STREAM_EXPLORE, STREAM_EVAL, STREAM_EVAL_TIES = 1, 2, 4, 5
 # Episodes per compiled call: progress and cancellation are checked between calls.
 # Fewer when episodes may be long, so that a stop takes effect within about a
 # second (2.5 million actions at over 10 million a second).
@@ -39,22 +44,41 @@ FIRST_PATH_ROWS = 2**17
 
 @dataclass
 class Results:
-    """What a run produced. records[a, s, e] holds RECORD_FIELDS of episode e of
-    session s of algorithm a; paths[(a, s)] the poses (x, y, k) of its first episode
-    (of a very long one, its first ``limits.first_path_poses`` poses), for exactly the
-    (algorithm, session) pairs whose first episode ran."""
+    """What a run produced. records[a, g, e] holds RECORD_FIELDS of episode e of run g
+    (session g % sessions of demonstration set g // sessions) of algorithm a;
+    paths[(a, g)] the poses (x, y, k) of its first episode (of a very long one, its
+    first ``limits.first_path_poses`` poses), for exactly the first set's (algorithm,
+    session) pairs whose first episode ran; evaluation[a, g, c, n] the records of
+    greedy episode n at checkpoint c."""
 
     experiment: Experiment
-    records: np.ndarray  # (algorithms, sessions, episodes, 5) float64
-    done: np.ndarray  # (algorithms, sessions) int: episodes completed
+    records: np.ndarray  # (algorithms, runs, episodes, 5) float64
+    done: np.ndarray  # (algorithms, runs) int: episodes completed
     paths: dict[tuple[int, int], np.ndarray]
-    demonstrations: list[Demonstration]
-    heuristic: np.ndarray | None  # HfDAQL's H, if HfDAQL ran
-    coverage: float | None
+    sets: list[DemoSet]  # one per demonstration set
+    evaluation: np.ndarray | None = None  # (algorithms, runs, checkpoints, eval episodes, 5)
 
     @property
     def complete(self) -> bool:
         return bool((self.done == self.experiment.episodes).all())
+
+    @property
+    def demonstrations(self) -> list[Demonstration]:
+        """Every set's demonstrations, set after set (one set: its demonstrations)."""
+        return [d for s in self.sets for d in s.demonstrations]
+
+    @property
+    def heuristic(self) -> np.ndarray | None:
+        """HfDAQL's H of the first set, if HfDAQL ran."""
+        return self.sets[0].heuristic if self.sets else None
+
+    @property
+    def coverage(self) -> float | None:
+        return self.sets[0].coverage if self.sets else None
+
+    def demo_set(self) -> np.ndarray:
+        """(runs,) the demonstration set of each run."""
+        return np.arange(self.experiment.runs) // self.experiment.sessions
 
     def field(self, name: str) -> np.ndarray:
         """(algorithms, sessions, episodes) of one record field."""
@@ -76,13 +100,16 @@ def finished_part(results: Results, live: bool = False) -> tuple[Results | None,
     if len(whole):
         renumber = {int(s): n for n, s in enumerate(whole)}
         paths = {(a, renumber[s]): p for (a, s), p in results.paths.items() if s in renumber}
-        part = replace(results, experiment=replace(exp, sessions=len(whole)),
-                       records=results.records[:, whole], done=done[:, whole], paths=paths)
+        # The finished sessions as one block (they need not fill whole demonstration sets).
+        part = replace(results, experiment=replace(exp, sessions=len(whole), demo_sets=1),
+                       records=results.records[:, whole], done=done[:, whole], paths=paths,
+                       sets=results.sets[:1], evaluation=None)  # fmt: skip
         return part, f"{ran}: the {len(whole)} sessions that finished"
     reached = int(done.min())
     if reached:
-        part = replace(results, experiment=replace(exp, episodes=reached),
-                       records=results.records[:, :, :reached], done=np.minimum(done, reached))
+        part = replace(results, experiment=replace(exp, episodes=reached, eval_every=0),
+                       records=results.records[:, :, :reached], done=np.minimum(done, reached),
+                       evaluation=None)  # fmt: skip
         return part, f"{ran}: the first {reached} episodes, which every session ran"
     if live:
         return None, f"{ran}: the figures come when a session has run every algorithm"
@@ -95,15 +122,15 @@ def heuristic_for(lab: Lab, algorithm: str, params: Params,
     if algorithm == "q":
         return heuristics.zero(lab)
     if algorithm == "haql":
-        return heuristics.ad_hoc(lab, params.adhoc)
-    pairs = [p for d in demonstrations for p in d.pairs()]
-    return heuristics.spread(lab, pairs, params.eta, params.tau, params.radius)
+        return heuristics.ad_hoc(lab, params.adhoc, params.adhoc_headings)
+    return heuristics.from_params(lab, [p for d in demonstrations for p in d.pairs()], params)
 
 
 def default_demonstrations(lab: Lab, exp: Experiment) -> list[Demonstration]:
-    """The demonstrations HfDAQL learns from when none are given: the scripted
-    teacher's `exp.demos`, from the teacher's stream of `exp.seed`."""
-    return teacher_demonstrations(lab, exp.demos, derive_seed(exp.seed, STREAM_TEACHER))
+    """The demonstrations HfDAQL's first sessions learn from when none are given: the
+    first teacher set at the target coverage (what ``hfdlab train``, the lab's teacher
+    key and the inspector take). A stream without such a set is a NoSetError."""
+    return list(teacher_sets(lab, exp, 1)[0].demonstrations)
 
 
 class _PhysicsStepper:
@@ -130,19 +157,31 @@ def _interpreted_engine(lab: Lab, name: str):
     return ReferenceEngine(lab)
 
 
-def demonstration_set(lab: Lab, exp: Experiment, index: int = 0) -> list[Demonstration]:
-    """The `index`-th set of `exp.demos` scripted demonstrations of the teacher stream:
-    set 0 is the one `hfdlab train` uses, the others come from further seeds."""
-    seed = derive_seed(exp.seed, STREAM_TEACHER)
-    if index:
-        seed = derive_seed(exp.seed, STREAM_TEACHER, index)
-    return teacher_demonstrations(lab, exp.demos, seed)
-
-
 Progress = Callable[[str, int, int], None]  # (algorithm, session, episodes done)
-# (algorithm index, session, first episode, records of the chunk): called as each chunk
-# of episodes ends, from the thread that ran it, with a read-only view of its records.
+# (algorithm index, run g, first episode, records of the chunk): called as each chunk of
+# episodes ends, from the thread that ran it, with a read-only view of its records.
 OnChunk = Callable[[int, int, int, np.ndarray], None]
+
+
+def demonstration_sets(lab: Lab, exp: Experiment,
+                       demonstrations: Sequence[Demonstration] | None = None,
+                       sets: Sequence[DemoSet] | None = None) -> list[DemoSet]:  # fmt: skip
+    """What HfDAQL learns from: `sets`, or the given demonstrations as one set, or the
+    teacher's sets at the target coverage (see :mod:`.demo_sets`)."""
+    hfdaql = "hfdaql" in exp.algorithms
+    if sets is not None:
+        if len(sets) != exp.demo_sets:
+            raise ValueError(f"{len(sets)} demonstration sets given for demo_sets = "
+                             f"{exp.demo_sets}")  # fmt: skip
+        return list(sets)
+    if demonstrations is not None:
+        if exp.demo_sets != 1:
+            raise ValueError("given demonstrations make one set: demo_sets must be 1")
+        return [make_set(lab, exp.params, demonstrations, None, "the given demonstrations",
+                         hfdaql)]  # fmt: skip
+    if hfdaql:
+        return teacher_sets(lab, exp)
+    return [DemoSet([], None) for _ in range(exp.demo_sets)]
 
 
 def run_experiment(
@@ -152,88 +191,112 @@ def run_experiment(
     progress: Progress | None = None,
     cancel: threading.Event | None = None,
     workers: int | None = None,
+    sets: Sequence[DemoSet] | None = None,
     on_chunk: OnChunk | None = None,
-    sessions: Sequence[int] | None = None,
+    runs: Sequence[int] | None = None,
 ) -> Results:
-    """Run every (algorithm, session) of `exp`; a set `cancel` stops between chunks
-    of episodes and the results say how far each got. `on_chunk` is handed each chunk
-    of records as it is finished, so that a caller can show or store them at once.
-    `sessions` runs only those (the others stay at 0 episodes done): a session's
-    records do not depend on which others ran."""
+    """Run every (algorithm, run) of `exp`; a set `cancel` stops between chunks of
+    episodes and the results say how far each got. `progress` gets the run g.
+    `on_chunk` is handed each chunk of records as it is finished (chunks end at the
+    greedy evaluation's checkpoints), so that a caller can show or store them at once.
+    `runs` runs only those runs g (the others stay at 0 episodes done): a run's
+    records do not depend on which others ran, so a sweep can run one demonstration
+    set's sessions (its runs) alone, or the sessions of a cell that were not stored."""
     exp.check()
-    if demonstrations is None:
-        demonstrations = default_demonstrations(lab, exp) if "hfdaql" in exp.algorithms else []
-    demonstrations = list(demonstrations)
-    hs = {a: heuristic_for(lab, a, exp.params, demonstrations) for a in exp.algorithms}
+    sets = demonstration_sets(lab, exp, demonstrations, sets)
+    shared = {a: heuristic_for(lab, a, exp.params, []) for a in exp.algorithms if a != "hfdaql"}
     n_alg = len(exp.algorithms)
-    records = np.zeros((n_alg, exp.sessions, exp.episodes, len(RECORD_FIELDS)))
-    done = np.zeros((n_alg, exp.sessions), dtype=np.int64)
+    records = np.zeros((n_alg, exp.runs, exp.episodes, len(RECORD_FIELDS)))
+    done = np.zeros((n_alg, exp.runs), dtype=np.int64)
+    checkpoints = exp.checkpoints
+    evaluation = (np.zeros((n_alg, exp.runs, len(checkpoints), exp.eval_episodes,
+                            len(RECORD_FIELDS))) if checkpoints else None)  # fmt: skip
     paths: dict[tuple[int, int], np.ndarray] = {}
     cancel = cancel or threading.Event()
 
+    # Only the first set's sessions keep their first episode's path.
     path_rows = first_path_poses(n_alg, exp.sessions, exp.params.max_steps)
 
-    def hand_out(a: int, session: int, first: int, n: int) -> None:
+    def hand_out(a: int, g: int, first: int, n: int) -> None:
         if on_chunk is not None:
-            view = records[a, session, first:first + n]
+            view = records[a, g, first:first + n]
             view.flags.writeable = False
-            on_chunk(a, session, first, view)
+            on_chunk(a, g, first, view)
 
-    def job(a: int, session: int) -> None:
+    def job(a: int, g: int) -> None:
         name = exp.algorithms[a]
         p = exp.params
-        q = np.zeros((lab.n_states, 3))
-        start_seed = derive_seed(exp.seed, session, STREAM_STARTS)
-        explore_seed = derive_seed(exp.seed, session, STREAM_EXPLORE)
+        h = sets[g // exp.sessions].heuristic if name == "hfdaql" else shared[name]
+        q = np.full((lab.n_states, 3), p.q0)
+        start_seed = derive_seed(exp.seed, g, STREAM_STARTS)
+        explore_seed = derive_seed(exp.seed, g, STREAM_EXPLORE)
         if exp.engine == "fast":
-            run, world, generator = run_episodes, lab.world, seed_state
+            run, greedy, world, generator = run_episodes, run_greedy, lab.world, seed_state
         else:
-            run, world = run_episodes_reference, _interpreted_engine(lab, exp.engine)
-            generator = SplitMix64
+            run, greedy = run_episodes_reference, run_greedy_reference
+            world, generator = _interpreted_engine(lab, exp.engine), SplitMix64
         starts, explore = generator(start_seed), generator(explore_seed)
         path_len = np.zeros(1, dtype=np.int64)
         if cancel.is_set():
             return
+
+        def evaluate(after: int) -> None:
+            """The greedy policy at a checkpoint: the same fixed starts every time, for
+            every algorithm of the run; Q is only read."""
+            if after in checkpoints:
+                greedy(world, q, h, p.xi, exp.eval_max_steps, exp.eval_episodes,
+                       generator(derive_seed(exp.seed, g, STREAM_EVAL)),
+                       generator(derive_seed(exp.seed, g, STREAM_EVAL_TIES)),
+                       evaluation[a, g, checkpoints.index(after)])  # fmt: skip
+
         # The first episode alone, recording its path into a buffer of modest size; if
-        # the episode outgrew it, once more from the same start (Q at zero, the same
+        # the episode outgrew it, once more from the same start (Q at Q₀, the same
         # seeds: learning is deterministic, so the records are the same bit for bit)
         # into one just large enough. Memory grows with the episode, not with max_steps.
-        rows = min(path_rows, FIRST_PATH_ROWS)
+        keep = g < exp.sessions
+        rows = min(path_rows, FIRST_PATH_ROWS) if keep else 0
         while True:
             path = np.zeros((rows, 3))
-            run(world, q, hs[name], p.xi, p.alpha, p.gamma, p.epsilon, p.max_steps, 1,
-                starts, explore, records[a, session, 0:1], path, path_len)  # fmt: skip
-            needed = min(int(records[a, session, 0, STEPS]) + 1, path_rows)
+            run(world, q, h, p.xi, p.alpha, p.gamma, p.epsilon, p.max_steps, 1,
+                starts, explore, records[a, g, 0:1], path, path_len)  # fmt: skip
+            needed = min(int(records[a, g, 0, STEPS]) + 1, path_rows) if keep else 0
             if needed <= rows:
                 break
-            q[:] = 0.0
+            q[:] = p.q0
             starts, explore, rows = generator(start_seed), generator(explore_seed), needed
-        paths[(a, session)] = path if path_len[0] == rows else path[: path_len[0]].copy()
-        done[a, session] = 1
-        hand_out(a, session, 0, 1)
+        if keep:
+            paths[(a, g)] = path if path_len[0] == rows else path[: path_len[0]].copy()
+        done[a, g] = 1
+        evaluate(1)
+        hand_out(a, g, 0, 1)
         if progress is not None:
-            progress(name, session, 1)
+            progress(name, g, 1)
         no_path = np.zeros((0, 3))
         chunk = max(1, min(CHUNK, CHUNK_ACTIONS // p.max_steps))
-        for first in range(1, exp.episodes, chunk):
+        first = 1
+        while first < exp.episodes:
             if cancel.is_set():
                 break
-            n = min(chunk, exp.episodes - first)
-            run(world, q, hs[name], p.xi, p.alpha, p.gamma, p.epsilon, p.max_steps, n,
-                starts, explore, records[a, session, first:first + n], no_path,
+            # Chunks end at the checkpoints of the greedy evaluation.
+            upcoming = [c for c in checkpoints if c > first]
+            n = min(chunk, exp.episodes - first, (upcoming[0] - first) if upcoming else chunk)
+            run(world, q, h, p.xi, p.alpha, p.gamma, p.epsilon, p.max_steps, n,
+                starts, explore, records[a, g, first:first + n], no_path,
                 path_len)  # fmt: skip
-            done[a, session] = first + n
-            hand_out(a, session, first, n)
+            first += n
+            done[a, g] = first
+            evaluate(first)
+            hand_out(a, g, first - n, n)
             if progress is not None:
-                progress(name, session, first + n)
+                progress(name, g, first)
 
-    chosen = range(exp.sessions) if sessions is None else sorted(set(sessions))
-    if chosen and not 0 <= chosen[0] <= chosen[-1] < exp.sessions:
-        raise ValueError(f"sessions {list(chosen)} outside 0 … {exp.sessions - 1}")
-    jobs = [(a, s) for s in chosen for a in range(n_alg)]
+    chosen = range(exp.runs) if runs is None else sorted(set(runs))
+    if chosen and not 0 <= chosen[0] <= chosen[-1] < exp.runs:
+        raise ValueError(f"runs {list(chosen)} outside 0 … {exp.runs - 1}")
+    jobs = [(a, g) for g in chosen for a in range(n_alg)]
     pool = ThreadPoolExecutor(max_workers=workers or os.cpu_count() or 1)
     try:
-        for future in [pool.submit(job, a, s) for a, s in jobs]:
+        for future in [pool.submit(job, a, g) for a, g in jobs]:
             future.result()
     except BaseException:
         # Ctrl-C, or a job that failed: the other jobs stop at their next chunk and the
@@ -242,6 +305,4 @@ def run_experiment(
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown()
-    h = hs.get("hfdaql")
-    coverage = heuristics.coverage(lab, h) if h is not None else None
-    return Results(exp, records, done, paths, demonstrations, h, coverage)
+    return Results(exp, records, done, paths, sets, evaluation)

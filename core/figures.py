@@ -12,7 +12,8 @@ from hfdlab.sim.lab import Lab
 from . import stats
 from .experiment import finished_part
 
-__all__ = ["exceedance_sentence", "finished_part", "moving_mean", "visit_buckets", "visits"]
+__all__ = ["exceedance_sentence", "fdr_sentence", "finished_part", "moving_mean",
+           "visit_buckets", "visits"]
 
 SMOOTHING = 10  # episodes in the moving mean of Figure 3's smoothed curves
 EARLY = 50  # Figure 3's zoom and Figure 4's counts: the first episodes, where the claim lives
@@ -74,3 +75,17 @@ def exceedance_sentence(curves: dict[str, np.ndarray], critical: float, episodes
         of = f"{scope} episodes" if n == 0 else f"{counted}"
         parts.append(f"{above} of {of} ({SHORT.get(name, name)})")
     return f"t > t* in {', '.join(parts)}" if parts else ""
+
+
+def fdr_sentence(results, test: str = stats.DEFAULT_TEST) -> str:
+    """Figure 4's counts with the false discovery rate controlled: 'after Benjamini–
+    Hochberg over all 500 episodes: 45 of the first 50 (Q-learning), 0 (HAQL)'."""
+    counts = stats.significant_counts(results, test, first=EARLY)
+    if not counts:
+        return ""
+    episodes = results.experiment.episodes
+    first = min(EARLY, episodes)
+    scope = f"the first {first}" if first < episodes else f"the {first}"
+    parts = [f"{c.better_fdr} of {scope} episodes ({SHORT.get(a, a)})" if n == 0
+             else f"{c.better_fdr} ({SHORT.get(a, a)})" for n, (a, c) in enumerate(counts.items())]
+    return f"after Benjamini-Hochberg over all {episodes:,} episodes: {', '.join(parts)}"

@@ -123,7 +123,7 @@ class Inspector:
         self.lab = lab
         self.h = h
         self.params = params
-        self.q = np.zeros((lab.n_states, N_ACTIONS))
+        self.q = np.full((lab.n_states, N_ACTIONS), params.q0)
         self.uses_h = bool(h.any())
         self._starts = SplitMix64(start_seed)
         self._explore = SplitMix64(explore_seed)

@@ -2,16 +2,27 @@
 
 A sweep is a set of *points* (an assignment of values to some parameters: a grid's
 Cartesian product, or a preset's union of such grids) crossed with demonstration
-sets. Every point runs the protocol of its :class:`Experiment` with the same seed,
-so the points meet the same start poses and exploration streams (common random
-numbers: a difference between two points is the parameters', not luck's).
+sets. Every point runs the protocol of its :class:`Experiment` with the same seed
+and the same demonstrations, so the points meet the same start poses, exploration
+streams and teacher (common random numbers: a difference between two points is the
+parameters', not luck's).
 
-The unit of work and of storage is a *cell*: one algorithm's sessions × episodes at
-one point (and one demonstration set, for HfDAQL), run by the same
+The demonstration sets are those ``hfdlab train --demo-sets N`` takes for the
+protocol (:mod:`.demo_sets`: the first N teacher sets whose coverage lies within the
+target, 64 ± 2 % by default, chosen at the protocol's parameters); a point spreads
+them with its own parameters (as ``hfdlab reproduce`` measures an open choice), and
+one that changes the number of demonstrations takes that many. Demonstration set m
+is run m of the protocol's runs m·sessions … (m + 1)·sessions - 1, with their seeds,
+so a sweep's point holds exactly the records of ``hfdlab train --demo-sets N`` at its
+values, and the same statistics (:mod:`.stats`) give the same numbers.
+
+The unit of work and of storage is a *cell*: one algorithm's sessions of one
+demonstration set at one point (the baselines' too: their sessions of set m are the
+runs that HfDAQL's runs of set m pair with), run by the same
 :func:`~hfdlab.core.experiment.run_experiment` as ``hfdlab train``. An algorithm
 depends only on some parameters (Q-learning not on τ, η or the radius; HAQL not on
 the demonstrations), so the cells of points that differ only elsewhere are one
-cell, run once: a sweep over HfDAQL's parameters trains its baselines once.
+cell, run once: a sweep over HfDAQL's parameters trains its baselines once per set.
 
 This module is plain data and planning; it imports nothing compiled, so the command
 line can check a sweep before loading numba. :func:`run_cell` runs one cell in a
@@ -45,12 +56,13 @@ GRID_KEYS: dict[str, type] = {
 # listed here (α, γ, ε, the episode cap) changes every algorithm's results.
 HEURISTIC_KEYS: dict[str, frozenset[str]] = {
     "q": frozenset(),
-    "haql": frozenset({"xi", "adhoc"}),
-    "hfdaql": frozenset({"xi", "eta", "tau", "radius", "demos"}),
+    "haql": frozenset({"xi", "adhoc", "adhoc_reading"}),
+    "hfdaql": frozenset({"xi", "eta", "tau", "radius", "demos", "spread_rule",
+                         "spread_blocked", "coverage_rule"}),
 }
 _HEURISTIC_ONLY = frozenset().union(*HEURISTIC_KEYS.values())
 MAX_CELLS = 1_000_000
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: demonstration sets as hfdlab train takes them
 
 Value = float | int | str | bool
 OnSession = Callable[[str, int, "np.ndarray"], None]  # (cell id, session, its records)
@@ -125,13 +137,14 @@ def parse_grid(words: list[str]) -> Axes:
 
 @dataclass(frozen=True)
 class Cell:
-    """One algorithm's sessions × episodes at the values of the keys it depends on
-    (the others keep the protocol's values), with one demonstration set for HfDAQL."""
+    """One algorithm's sessions of one demonstration set (its runs) at the values of
+    the keys it depends on (the others keep the protocol's values)."""
 
     algorithm: str
     values: Point  # only this algorithm's inputs that the sweep varies
-    demo_set: int | None
+    demo_set: int  # m: the cell runs the protocol's runs m·sessions … (m + 1)·sessions - 1
     experiment: Experiment  # the protocol of this cell: one algorithm, its parameters
+    chosen_by: Params  # the protocol's parameters, at which the sets are chosen
 
     @property
     def id(self) -> str:
@@ -141,6 +154,9 @@ class Cell:
                 "seed": e.seed, "engine": e.engine, "demo_set": self.demo_set,
                 "values": {k: getattr(e.params, k, None) if k != "demos" else e.demos
                            for k in inputs(self.algorithm)}}  # fmt: skip
+        if uses_demonstrations(self.algorithm):
+            what["chosen"] = {"target": e.target_coverage, "tolerance": e.coverage_tolerance,
+                              "params": self.chosen_by.to_dict()}  # fmt: skip
         import hashlib
 
         text = json.dumps(what, sort_keys=True)
@@ -148,8 +164,10 @@ class Cell:
 
     def label(self) -> str:
         parts = [f"{k}={_show(v)}" for k, v in self.values]
-        if self.demo_set is not None:
+        if uses_demonstrations(self.algorithm):
             parts.append(f"set {self.demo_set + 1}")
+        elif self.demo_set:
+            parts.append(f"the sessions of set {self.demo_set + 1}")
         return f"{ALGORITHMS[self.algorithm]} " + (" ".join(parts) or "(protocol)")
 
 
@@ -210,13 +228,13 @@ class Sweep:
     def cell(self, algorithm: str, point: Point, demo_set: int | None) -> Cell:
         own = set(inputs(algorithm))
         values = tuple((k, v) for k, v in point if k in own)
-        exp = replace(point_experiment(self.experiment, values), algorithms=(algorithm,))
-        return Cell(algorithm, values, demo_set if uses_demonstrations(algorithm) else None, exp)
+        exp = replace(point_experiment(self.experiment, values), algorithms=(algorithm,),
+                      demo_sets=self.demo_sets)  # fmt: skip
+        return Cell(algorithm, values, demo_set, exp, self.experiment.params)
 
     def cells_of(self, point: Point) -> dict[str, list[Cell]]:
-        """Each algorithm's cells at a point: one per demonstration set for HfDAQL."""
-        sets = range(self.demo_sets)
-        return {a: [self.cell(a, point, s) for s in (sets if uses_demonstrations(a) else [0])]
+        """Each algorithm's cells at a point: one per demonstration set (its runs)."""
+        return {a: [self.cell(a, point, m) for m in range(self.demo_sets)]
                 for a in self.experiment.algorithms}  # fmt: skip
 
     def cells(self) -> list[Cell]:
@@ -238,6 +256,10 @@ class Sweep:
             raise SweepError(str(exc)) from None
         if not 1 <= self.demo_sets <= 10_000:
             raise SweepError(f"demo sets = {self.demo_sets} must be between 1 and 10,000")
+        try:
+            replace(self.experiment, demo_sets=self.demo_sets).check()
+        except ValueError as exc:
+            raise SweepError(str(exc)) from None
         n_points = 0
         for axes in self.designs:
             n = 1
@@ -264,7 +286,9 @@ class Sweep:
             "designs": [[[k, list(values)] for k, values in axes] for axes in self.designs],
             "experiment": {"algorithms": list(e.algorithms), "episodes": e.episodes,
                            "sessions": e.sessions, "demos": e.demos, "seed": e.seed,
-                           "engine": e.engine, "params": e.params.to_dict()},
+                           "engine": e.engine, "params": e.params.to_dict(),
+                           "target_coverage": e.target_coverage,
+                           "coverage_tolerance": e.coverage_tolerance},
             "demo_sets": self.demo_sets,
             "map": {"name": self.map.name, "toml": self.map.to_toml()},
         }  # fmt: skip
@@ -290,6 +314,9 @@ class Sweep:
                 episodes=int(exp_data["episodes"]), sessions=int(exp_data["sessions"]),
                 demos=int(exp_data["demos"]), seed=int(exp_data["seed"]),
                 engine=str(exp_data["engine"]), params=params,
+                target_coverage=(None if exp_data["target_coverage"] is None
+                                 else float(exp_data["target_coverage"])),
+                coverage_tolerance=float(exp_data["coverage_tolerance"]),
             )  # fmt: skip
             if exp.engine not in ENGINES:
                 raise fail(f"unknown engine {exp.engine!r}")
@@ -325,6 +352,7 @@ class CellResult:
 
 
 _LABS: dict[str, object] = {}
+_SETS: dict[tuple, list] = {}  # the worker's demonstration sets, see _chosen_sets
 
 
 def _lab_for(the_map: Map):
@@ -334,24 +362,56 @@ def _lab_for(the_map: Map):
     key = the_map.to_toml()
     if key not in _LABS:
         _LABS.clear()
+        _SETS.clear()
         _LABS[key] = Lab.from_map(the_map)
     return _LABS[key]
 
 
+def _chosen_sets(lab, cell: Cell) -> list:
+    """The first ``demo_set + 1`` teacher sets of the cell's protocol, chosen as
+    ``hfdlab train`` chooses them (at the protocol's parameters), once per process."""
+    from .demo_sets import teacher_sets
+
+    e = cell.experiment
+    count = cell.demo_set + 1
+    key = (e.seed, e.demos, e.target_coverage, e.coverage_tolerance, cell.chosen_by)
+    known = _SETS.get(key, [])
+    if len(known) < count:
+        if len(_SETS) > 64:
+            _SETS.clear()
+        known = teacher_sets(lab, replace(e, params=cell.chosen_by, demo_sets=count), count)
+        _SETS[key] = known
+    return known[:count]
+
+
 def run_cell(cell: Cell, the_map: Map, sessions: tuple[int, ...] | None = None,
              on_session: OnSession | None = None) -> CellResult:
-    """Run one cell, in one thread: the same records as ``hfdlab train`` gives for
-    this algorithm at these parameters. With `sessions`, only those (the others'
-    records stay 0: the store has them); `on_session` gets each session's records
-    as it finishes, so that an interrupted cell keeps its finished sessions."""
+    """Run one cell, in one thread: the same records as ``hfdlab train --demo-sets N``
+    gives for this algorithm at these parameters in the runs of the cell's set. With
+    `sessions`, only those (the others' records stay 0: the store has them);
+    `on_session` gets each session's records as it finishes, so that an interrupted
+    cell keeps its finished sessions."""
     import time
 
-    from .experiment import demonstration_set, run_experiment
+    from .demo_sets import DemoSet, NoSetError, make_set
+    from .experiment import run_experiment
 
     start = time.perf_counter()
     lab = _lab_for(the_map)
-    exp = cell.experiment
-    demos = demonstration_set(lab, exp, cell.demo_set) if cell.demo_set is not None else []
+    m, n = cell.demo_set, cell.experiment.sessions
+    # The runs of sets 0 … m: those of set m are run, the others are not.
+    exp = replace(cell.experiment, demo_sets=m + 1)
+    sets = None
+    demo_set = DemoSet([], None)
+    if uses_demonstrations(cell.algorithm):
+        try:
+            chosen = _chosen_sets(lab, cell)[m]
+        except NoSetError as exc:
+            raise SweepError(f"{cell.label()}: {exc}") from None
+        # The chosen demonstrations, spread with the point's own parameters.
+        demo_set = make_set(lab, exp.params, chosen.demonstrations, chosen.index)
+        sets = [DemoSet([], None)] * m + [demo_set]
+    runs = [m * n + s for s in (range(n) if sessions is None else sessions)]
     on_chunk = None
     if on_session is not None:
         import numpy as np
@@ -360,16 +420,18 @@ def run_cell(cell: Cell, the_map: Map, sessions: tuple[int, ...] | None = None,
 
         gathered: dict[int, np.ndarray] = {}
 
-        def on_chunk(a: int, session: int, first: int, records) -> None:
+        def on_chunk(a: int, g: int, first: int, records) -> None:
+            session = g - m * n
             if session not in gathered:
                 gathered[session] = np.zeros((exp.episodes, len(RECORD_FIELDS)))
             gathered[session][first:first + len(records)] = records
             if first + len(records) == exp.episodes:
                 on_session(cell.id, session, gathered.pop(session))
 
-    results = run_experiment(lab, exp, demos, workers=1, sessions=sessions, on_chunk=on_chunk)
-    return CellResult(cell.id, results.records[0], results.coverage,
-                      tuple(len(d) for d in demos), time.perf_counter() - start)  # fmt: skip
+    results = run_experiment(lab, exp, workers=1, sets=sets, runs=runs, on_chunk=on_chunk)
+    return CellResult(cell.id, results.records[0, m * n:], demo_set.coverage,
+                      tuple(len(d) for d in demo_set.demonstrations),
+                      time.perf_counter() - start)  # fmt: skip
 
 
 # -- presets ---------------------------------------------------------------------------
@@ -377,21 +439,40 @@ def run_cell(cell: Cell, the_map: Map, sessions: tuple[int, ...] | None = None,
 
 @dataclass(frozen=True)
 class Preset:
-    """A named sweep: its designs and how many demonstration sets it crosses them with."""
+    """A named sweep: its designs, how many demonstration sets it crosses them with,
+    and the coverage its sets are chosen at (None: the teacher's sets as they come)."""
 
     name: str
     description: str
     designs: tuple[Axes, ...]
     demo_sets: int
+    target_coverage: float | None = 0.64
 
+
+# Each open choice (SPEC §5, issue 13) with its default first, then its other options.
+OPEN_CHOICES: tuple[Axes, ...] = (
+    (("q0", (0.0, -10.0)),),
+    (("adhoc_reading", ("arc", "points", "wide")),),
+    (("spread_rule", ("same_action", "turn_back")),),
+    (("spread_blocked", (False, True)),),
+    (("coverage_rule", ("any", "strong", "visited")),),
+)
 
 PRESETS: dict[str, Preset] = {
     p.name: p
     for p in (
         Preset("demonstration-study",
                "the paper's demonstration study: 1 to 10 teacher demonstrations, 5 sets "
-               "of each, against the baselines (quantity against coverage)",
-               ((("demos", tuple(range(1, 11))),),), 5),
+               "of each taken as they come, against the baselines (quantity against "
+               "coverage)",
+               ((("demos", tuple(range(1, 11))),),), 5, None),
+        Preset("open-choices",
+               "the sensitivity of every open choice of the reproduction (README: the "
+               "decision table), one at a time against the default: Q₀ -10, HAQL's "
+               "reading of 'east or south-east' (points, wide), the spreading rule "
+               "turn_back, spreading from cells that are not free, the coverage rule "
+               "(strong, visited); 20 demonstration sets at 64 ± 2 %",
+               OPEN_CHOICES, 20),
     )
 }  # fmt: skip
 
@@ -405,5 +486,6 @@ def warm_up(the_map: Map) -> float:
 
     start = time.perf_counter()
     run_experiment(_lab_for(the_map), Experiment(episodes=1, sessions=1, demos=1,
-                                                 params=Params(max_steps=100)), workers=1)
+                                                 params=Params(max_steps=100),
+                                                 target_coverage=None), workers=1)
     return time.perf_counter() - start

@@ -15,8 +15,10 @@ The rows are tidy, one per (cell, session, episode), with the sweep's grid colum
 ``cell, algorithm, <each grid key>, demo_set, session, episode, steps, return,
 backoffs, robot_seconds, truncated, coverage``. A grid key that an algorithm does
 not depend on is null in its rows (Q-learning's cells have no τ: they ran once for
-every τ), as are demo_set and coverage outside HfDAQL. Sessions, episodes and
-demonstration sets count from 1. pandas or polars read the folder ``DIR/cells``.
+every τ), as is coverage outside HfDAQL. demo_set is the demonstration set whose
+sessions a row belongs to (a baseline's session k of set m meets the same starts as
+HfDAQL's: the pairs of the paired tests). Sessions, episodes and demonstration sets
+count from 1. pandas or polars read the folder ``DIR/cells``.
 """
 
 from __future__ import annotations
@@ -242,6 +244,13 @@ class Store:
         e = self.sweep.experiment
         column = pq.read_table(self.path(cell_id), columns=["steps"]).column(0)
         return column.to_numpy().reshape(e.sessions, e.episodes)
+
+    def records(self, cell_id: str) -> np.ndarray:
+        """(sessions, episodes, 5) records of a stored cell, as run_experiment gave them."""
+        e = self.sweep.experiment
+        table = pq.read_table(self.path(cell_id), columns=list(RECORD_FIELDS))
+        columns = [table.column(name).to_numpy().astype(np.float64) for name in RECORD_FIELDS]
+        return np.stack(columns, axis=-1).reshape(e.sessions, e.episodes, len(RECORD_FIELDS))
 
     def coverage(self, cell_id: str) -> float | None:
         value = pq.read_table(self.path(cell_id), columns=["coverage"]).column(0)[0].as_py()

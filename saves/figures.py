@@ -27,6 +27,7 @@ from hfdlab.core.figures import (
     PAPER_FIRST_EPISODE,
     VISIT_BUCKETS,
     exceedance_sentence,
+    fdr_sentence,
     finished_part,
     visit_buckets,
     visits,
@@ -170,15 +171,15 @@ def learning_curves(results, note: str = ""):
     return fig
 
 
-def t_statistics(results, note: str = ""):
-    """Figure 4: the per-episode Student's t of each algorithm against HfDAQL, with the
-    two-sided 5% critical values ±t* dashed; None when there is nothing to test."""
-    curves = stats.t_curves(results)
+def t_statistics(results, note: str = "", test: str = stats.DEFAULT_TEST):
+    """Figure 4: the per-episode t (`test`, core.stats' paired t by default) of each
+    algorithm against HfDAQL, with the two-sided 5% critical values ±t* dashed; None
+    when there is nothing to test."""
+    curves = stats.t_curves(results, test)
     if not curves:
         return None
     exp = results.experiment
-    crit = stats.critical_t(exp.sessions)
-    df = 2 * exp.sessions - 2
+    crit, df = stats.critical_line(results, test)
     fig = _new_figure(7.0, 4.2)
     ax = fig.add_subplot()
     x = np.arange(1, exp.episodes + 1)
@@ -190,7 +191,7 @@ def t_statistics(results, note: str = ""):
         (line,) = ax.plot(x, y, color=COLOURS[name], linestyle=LINES[name], linewidth=1.1,
                           label=f"{ALGORITHMS[name]} against HfDAQL")  # fmt: skip
         handles.append(line)
-    label = f"±t* = {crit:.2f} (df {df}, 5%, two-sided)"
+    label = f"±t* = {crit:.2f} (df {df:g}, 5%, two-sided)"
     for sign in (1, -1):  # dashed like the paper's, over the data
         guide = ax.axhline(sign * crit, color="black", linestyle=(0, (5, 3)), linewidth=1.1,
                            zorder=5, label=label)  # fmt: skip
@@ -203,9 +204,10 @@ def t_statistics(results, note: str = ""):
     _episode_axis(ax, exp.episodes)
     fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), frameon=False,
                fontsize=8.5)  # fmt: skip
-    fig.suptitle("Figure 4: Student's t against HfDAQL per episode" +
+    fig.suptitle(f"Figure 4: {stats.TESTS[test]} against HfDAQL per episode" +
                  (f" ({note})" if note else ""), fontsize=10)  # fmt: skip
-    ax.set_title(exceedance_sentence(curves, crit, exp.episodes), fontsize=8.5)
+    ax.set_title(exceedance_sentence(curves, crit, exp.episodes) + "; " +
+                 fdr_sentence(results, test), fontsize=8.5)  # fmt: skip
     return fig
 
 

@@ -34,15 +34,15 @@ from pathlib import Path
 
 import numpy as np
 
+from hfdlab.core.demo_sets import MAX_SEARCH, teacher_seed
 from hfdlab.core.demonstrations import Demonstration
-from hfdlab.core.experiment import STREAM_TEACHER
 from hfdlab.core.limits import MAX_DEMONSTRATION_ACTIONS, MAX_DEMONSTRATIONS
 from hfdlab.sim import engine
 from hfdlab.sim.engine import HEADINGS
 from hfdlab.sim.files import NotARegularFile, kind_problem, read_regular
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.maps import MapError, load_map, parse_map, same_room
-from hfdlab.sim.rng import derive_seed, seed_state
+from hfdlab.sim.rng import seed_state
 
 ENV_ID = "hfdlab/FEILab-v0"  # hfdlab.sim.gym.ENV_ID, without importing Gymnasium
 ROOT_VARIABLE = "MINARI_DATASETS_PATH"  # the variable Minari reads for its root
@@ -102,22 +102,36 @@ def dataset_path(dataset_id: str) -> Path:
 # -- writing ----------------------------------------------------------------------------
 
 
-def _teacher_seeds(lab: Lab, demos: Sequence[Demonstration], seed: int | None) -> list[int | None]:
-    """Each teacher demonstration's seed in the experiment's teacher stream, where the
-    first reset of that seed is its recorded start (else None)."""
+def _teacher_seeds(lab: Lab, demos: Sequence[Demonstration], seed: int | None,
+                   sets: Sequence | None = None) -> list[int | None]:  # fmt: skip
+    """Each teacher demonstration's seed in the experiment's teacher stream (see
+    core.demo_sets: demonstration t of set m of n), where the first reset of that seed
+    is its recorded start (else None): first the seeds of the `sets` whose place in the
+    stream is known, then every set of as many demonstrations as are the teacher's."""
     out: list[int | None] = [None] * len(demos)
-    if seed is None:
-        return out
-    stream = derive_seed(seed, STREAM_TEACHER)
-    n = 0
+    waiting = {}  # start pose -> the teacher demonstrations that start there
     for index, demo in enumerate(demos):
-        if demo.source != "teacher":
-            continue
-        candidate = derive_seed(stream, n)
-        n += 1
+        if demo.source == "teacher":
+            waiting.setdefault(tuple(float(v) for v in demo.poses[0]), []).append(index)
+    if seed is None or not waiting:
+        return out
+
+    def candidates():
+        for s in sets or ():
+            if s.index is not None:
+                n = len(s.demonstrations)
+                yield from (teacher_seed(seed, n, s.index, t) for t in range(n))
+        n = sum(len(v) for v in waiting.values())
+        for m in range(MAX_SEARCH):
+            yield from (teacher_seed(seed, n, m, t) for t in range(n))
+
+    for candidate in candidates():
         x, y, k = engine.random_start(lab.world, seed_state(candidate))
-        if (x, y, k) == tuple(demo.poses[0]):
-            out[index] = candidate
+        found = waiting.get((float(x), float(y), float(k)))
+        if found:
+            out[found.pop(0)] = candidate
+            if not any(waiting.values()):
+                break
     return out
 
 
@@ -154,11 +168,12 @@ def episode_buffer(lab: Lab, demo: Demonstration, seed: int | None = None):
 def export_dataset(
     lab: Lab, demonstrations: Sequence[Demonstration], dataset_id: str, *,
     root: str | Path | None = None, seed: int | None = None, origin: str = "",
-    app_version: str = "unknown",
+    app_version: str = "unknown", sets: Sequence | None = None,
 ) -> Path:  # fmt: skip
     """Write `demonstrations` as the Minari dataset `dataset_id` (under `root`, or
     Minari's own root) and return its folder. `seed` is the experiment's seed, to name
-    each teacher demonstration's seed; `origin` the session it came from. Minari never
+    each teacher demonstration's seed (`sets`, the session's demonstration sets, say
+    where in the teacher stream they lie); `origin` the session it came from. Minari never
     overwrites a dataset; an export that fails leaves none behind."""
     check_id(dataset_id)
     demos = [d for d in demonstrations if len(d) > 0]
@@ -179,7 +194,7 @@ def export_dataset(
 
         builtin = same_room(lab.map, load_map())
         env = gym.make(ENV_ID, **({} if builtin else {"map_toml": lab.map.to_toml()}))
-        seeds = _teacher_seeds(lab, demos, seed)
+        seeds = _teacher_seeds(lab, demos, seed, sets)
         buffers = [episode_buffer(lab, d, s) for d, s in zip(demos, seeds, strict=True)]
         sources = sorted({d.source for d in demos})
         try:

@@ -1,8 +1,14 @@
 """Where HfDAQL's demonstrations can come from, named by one string: a saved session
-(``FILE.hfd``) or a Minari dataset (``minari:DATASET_ID``, under Minari's root)."""
+(``FILE.hfd``) or a Minari dataset (``minari:DATASET_ID``, under Minari's root).
+
+A small dispatcher: ``scheme:rest`` goes to the loader of its scheme, anything else is
+a session file; an unknown scheme is one line. A source that cannot be used raises
+SessionError or DatasetError, one line each, naming it."""
 
 from __future__ import annotations
 
+import re
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from hfdlab.core.demonstrations import Demonstration
@@ -16,6 +22,9 @@ if TYPE_CHECKING:
     from .session import Session
 
 MINARI = "minari:"
+SCHEMES = ("minari",)  # every scheme demonstrations_from knows
+# A scheme is two letters at least ("C:" is a drive, not a scheme).
+_SCHEME = re.compile(r"[A-Za-z][A-Za-z0-9+.-]+")
 
 
 def demonstrations_from(spec: str, lab: Lab) -> list[Demonstration]:
@@ -25,6 +34,10 @@ def demonstrations_from(spec: str, lab: Lab) -> list[Demonstration]:
         from .minari import load_dataset_demonstrations
 
         return load_dataset_demonstrations(spec[len(MINARI):], lab)
+    scheme, colon, _ = spec.partition(":")
+    if colon and _SCHEME.fullmatch(scheme) and not Path(spec).exists():
+        raise SessionError(f"{spec}: unknown source {scheme!r} (give a session file FILE.hfd "
+                           f"or {', '.join(f'{s}:...' for s in SCHEMES)})")  # fmt: skip
     from .session import load_session
 
     session = load_session(spec)

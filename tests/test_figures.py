@@ -151,8 +151,9 @@ def test_a_drawing_that_fails_leaves_the_folder_as_it_was(trained, tmp_path, mon
 
 def test_the_counts_under_figure_4_are_those_of_the_t_curves(trained):
     results = trained[1]
-    curves = stats.t_curves(results)
-    crit = stats.critical_t(results.experiment.sessions)
+    curves = stats.t_curves(results)  # the paired t, Figure 4's default
+    crit, df = stats.critical_line(results)
+    assert df == results.experiment.runs - 1
     sentence = figures.exceedance_sentence(curves, crit, results.experiment.episodes)
     for name, t in curves.items():
         above = int(sum(1 for v in t[: figures.EARLY] if v > crit))

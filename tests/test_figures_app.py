@@ -14,7 +14,7 @@ from rich.console import Console
 
 from hfdlab.core import stats
 from hfdlab.core.experiment import Experiment, run_experiment
-from hfdlab.core.figures import PAPER_FIRST_EPISODE, exceedance_sentence
+from hfdlab.core.figures import PAPER_FIRST_EPISODE, exceedance_sentence, fdr_sentence
 from hfdlab.core.params import ALGORITHMS, Params
 from hfdlab.saves.session import Session, load_session, save_session
 from hfdlab.tui import figures
@@ -82,14 +82,16 @@ def test_at_120x40_the_legends_lie_outside_the_data_and_t_star_spans_the_plot(
                 assert legend < top, "the legend is above the plot's frame, not on the data"
                 assert not any(ALGORITHMS["q"] in line for line in lines[top:bottom])
             # Fig. 4: ±t* drawn over the data from the left axis to the right one.
-            crit = stats.critical_t(3)
+            results = session.results
+            crit, df = stats.critical_line(results)  # the paired t over 3 sessions
+            assert df == 2
             (row,) = [line for line in lines if line.lstrip().startswith(f"{crit:.2f}┤")]
             inside = row.split("┤", 1)[1].rstrip().rstrip("│")
             assert set(inside) == {figures.DASH}, row
-            assert f"±t* = {crit:.2f} (df 4)" in " ".join(lines)
-            results = session.results
+            assert f"±t* = {crit:.2f} (df 2)" in " ".join(lines)
             counts = exceedance_sentence(stats.t_curves(results), crit, 12)
             assert counts in lines and view.counts == counts
+            assert fdr_sentence(results) in lines  # and with the false discovery rate controlled
             # Fig. 5: three first episodes side by side, each with the paper's time.
             await pilot.press("3")
             await pilot.pause()

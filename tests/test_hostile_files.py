@@ -190,8 +190,9 @@ def test_info_counts_only_the_episodes_that_ran(saved, tmp_path, capsys):
     assert code == 0 and note in out
     honest = {row.label: row for row in stats.summary(part)}
     diluted = {row.label: row for row in stats.summary(loaded)}
+    # The summary has a column per algorithm; its early mean row holds each one's mean.
+    line = next(x for x in out.splitlines() if "ep. 1-" in x and ": mean" in x and "│" in x)
     for label, row in honest.items():
-        line = next(x for x in out.splitlines() if label in x and "│" in x)
         assert f"{row.early_steps:,.0f}" in line
         if f"{diluted[label].early_steps:,.0f}" != f"{row.early_steps:,.0f}":
             assert f"{diluted[label].early_steps:,.0f}" not in line

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import hfdlab.sim.gym  # noqa: F401  (registers the environments)
+from hfdlab.core.demo_sets import teacher_set
 from hfdlab.core.demonstrations import Recorder, teacher_demonstration
 from hfdlab.core.experiment import Experiment
 from hfdlab.saves.minari import DatasetError, export_dataset, load_dataset_demonstrations
@@ -88,8 +89,7 @@ def keyboard_demonstration(lab, seed):
 
 
 def test_minari_reads_the_episodes_and_each_teacher_seed_replays_its_episode(lab, root):
-    stream = derive_seed(7, 3)
-    teacher = [teacher_demonstration(lab, derive_seed(stream, n)) for n in range(3)]
+    teacher = teacher_set(lab, 7, 3, 0)  # a set of the teacher stream of seed 7
     keyboard = keyboard_demonstration(lab, derive_seed(99, 1))
     demos = [teacher[0], keyboard, teacher[1], teacher[2]]
     export_dataset(lab, demos, "class/mixed-v2", seed=7, origin="lesson.hfd")

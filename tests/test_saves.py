@@ -12,9 +12,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
+from hfdlab.core.demo_sets import DemoSet
 from hfdlab.core.demonstrations import Demonstration
 from hfdlab.core.experiment import Experiment, Results, run_experiment
-from hfdlab.core.params import Params
+from hfdlab.core.params import ADHOC_READINGS, COVERAGE_RULES, SPREAD_RULES, Params
 from hfdlab.saves import container
 from hfdlab.saves.container import SessionError
 from hfdlab.saves.rerun import rerun
@@ -54,9 +55,16 @@ def assert_same(a: Session, b: Session):
         assert np.array_equal(ra.records, rb.records) and np.array_equal(ra.done, rb.done)
         assert ra.paths.keys() == rb.paths.keys()
         assert all(np.array_equal(ra.paths[k], rb.paths[k]) for k in ra.paths)
-        assert (ra.heuristic is None) == (rb.heuristic is None)
-        if ra.heuristic is not None:
-            assert np.array_equal(ra.heuristic, rb.heuristic)
+        assert len(ra.sets) == len(rb.sets)
+        for x, y in zip(ra.sets, rb.sets, strict=True):
+            assert (x.index, x.origin, len(x.demonstrations)) == (
+                y.index, y.origin, len(y.demonstrations))  # fmt: skip
+            assert (x.heuristic is None) == (y.heuristic is None)
+            if x.heuristic is not None:
+                assert np.array_equal(x.heuristic, y.heuristic)
+        assert (ra.evaluation is None) == (rb.evaluation is None)
+        if ra.evaluation is not None:
+            assert np.array_equal(ra.evaluation, rb.evaluation)
     assert (a.greedy is None) == (b.greedy is None)
     if a.greedy is not None:
         assert np.array_equal(a.greedy, b.greedy)
@@ -81,9 +89,10 @@ finite = st.floats(-1e6, 1e6, allow_nan=False)
 
 @st.composite
 def sessions(draw, lab):
-    n_demos = draw(st.integers(0, 3))
+    n_sets = draw(st.integers(1, 2))
+    per_set = draw(st.integers(0, 3))
     demos = []
-    for _ in range(n_demos):
+    for _ in range(n_sets * per_set):
         n = draw(st.integers(0, 6))
         states = draw(hnp.arrays(np.int64, n, elements=st.integers(0, lab.n_states - 1)))
         actions = draw(hnp.arrays(np.int64, n, elements=st.integers(0, 2)))
@@ -94,15 +103,25 @@ def sessions(draw, lab):
     algorithms = tuple(draw(st.lists(st.sampled_from(["q", "haql", "hfdaql"]), min_size=1,
                                      max_size=3, unique=True)))  # fmt: skip
     params = Params(alpha=draw(st.floats(0.01, 1.0)), tau=draw(st.floats(0.0, 1.0)),
-                    radius=draw(st.integers(0, 9)), max_steps=1000)  # fmt: skip
-    exp = Experiment(algorithms, draw(st.integers(1, 4)), draw(st.integers(1, 3)), n_demos,
-                     draw(st.integers(0, 2**63 - 1)), "fast", params)  # fmt: skip
+                    radius=draw(st.integers(0, 9)), max_steps=1000,
+                    q0=draw(st.floats(-100, 100)),
+                    adhoc_reading=draw(st.sampled_from(list(ADHOC_READINGS))),
+                    spread_rule=draw(st.sampled_from(SPREAD_RULES)),
+                    spread_blocked=draw(st.booleans()),
+                    coverage_rule=draw(st.sampled_from(COVERAGE_RULES)))  # fmt: skip
+    episodes = draw(st.integers(1, 4))
+    exp = Experiment(algorithms, episodes, draw(st.integers(1, 3)), per_set,
+                     draw(st.integers(0, 2**63 - 1)), "fast", params, demo_sets=n_sets,
+                     target_coverage=draw(st.sampled_from([None, 0.64, 0.5])),
+                     eval_every=draw(st.integers(0, episodes)),
+                     eval_episodes=draw(st.integers(1, 3)))  # fmt: skip
     results = None
     if draw(st.booleans()):
         # Results as a run leaves them (what a load checks): figures only for the
-        # episodes that ran, a path for exactly the first episodes that ran, as long
-        # as the first episode, turning at most one heading bin per action.
-        shape = (len(algorithms), exp.sessions, exp.episodes)
+        # episodes that ran, a path for exactly the first episodes that ran (of the
+        # first demonstration set's sessions), as long as the first episode, turning at
+        # most one heading bin per action.
+        shape = (len(algorithms), exp.runs, exp.episodes)
         done = draw(hnp.arrays(np.int64, shape[:2], elements=st.integers(0, exp.episodes)))
         steps = draw(hnp.arrays(np.float64, shape, elements=st.integers(1, 1000).map(float)))
         flags = (steps == 1000).astype(np.float64) * draw(
@@ -114,18 +133,30 @@ def sessions(draw, lab):
         records = np.stack([steps, returns, backoffs, seconds, flags], axis=-1)
         records[~(np.arange(exp.episodes) < done[..., None])] = 0.0
         paths = {}
-        for a, s in zip(*np.nonzero(done > 0), strict=True):
+        for a, s in zip(*np.nonzero(done[:, :exp.sessions] > 0), strict=True):
             n = int(records[a, s, 0, 0]) + 1
             turns = draw(hnp.arrays(np.int64, n - 1, elements=st.integers(-1, 1)))
             k = (np.concatenate([[s], turns]).cumsum() % 16).astype(np.float64)
             paths[(int(a), int(s))] = np.column_stack([np.full(n, 1.0), np.full(n, 1.0), k])
-        h = None
-        if "hfdaql" in algorithms:
-            h = draw(hnp.arrays(np.float64, (lab.n_states, 3), elements=st.floats(0, 10)))
-        results = Results(exp, records, done, paths, demos, h, None)
+        sets = []
+        for d in range(n_sets):
+            h = None
+            if "hfdaql" in algorithms:
+                h = draw(hnp.arrays(np.float64, (lab.n_states, 3), elements=st.floats(0, 10)))
+            index = draw(st.one_of(st.none(), st.integers(0, 10**6)))
+            sets.append(DemoSet(demos[d * per_set:(d + 1) * per_set], index, h, None,
+                                draw(st.sampled_from(["teacher", "given", "a.hfd"]))))
+        evaluation = None
+        if exp.checkpoints:
+            evaluation = draw(hnp.arrays(np.float64, (len(algorithms), exp.runs,
+                                                      len(exp.checkpoints), exp.eval_episodes,
+                                                      5), elements=finite))  # fmt: skip
+        results = Results(exp, records, done, paths, sets, evaluation)
     greedy = None
     if draw(st.booleans()):
         greedy = np.array([[2.0, 2.0, 3.0], [2.25, 2.0, 3.0]])
+    if results is None:
+        exp = Experiment(**{**exp.__dict__, "demo_sets": 1})
     return Session(lab, exp, demos, results, greedy)
 
 
@@ -345,3 +376,78 @@ def test_saved_files_are_readable_by_others(saved, tmp_path):
     target = tmp_path / "share.hfd"
     save_session(target, session)
     assert target.stat().st_mode & 0o044  # not the 0600 of a temporary file
+
+
+# -- older files and demonstration sources --------------------------------------------------
+
+
+def test_a_schema_1_file_loads_with_the_new_choices_at_their_defaults(saved, tmp_path):
+    """A file written before the open choices, demonstration sets and the evaluation."""
+    path, session = saved
+    new_experiment = ("demo_sets", "target_coverage", "coverage_tolerance", "eval_every",
+                      "eval_episodes", "eval_max_steps")  # fmt: skip
+    new_params = ("q0", "adhoc_reading", "spread_rule", "spread_blocked", "coverage_rule")
+
+    def old(m):
+        m["schema"] = 1
+        for key in new_experiment:
+            del m["experiment"][key]
+        for key in new_params:
+            del m["params"][key]
+        del m["demo_sets"]
+        del m["results"]["evaluation"]
+
+    loaded = load_session(rewrite(path, tmp_path / "old.hfd", manifest_edit(old)))
+    assert loaded.experiment == session.experiment  # the defaults are what it ran with
+    (only,) = loaded.results.sets
+    assert only.index is None and len(only.demonstrations) == len(session.demonstrations)
+    assert np.array_equal(only.heuristic, session.results.heuristic)
+    assert only.coverage == session.results.coverage
+    assert rerun(loaded).identical
+
+
+@pytest.mark.parametrize("edit, words", [
+    (lambda m: m["params"].update(spread_rule="sideways"), "spread_rule = 'sideways'"),
+    (lambda m: m["params"].update(spread_blocked=1), "'spread_blocked' must be a bool"),
+    (lambda m: m["params"].update(q0="low"), "'q0' must be a float"),
+    (lambda m: m["experiment"].update(demo_sets=2), "must list 2 demonstration sets"),
+    (lambda m: m["demo_sets"][0].update(demonstrations=99), "more demonstrations than"),
+    (lambda m: m["demo_sets"][0].update(index=-3), "whole number ≥ 0 or null"),
+    (lambda m: m["experiment"].update(target_coverage=7.0), "target_coverage = 7.0"),
+])  # fmt: skip
+def test_bad_new_fields_are_refused(saved, tmp_path, edit, words):
+    path, _ = saved
+    refused(rewrite(path, tmp_path / "m.hfd", manifest_edit(edit)), words)
+
+
+def test_demonstrations_from_a_saved_session(saved, lab, room, tmp_path):
+    from hfdlab.saves.sources import demonstrations_from
+
+    path, session = saved
+    demos = demonstrations_from(str(path), lab)
+    assert [d.pairs() for d in demos] == [d.pairs() for d in session.demonstrations]
+    with pytest.raises(SessionError, match="recorded on another map") as info:
+        demonstrations_from(str(path), room)
+    assert "\n" not in str(info.value)
+    with pytest.raises(SessionError, match="unknown source 'xyz'"):
+        demonstrations_from("xyz:whatever", lab)
+    with pytest.raises(SessionError, match="no such file"):
+        demonstrations_from(str(tmp_path / "none.hfd"), lab)
+    empty = tmp_path / "empty.hfd"
+    save_session(empty, Session(lab, Experiment()))
+    with pytest.raises(SessionError, match="holds no demonstrations"):
+        demonstrations_from(str(empty), lab)
+
+
+def test_a_run_over_two_sets_with_an_evaluation_reruns_bit_for_bit(lab, tmp_path):
+    exp = Experiment(episodes=4, sessions=2, demo_sets=2, params=Params(max_steps=20_000),
+                     eval_every=2, eval_episodes=2, eval_max_steps=200)  # fmt: skip
+    results = run_experiment(lab, exp)
+    path = tmp_path / "two.hfd"
+    save_session(path, Session.from_results(lab, results))
+    loaded = load_session(path)
+    assert [s.index for s in loaded.results.sets] == [s.index for s in results.sets]
+    assert np.array_equal(loaded.results.evaluation, results.evaluation)
+    assert rerun(loaded).identical
+    loaded.results.sets[1].heuristic[0, 0] += 1.0  # the second set's H, as if tampered
+    assert "the heuristic differs" in rerun(loaded).differences

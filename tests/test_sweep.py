@@ -17,8 +17,10 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+from hfdlab.core import stats
+from hfdlab.core.demo_sets import make_set, teacher_sets
 from hfdlab.core.executors import DaskCluster, LocalPool
-from hfdlab.core.experiment import demonstration_set, run_experiment
+from hfdlab.core.experiment import run_experiment
 from hfdlab.core.params import Experiment, Params
 from hfdlab.core.sweep import (
     GRID_KEYS,
@@ -29,6 +31,7 @@ from hfdlab.core.sweep import (
     point_experiment,
     run_cell,
 )
+from hfdlab.core.sweep_report import PointRecords, report
 from hfdlab.core.sweep_store import Store
 from hfdlab.sim.maps import load_map
 from hfdlab.tui.cli import main
@@ -78,11 +81,12 @@ def test_a_grid_point_out_of_range_is_refused_before_anything_runs():
         small_sweep("tau=0.5,1.5")
 
 
-def test_the_baselines_of_a_sweep_over_hfdaqls_parameters_run_once():
+def test_the_baselines_of_a_sweep_over_hfdaqls_parameters_run_once_per_set():
     sweep = small_sweep("tau=0.25,0.5", "eta=5,10", "radius=2,4", demo_sets=3)
     cells = sweep.cells()
     assert len(sweep.points) == 8
-    assert [sum(c.algorithm == a for c in cells) for a in ("q", "haql", "hfdaql")] == [1, 1, 24]
+    # each set's sessions once: the runs HfDAQL's runs of that set pair with
+    assert [sum(c.algorithm == a for c in cells) for a in ("q", "haql", "hfdaql")] == [3, 3, 24]
     assert cells[0].algorithm == "q"  # the longest first
     assert len({c.id for c in cells}) == len(cells)
     # a sweep over α changes every algorithm: each point has its own baselines
@@ -93,32 +97,67 @@ def test_the_baselines_of_a_sweep_over_hfdaqls_parameters_run_once():
 def test_an_algorithm_ignores_the_keys_it_is_said_not_to_depend_on(lab, algorithm):
     """The sharing of cells is only sound if this holds: change every key outside an
     algorithm's inputs and its records stay the same, bit for bit."""
-    exp = replace(SMALL, algorithms=(algorithm,), episodes=3)
-    changed = {"xi": 3.0, "eta": 2.0, "tau": 0.9, "radius": 1, "adhoc": 40.0, "demos": 1}
+    exp = replace(SMALL, algorithms=(algorithm,), episodes=3, target_coverage=None)
+    changed = {"xi": 3.0, "eta": 2.0, "tau": 0.9, "radius": 1, "adhoc": 40.0, "demos": 1,
+               "adhoc_reading": "wide", "spread_rule": "turn_back", "spread_blocked": True,
+               "coverage_rule": "strong"}  # fmt: skip
     others = {k: v for k, v in changed.items() if k not in inputs(algorithm)}
     assert set(changed) <= set(GRID_KEYS)
-    base = run_experiment(lab, exp, demonstration_set(lab, exp), workers=1)
+    base = run_experiment(lab, exp, workers=1)
     moved = point_experiment(exp, tuple(others.items()))
-    again = run_experiment(lab, moved, demonstration_set(lab, moved), workers=1)
+    again = run_experiment(lab, moved, workers=1)
     assert np.array_equal(base.records, again.records)
-    # ... and a key it does depend on does change them
-    if algorithm != "q":
-        key = "xi"
-        bumped = point_experiment(exp, ((key, 3.0),))
-        third = run_experiment(lab, bumped, demonstration_set(lab, bumped), workers=1)
-        assert not np.array_equal(base.records, third.records)
+    # ... and a key it does depend on does change them; Q₀ changes every algorithm
+    for key, value in (("q0", -10.0), *((("xi", 0.0),) if algorithm != "q" else ())):
+        bumped = point_experiment(exp, ((key, value),))
+        third = run_experiment(lab, bumped, workers=1)
+        assert not np.array_equal(base.records, third.records), key
 
 
 def test_a_cell_is_what_hfdlab_train_computes(lab):
-    """The same experiment code: the protocol's records, algorithm by algorithm."""
-    sweep = small_sweep("tau=0.5")
-    trained = run_experiment(lab, sweep.experiment)
-    point = sweep.points[0]
-    for a, name in enumerate(sweep.experiment.algorithms):
-        (cell,) = sweep.cells_of(point)[name]
-        result = run_cell(cell, sweep.map)
-        assert np.array_equal(result.records, trained.records[a])
-    assert result.coverage == trained.coverage
+    """The same experiment code: the records of hfdlab train --demo-sets 2, algorithm by
+    algorithm and set by set, its demonstration sets at 64 ± 2 % among them; a point
+    that changes τ spreads the same demonstrations with its τ."""
+    sweep = small_sweep("tau=0.5,0.25", demo_sets=2)
+    protocol = replace(sweep.experiment, demo_sets=2)
+    trained = run_experiment(lab, protocol)
+    assert [abs(s.coverage - 0.64) <= 0.02 for s in trained.sets] == [True, True]
+    changed = replace(protocol, params=replace(protocol.params, tau=0.25))
+    variant = run_experiment(lab, changed, sets=[
+        make_set(lab, changed.params, s.demonstrations, s.index) for s in trained.sets])
+    for point, expected in zip(sweep.points, (trained, variant), strict=True):
+        for a, name in enumerate(sweep.experiment.algorithms):
+            cells = sweep.cells_of(point)[name]
+            results = [run_cell(c, sweep.map) for c in cells]
+            assert np.array_equal(np.concatenate([r.records for r in results]),
+                                  expected.records[a])
+        assert [r.coverage for r in results] == [s.coverage for s in expected.sets]
+    assert teacher_sets(lab, protocol)[1].index == trained.sets[1].index
+
+
+def test_a_sweep_reports_the_numbers_hfdlab_train_prints(capsys, tmp_path, lab):
+    """The sweep's IQM intervals are core.stats' on the same records: equal to the
+    summary of hfdlab train --demo-sets 2 at the same values, to the last bit."""
+    store = tmp_path / "store"
+    code, out, err = run(capsys, "sweep", "--episodes", "12", "--sessions", "3", "--demo-sets",
+                         "2", "--grid", "max_steps=3000", "tau=0.5", "--store", str(store),
+                         "--quiet", "--no-plots")  # fmt: skip
+    assert code == 0, err
+    rep = report(Store.read(store))
+    (point,) = rep.points
+    exp = Experiment(episodes=12, sessions=3, demo_sets=2, params=Params(max_steps=3000))
+    trained = run_experiment(lab, exp)
+    stored = PointRecords(Store.read(store)).results(point.point)
+    assert np.array_equal(stored.records, trained.records)
+    for m, window in ((0, "early"), (1, "late")):
+        aggregate = stats.aggregates(trained, window)
+        for a in exp.algorithms:
+            shown = point.algorithms[a][m]
+            iqm = aggregate[a].iqm
+            assert (shown.value, shown.low, shown.high) == (iqm.estimate, iqm.low, iqm.high)
+    assert iqm.low < iqm.estimate < iqm.high  # a real interval, not a point
+    assert point.coverage == pytest.approx(np.mean([s.coverage for s in trained.sets]))
+    assert f"{point.early.value:,.0f} [{point.early.low:,.0f}–{point.early.high:,.0f}]" in out
 
 
 def test_run_experiment_hands_out_every_chunk_as_it_finishes(lab):
@@ -135,6 +174,27 @@ def test_run_experiment_hands_out_every_chunk_as_it_finishes(lab):
         for s in range(2):
             parts = [seen[(a, s, first)] for first in (0, 1, 26, 51)]
             assert np.array_equal(np.concatenate(parts), results.records[a, s])
+
+
+def test_chunks_end_at_the_checkpoints_and_runs_run_alone(lab):
+    """With a greedy evaluation every 20 episodes a chunk ends at each checkpoint; a
+    subset of the runs (of both demonstration sets) gives exactly their records."""
+    exp = Experiment(episodes=60, sessions=2, demo_sets=2, eval_every=20,
+                     params=Params(max_steps=3000))  # fmt: skip
+    firsts = {}
+
+    def on_chunk(a, g, first, records):
+        firsts.setdefault((a, g), []).append(first)
+
+    whole = run_experiment(lab, exp, workers=2)
+    some = run_experiment(lab, exp, on_chunk=on_chunk, runs=[1, 2], workers=2)
+    assert set(firsts) == {(a, g) for a in range(3) for g in (1, 2)}
+    assert sorted(firsts[(0, 2)]) == [0, 1, 20, 40]
+    assert some.done[:, [0, 3]].sum() == 0 and (some.done[:, [1, 2]] == 60).all()
+    assert np.array_equal(some.records[:, [1, 2]], whole.records[:, [1, 2]])
+    assert np.array_equal(some.evaluation[:, [1, 2]], whole.evaluation[:, [1, 2]])
+    with pytest.raises(ValueError, match="outside 0 … 3"):
+        run_experiment(lab, exp, runs=[4])
 
 
 # -- the store ---------------------------------------------------------------------------
@@ -196,7 +256,7 @@ def test_a_sweep_killed_halfway_resumes_with_each_cell_once(tmp_path):
     argv = [*HFDLAB, "sweep", "--episodes", "30", "--sessions", "3", "--demo-sets", "4",
             "--grid", "tau=0.25,0.5,0.75", "radius=2,4", "--store", str(store), "--quiet",
             "--no-plots", "--workers", "2"]  # fmt: skip
-    sweep_cells = 2 + 3 * 2 * 4
+    sweep_cells = 2 * 4 + 3 * 2 * 4
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and len(list(store.glob("cells/*.parquet"))) < 5:

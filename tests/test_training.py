@@ -13,7 +13,7 @@ from textual import events
 from textual.worker import WorkerCancelled
 
 from hfdlab.core import policy, stats
-from hfdlab.core.demonstrations import teacher_demonstrations
+from hfdlab.core.demo_sets import default_set
 from hfdlab.core.experiment import Experiment, run_experiment
 from hfdlab.core.figures import finished_part, visit_buckets, visits
 from hfdlab.core.params import Params
@@ -82,11 +82,13 @@ def assert_shows(view: ResultsView, results) -> None:
     assert list(view.curves) == list(exp.algorithms)
     for a, name in enumerate(exp.algorithms):
         np.testing.assert_array_equal(view.curves[name], curves[a])
-    t = stats.t_curves(results)
+    t = stats.t_curves(results)  # the paired t, as Figure 4's title says
     assert view.t.keys() == t.keys()
     for name in t:
         np.testing.assert_array_equal(view.t[name], t[name])
-    assert view.critical == (stats.critical_t(exp.sessions) if t else None)
+    from scipy import stats as sp
+
+    assert view.critical == (pytest.approx(sp.t.ppf(0.975, exp.runs - 1)) if t else None)
     assert (view.headers, view.rows) == summary_cells(results)
 
 
@@ -146,7 +148,7 @@ def test_the_figures_and_the_table_are_exactly_the_experiments_results(lab, monk
             await trained(pilot, screen)
             assert not screen.stopped
 
-            demos = teacher_demonstrations(lab, 5, 4)
+            demos = default_set(lab, Params(), 4).demonstrations  # the lab's t, seed 4
             exp = Experiment(episodes=5, sessions=4, params=Params(alpha=0.3))
             trained_actions = sum(actions)
             expected = run_experiment(lab, exp, demos)
@@ -194,7 +196,10 @@ def test_without_recorded_demonstrations_hfdaql_uses_cores_teacher_and_says_so(l
             expected = run_experiment(lab, Experiment(episodes=3, sessions=2))
             assert_same_results(app.model.results, expected)
             assert_shows(screen.view, expected)
-            assert "scripted teacher" in str(screen.query_one("#train-status").render())
+            (chosen,) = expected.sets  # the default set, named with its coverage
+            status = str(screen.query_one("#train-status").render())
+            assert f"teacher set {chosen.index}: 5 demonstrations" in status
+            assert f"coverage {chosen.coverage:.1%}" in status
 
     run(scenario())
 
@@ -229,6 +234,27 @@ def test_a_bad_value_is_one_line_and_start_is_off_until_it_is_good(lab):
                     await pilot.press("up")
                 await pilot.press("space")
             assert screen.problem.startswith("no algorithm chosen")
+
+    run(scenario())
+
+
+def test_settings_at_which_no_teacher_set_covers_64_percent_are_one_line(lab):
+    async def scenario():
+        app = HfdLabApp(lab=lab, start=start_pose(lab), speed=32.0)
+        async with app.run_test(size=(120, 40)) as pilot:
+            screen = await open_training(pilot)
+            await type_value(pilot, "episodes", "3")
+            await type_value(pilot, "radius", "0")  # 5 demonstrations cover about 16 %
+            await pilot.press("f5")
+            await trained(pilot, screen)
+            assert screen.problem.startswith("only 0 of the first 2,000 teacher sets of 5 "
+                                             "demonstrations cover 64% ± 2%"), screen.problem
+            assert not screen.running and app.model.results is None
+            await type_value(pilot, "radius", "4")
+            assert screen.problem == ""
+            await pilot.press("f5")
+            await trained(pilot, screen)
+            assert app.model.results is not None and app.model.results.complete
 
     run(scenario())
 

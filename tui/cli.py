@@ -27,6 +27,7 @@ from .commands import (
     figures,
     lab,
     lesson,
+    reproduce,
     serve,
     sessions,
     study,
@@ -36,8 +37,8 @@ from .commands import (
 )
 from .safe_text import printable
 
-COMMANDS = (lab, train, explain, lesson, sessions, figures, export, study, sweep, verify,
-            serve)
+COMMANDS = (lab, train, explain, lesson, sessions, figures, export, study, reproduce, sweep,
+            verify, serve)
 DESCRIPTION = ("hfdlab: a terminal teaching lab for reinforcement learning accelerated by "
                "heuristics from demonstrations (HfDAQL). With no command: open the lab in "
                "the terminal (the Textual app).")  # fmt: skip

@@ -21,7 +21,14 @@ from rich.text import Text
 
 from hfdlab.core import stats
 from hfdlab.core.experiment import Results
-from hfdlab.core.figures import EARLY, SHORT, SMOOTHING, exceedance_sentence, moving_mean
+from hfdlab.core.figures import (
+    EARLY,
+    SHORT,
+    SMOOTHING,
+    exceedance_sentence,
+    fdr_sentence,
+    moving_mean,
+)
 from hfdlab.core.params import ALGORITHMS
 
 # Okabe and Ito's colour-blind-safe palette (the light blue, for a dark background).
@@ -229,17 +236,22 @@ def plot_learning_curves(p, results: Results, view: CurvesView = CurvesView(),
     )
 
 
-def plot_t_statistics(p, results: Results, zoom: bool = False, height: int = 20) -> Drawn:
-    """Figure 4 on `p`: the per-episode t of each algorithm against HfDAQL, and the
-    two-sided 5% critical values ±t* dashed over them, labelled. Without anything to
-    test (no HfDAQL, or one session), the Drawn says why and the plot stays empty."""
+def plot_t_statistics(p, results: Results, zoom: bool = False, height: int = 20,
+                      test: str = stats.DEFAULT_TEST) -> Drawn:  # fmt: skip
+    """Figure 4 on `p`: the per-episode t (`test`: core.stats' paired t by default, the
+    paper's Student's t as an option) of each algorithm against HfDAQL, and the
+    two-sided 5% critical values ±t* dashed over them, labelled (Welch's at the median
+    of its degrees of freedom). Under it the episodes above the line, raw and with the
+    false discovery rate controlled. Without anything to test (no HfDAQL, or one
+    session), the Drawn says why and the plot stays empty."""
     exp = results.experiment
-    curves = stats.t_curves(results)
+    curves = stats.t_curves(results, test)
+    name_of_test = stats.TESTS[test]
     if not curves:
         why = "it needs HfDAQL" if "hfdaql" not in exp.algorithms else "it needs 2 sessions"
-        return Drawn(title=f"Fig. 4: Student's t against HfDAQL: {why}")
-    crit = stats.critical_t(exp.sessions)
-    df = 2 * exp.sessions - 2
+        return Drawn(title=f"Fig. 4: {name_of_test} against HfDAQL: {why}")
+    crit, df = stats.critical_line(results, test)
+    df_text = f"df {df:g}" + (", the median" if test == "welch" else "")
     last = episode_range(exp.episodes, zoom)
     # NaN where both groups are constant and equal (drawn as 0); ±inf where they are
     # constant and differ (drawn at the largest finite |t|).
@@ -257,17 +269,19 @@ def plot_t_statistics(p, results: Results, zoom: bool = False, height: int = 20)
         _marks(p, y, name, n)
     for sign in (1, -1):  # drawn last: over the data, past both ends (the axes cut it)
         p.plot([1 - last, 2 * last], [sign * crit] * 2, marker=DASH, color=GUIDE)
-    keys.append(Key(DASH * 3, GUIDE, f"±t* = {crit:.2f} (df {df}): significant at 5%, two-sided"))
+    keys.append(Key(DASH * 3, GUIDE, f"±t* = {crit:.2f} ({df_text}): significant at 5%, "
+                                     "two-sided"))  # fmt: skip
     _t_ticks(p, lo, hi, crit, height)
     episode_ticks(p, last)
     p.xlabel("episode")
     span = f"episodes 1–{last:,}" if zoom else f"all {last:,} episodes"
     counts = exceedance_sentence(curves, crit, exp.episodes)
     return Drawn(
-        title=f"Fig. 4: Student's t against HfDAQL per episode, {span}",
+        title=f"Fig. 4: {name_of_test} against HfDAQL per episode over {exp.runs} sessions, "
+              f"{span}",
         y_title="t (> 0: HfDAQL needs fewer steps)",
         keys=keys,
-        notes=[counts],
+        notes=[counts, fdr_sentence(results, test)],
         values=dict(curves),
         critical=crit,
     )
@@ -323,10 +337,11 @@ def learning_curves(results: Results, width: int = 100, height: int = 22) -> Tex
     return as_text(drawn, plt.build(), width)
 
 
-def t_statistics(results: Results, width: int = 100, height: int = 18) -> Text | None:
+def t_statistics(results: Results, width: int = 100, height: int = 18,
+                 test: str = stats.DEFAULT_TEST) -> Text | None:  # fmt: skip
     """Figure 4 for a console, or None when there is nothing to test."""
-    if not stats.t_curves(results):
+    if not stats.t_curves(results, test):
         return None
     _start(plt, width, height)
-    drawn = plot_t_statistics(plt, results, height=height)
+    drawn = plot_t_statistics(plt, results, height=height, test=test)
     return as_text(drawn, plt.build(), width)

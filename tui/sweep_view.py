@@ -23,7 +23,7 @@ from rich.text import Text
 
 from hfdlab.core.params import ALGORITHMS
 from hfdlab.core.sweep import Point, Sweep
-from hfdlab.core.sweep_report import Estimate, PointSummary, Report
+from hfdlab.core.sweep_report import Estimate, PointSummary, Report, Sensitivity
 
 SHORT = {"q": "Q", "haql": "HAQL", "hfdaql": "HfDAQL"}
 # The heat map's buckets, from the best (fewest steps) to the worst: a glyph and a
@@ -51,7 +51,7 @@ def _value(v) -> str:
 
 
 def _estimate(e: Estimate) -> str:
-    if e.low == e.high:
+    if e.low == e.high or not np.isfinite(e.low):  # no interval: a set of one session
         return f"{e.value:,.0f}"
     return f"{e.value:,.0f} [{e.low:,.0f}–{e.high:,.0f}]"
 
@@ -80,7 +80,8 @@ def summary_table(rep: Report) -> Table:
     who = SHORT[rep.points[0].algorithm] if rep.points else "HfDAQL"
     table = Table(
         title=f"{sweep.name}{held}: {who}'s steps per episode, interquartile mean [95 % "
-        f"bootstrap CI] over {e.sessions} sessions × {sweep.demo_sets} demonstration sets",
+        f"stratified bootstrap CI] over {e.sessions} sessions × {sweep.demo_sets} "
+        "demonstration sets",
         title_justify="left", caption=f"early: episodes 1-{rep.early_episodes}; late: the "
         f"last {rep.late_episodes} of {e.episodes}; ×B: the IQM over baseline B's at the "
         "same point, early/late (below 1: fewer steps than B)", caption_justify="left",
@@ -90,7 +91,7 @@ def summary_table(rep: Report) -> Table:
         for key, _ in varied:
             table.add_column(key, justify="right")
     else:
-        table.add_column("change", justify="left")
+        table.add_column("change", justify="left", overflow="fold")
     table.add_column("early", justify="right", no_wrap=True)
     table.add_column("late", justify="right", no_wrap=True)
     baselines = list(rep.points[0].ratios) if rep.points else []
@@ -227,7 +228,52 @@ def bars(rep: Report, width: int) -> str | None:
     return plt.build()
 
 
-def print_report(console: Console, rep: Report, plots: bool = True) -> None:
+def _ratio(e: Estimate) -> str:
+    if not np.isfinite(e.low):
+        return f"×{e.value:.2f}"
+    return f"×{e.value:.2f} [{e.low:.2f}–{e.high:.2f}]"
+
+
+def sensitivity_table(rep: Report, rows: list[Sensitivity]) -> Table:
+    """Each choice's options, algorithm by algorithm: the early and late IQM with their
+    intervals and the ratio to the default's over the same runs."""
+    sweep = rep.sweep
+    e = sweep.experiment
+    table = Table(
+        title=f"{sweep.name}: what each choice does to the steps per episode — IQM [95 % CI] "
+        f"over {e.sessions} sessions × {sweep.demo_sets} demonstration sets, and the ratio "
+        "to the default's IQM over the same runs [95 % CI, paired bootstrap]",
+        title_justify="left", caption=f"early: episodes 1-{rep.early_episodes}; late: the "
+        f"last {rep.late_episodes} of {e.episodes}; an algorithm appears under the choices "
+        "it depends on; the same seeds and demonstration sets at every option",
+        caption_justify="left", box=box.SIMPLE_HEAD, pad_edge=False,
+    )  # fmt: skip
+    table.add_column("choice, option", justify="left", no_wrap=True)
+    table.add_column("", justify="left", no_wrap=True)
+    table.add_column("early: IQM [CI]\n×default [CI]", justify="right", no_wrap=True)
+    table.add_column("late: IQM [CI]\n×default [CI]", justify="right", no_wrap=True)
+    has_coverage = any(r.coverage is not None for r in rows)
+    if has_coverage:
+        table.add_column("cov-\nerage", justify="right")
+    previous = None
+    for r in rows:
+        if r.key != previous:
+            if previous is not None:
+                table.add_section()
+            table.add_row(Text(r.key, style="bold"))
+        option = "  " + _value(r.value).lower() + (" (default)" if r.default else "")
+        cells = [option, SHORT[r.algorithm]]
+        for window, ratio in ((r.early, r.early_ratio), (r.late, r.late_ratio)):
+            cells.append(_estimate(window) + ("" if r.default else "\n" + _ratio(ratio)))
+        if has_coverage:
+            cells.append("" if r.coverage is None else f"{r.coverage:.1%}")
+        table.add_row(*(Text(c) for c in cells))
+        previous = r.key
+    return table
+
+
+def print_report(console: Console, rep: Report, plots: bool = True,
+                 sensitivity: list[Sensitivity] | None = None) -> None:  # fmt: skip
     if not rep.complete:
         console.print(Text(f"{rep.cells_done} of {rep.cells_total} cells stored: the points "
                            "below are those whose cells are all there"))  # fmt: skip
@@ -235,6 +281,8 @@ def print_report(console: Console, rep: Report, plots: bool = True) -> None:
         console.print("no point is complete yet")
         return
     console.print(summary_table(rep))
+    if sensitivity:
+        console.print(sensitivity_table(rep, sensitivity))
     if not plots:
         return
     width = max(60, min(console.width, 120))

@@ -7,7 +7,7 @@ import argparse
 
 from hfdlab.core.params import ALGORITHMS, Experiment
 
-from . import UsageError, add_learning_flags, add_map, console, learning_params, seed, whole
+from . import UsageError, add_map, console, options, seed, whole
 
 MAX_STEPS_SHOWN = 1_000_000
 
@@ -35,7 +35,7 @@ def add(commands) -> None:
     explain.add_argument("--seed", type=seed, default=exp.seed)
     explain.add_argument("--demos", type=int, default=exp.demos,
                          help="scripted teacher demonstrations for HfDAQL")
-    add_learning_flags(explain)
+    options.add_params(explain)
     explain.add_argument("--exact", action="store_true",
                          help="print every number in full (shortest exact decimal) instead of "
                          "4 decimals: float arithmetic then redoes each update bit for bit")
@@ -44,7 +44,7 @@ def add(commands) -> None:
 
 def _check(args: argparse.Namespace) -> Experiment:
     exp = Experiment(algorithms=(args.algorithm,), demos=args.demos, seed=args.seed,
-                     params=learning_params(args))  # fmt: skip
+                     params=options.params_from(args))  # fmt: skip
     try:
         exp.check()
     except ValueError as exc:
@@ -57,6 +57,7 @@ def run(args: argparse.Namespace) -> int:
     from rich.text import Text
 
     from hfdlab.core import explain, heuristics
+    from hfdlab.core.demo_sets import NoSetError
     from hfdlab.core.experiment import default_demonstrations
     from hfdlab.core.inspector import Inspector
     from hfdlab.sim.lab import Lab
@@ -64,7 +65,10 @@ def run(args: argparse.Namespace) -> int:
     from ..safe_text import printable
 
     lab = Lab.load(args.map)
-    demos = default_demonstrations(lab, exp) if args.algorithm == "hfdaql" else []
+    try:
+        demos = default_demonstrations(lab, exp) if args.algorithm == "hfdaql" else []
+    except NoSetError as exc:
+        raise UsageError(f"hfdlab explain: {exc}") from None
     inspector = Inspector.for_session(lab, exp, args.algorithm, args.session, demos)
 
     def say(line: str, style: str = "") -> None:
@@ -83,7 +87,8 @@ def run(args: argparse.Namespace) -> int:
         say(f"episodes 1–{args.episode - 1} learnt unseen by the compiled loop "
             f"({sum(e.steps for e in done):,} actions); Q is what they left")  # fmt: skip
     else:
-        say("Q(s,a) = 0 for every state and action before the first step")
+        say(f"Q(s,a) = Q₀ = {explain.num(p.q0)} for every state and action before the "
+            "first step")
     say("numbers: every digit (--exact)" if args.exact else
         "numbers rounded to 4 decimals (--exact prints every digit)")  # fmt: skip
     for _ in range(args.steps):
@@ -105,9 +110,12 @@ def _heuristic_line(lab, algorithm, p, demos, h, heuristics) -> str:
     if algorithm == "q":
         return "H = 0 (Q-learning: eq. (4) is eq. (2))"
     if algorithm == "haql":
+        bins = ", ".join(map(str, p.adhoc_headings))
         return (f"ad hoc H = {p.adhoc:g} for FORWARD heading east or south-east "
-                f"(k = 14, 15, 0), 0 elsewhere")  # fmt: skip
+                f"(k = {bins}), 0 elsewhere")  # fmt: skip
     actions = sum(len(d) for d in demos)
+    pairs = [pair for d in demos for pair in d.pairs()]
     return (f"H spread from {len(demos)} teacher demonstrations ({actions} actions; η = "
             f"{p.eta:g}, τ = {p.tau:g}, radius {p.radius}): coverage "
-            f"{heuristics.coverage(lab, h):.0%} of the free cells")  # fmt: skip
+            f"{heuristics.coverage_from_params(lab, h, p, pairs):.0%} of the free cells, the "
+            f"first teacher set at the target coverage, as hfdlab train takes")  # fmt: skip

@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         path = export_dataset(session.lab, demos, args.minari, root=args.path,
                               seed=session.experiment.seed, origin=Path(args.file).name,
-                              app_version=app_version())  # fmt: skip
+                              app_version=app_version(), sets=session.sets)  # fmt: skip
     except DatasetError as exc:
         raise UsageError(f"hfdlab export: {exc}") from None
     except OSError as exc:

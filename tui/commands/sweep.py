@@ -8,6 +8,7 @@ import argparse
 from hfdlab.core.params import ALGORITHMS, ENGINES, Experiment
 
 from . import UsageError, add_map, console, err_console
+from .options import coverage_target
 
 DEFAULT_STORE = "sweep"
 
@@ -49,6 +50,11 @@ def add(commands) -> None:
     sweep.add_argument("--demo-sets", type=int, default=None,
                        help="demonstration sets crossed with every point (default 1, or "
                        "the preset's)")
+    sweep.add_argument("--target-coverage", type=coverage_target, default=False,
+                       metavar="SHARE", help="choose the teacher sets whose coverage lies "
+                       "within SHARE ± 2 %% at the protocol's parameters, as hfdlab train "
+                       "does, or 'any' for every set in order (default 0.64, or the "
+                       "preset's)")
     sweep.add_argument("--seed", type=int, default=None, help=f"default {exp.seed}")
     sweep.add_argument("--engine", choices=ENGINES, default=None)
     sweep.add_argument("--no-plots", action="store_true", help="print the table only")
@@ -70,6 +76,8 @@ def _sweep_from(args: argparse.Namespace):
             raise UsageError("hfdlab sweep: give --grid KEY=V1,V2 ..., --preset NAME, "
                              "--resume or --report DIR")  # fmt: skip
         given = [f"--{k.replace('_', '-')}" for k in protocol if getattr(args, k) is not None]
+        if args.target_coverage is not False:
+            given.append("--target-coverage")
         if given or args.map is not None:
             raise UsageError(f"hfdlab sweep: {(given or ['--map'])[0]} needs --grid or "
                              "--preset (--resume alone runs the store's own sweep)")
@@ -77,12 +85,16 @@ def _sweep_from(args: argparse.Namespace):
     try:
         if args.grid is not None:
             designs, demo_sets, name = (parse_grid(args.grid),), 1, "grid"
+            target = Experiment().target_coverage
         else:
             preset = PRESETS[args.preset]
             designs, demo_sets, name = preset.designs, preset.demo_sets, preset.name
+            target = preset.target_coverage
     except SweepError as exc:
         raise UsageError(f"hfdlab sweep: --grid: {exc}") from None
-    exp = Experiment()
+    if args.target_coverage is not False:
+        target = args.target_coverage
+    exp = Experiment(target_coverage=target)
     if args.algorithms is not None:
         exp = replace(exp, algorithms=tuple(a.strip() for a in args.algorithms.split(",")
                                             if a.strip()))  # fmt: skip
@@ -193,8 +205,10 @@ def _run(store, executor, args: argparse.Namespace) -> int:
 
 
 def _print_report(store, args: argparse.Namespace) -> None:
-    from hfdlab.core.sweep_report import report
+    from hfdlab.core.sweep_report import PointRecords, report, sensitivity
 
     from ..sweep_view import print_report
 
-    print_report(console, report(store), plots=not args.no_plots)
+    reader = PointRecords(store)
+    print_report(console, report(store, reader), plots=not args.no_plots,
+                 sensitivity=sensitivity(store, reader))

@@ -157,6 +157,7 @@ class TrainingScreen(SteadyKeys, Screen[None]):
         stopped: bool
         seconds: float
         error: str = ""
+        refused: str = ""  # why it could not start (no teacher set at the target coverage)
 
     @dataclass
     class ResultsReady(Message):
@@ -295,7 +296,8 @@ class TrainingScreen(SteadyKeys, Screen[None]):
             text = f"HfDAQL learns from the lab's {n} demonstrations ({actions} actions)"
         else:
             text = (f"no demonstrations recorded in the lab: HfDAQL uses the scripted "
-                    f"teacher's {exp.demos} (as hfdlab train does)")  # fmt: skip
+                    f"teacher's {exp.demos}, the first set of the teacher stream within "
+                    f"64 ± 2 % coverage (as hfdlab train and the lab's t take)")  # fmt: skip
         self.query_one("#train-demos", Static).update(Text(text, style="italic"))
 
     # -- training -------------------------------------------------------------------------
@@ -345,11 +347,28 @@ class TrainingScreen(SteadyKeys, Screen[None]):
     def _train(self, run: int, exp: Experiment, demonstrations: list | None,
                cancel: threading.Event) -> None:  # fmt: skip
         """In a thread worker: one run; its last message is always Trained."""
+        from hfdlab.core.demo_sets import NoSetError, make_set
+        from hfdlab.core.experiment import demonstration_sets
+
         started = time.perf_counter()
         try:
-            live = _Live(self, run, exp)
-            results = run_experiment(self.lab, exp, demonstrations, cancel=cancel,
-                                     on_chunk=live)  # fmt: skip
+            # The statistics' scipy loaded here, while the sessions run, not in the event
+            # loop when the first live figures are drawn (seconds on a busy machine).
+            import hfdlab.core.stats  # noqa: F401
+
+            # The demonstration set first (the lab's, or the teacher's at the paper's
+            # coverage), so that the live figures and the status can name it at once.
+            if demonstrations:
+                sets = [make_set(self.lab, exp.params, demonstrations, None,
+                                 "the lab's demonstrations", "hfdaql" in exp.algorithms)]
+            else:
+                try:
+                    sets = demonstration_sets(self.lab, exp)
+                except NoSetError as exc:  # e.g. a radius at which no set covers 64 %
+                    self.post_message(self.Trained(run, None, False, 0.0, refused=str(exc)))
+                    return
+            live = _Live(self, run, exp, sets)
+            results = run_experiment(self.lab, exp, cancel=cancel, on_chunk=live, sets=sets)
             live.flush()
         except Exception as exc:  # a bug: said on the screen; the screen goes on
             self.post_message(self.Trained(run, None, True, time.perf_counter() - started,
@@ -376,6 +395,10 @@ class TrainingScreen(SteadyKeys, Screen[None]):
 
     def on_training_screen_live(self, message: Live) -> None:
         if message.run == self.run and self.running:
+            used = message.results.sets[0] if message.results.sets else None
+            if used is not None and used.index is not None:  # which teacher set, its coverage
+                self.trained_from = used.describe()
+                self._show_status()
             self._pending = message.results
             self._redraw_pending()
 
@@ -405,15 +428,24 @@ class TrainingScreen(SteadyKeys, Screen[None]):
     def on_training_screen_trained(self, message: Trained) -> None:
         if message.run != self.run or self.state == "idle":
             return  # an older run, replaced by this one
-        self._ended(message.results, message.stopped, message.seconds, message.error)
+        self._ended(message.results, message.stopped, message.seconds, message.error,
+                    message.refused)  # fmt: skip
 
     def _ended(self, results: Results | None, stopped: bool, seconds: float | None,
-               error: str = "") -> None:  # fmt: skip
+               error: str = "", refused: str = "") -> None:  # fmt: skip
         self.state = "idle"
         self.seconds = seconds
         self.error = error
         self._pending = None
         self._redraw_timer.pause()
+        if refused:
+            self.problem = refused
+            self._show_problem()
+            self.training = None
+            self._show_progress()
+            self._show_status()
+            self.refresh_bindings()
+            return
         self._draw(results)
         if results is not None:
             self.post_message(self.ResultsReady(results))
@@ -443,7 +475,7 @@ class TrainingScreen(SteadyKeys, Screen[None]):
             widget.update(Text("F5 or r starts training", style="dim"))
             return
         text = Text()
-        total = exp.sessions * exp.episodes
+        total = exp.runs * exp.episodes
         width = 14
         for a in exp.algorithms:
             done = self.done.get(a, 0) if self.running else total
@@ -633,20 +665,20 @@ class _Live:
     into records of its own, and posts the episodes done at most every PROGRESS_EVERY
     seconds and a copy of the records so far at most every REDRAW seconds."""
 
-    def __init__(self, screen: TrainingScreen, run: int, exp: Experiment):
+    def __init__(self, screen: TrainingScreen, run: int, exp: Experiment, sets: list):
         from hfdlab.core.params import RECORD_FIELDS
 
-        self.screen, self.run, self.exp = screen, run, exp
-        self.records = np.zeros((len(exp.algorithms), exp.sessions, exp.episodes,
+        self.screen, self.run, self.exp, self.sets = screen, run, exp, sets
+        self.records = np.zeros((len(exp.algorithms), exp.runs, exp.episodes,
                                  len(RECORD_FIELDS)))  # fmt: skip
-        self.done = np.zeros((len(exp.algorithms), exp.sessions), dtype=np.int64)
+        self.done = np.zeros((len(exp.algorithms), exp.runs), dtype=np.int64)
         self.lock = threading.Lock()
         self.posted = self.sent = 0.0
 
-    def __call__(self, a: int, session: int, first: int, records: np.ndarray) -> None:
+    def __call__(self, a: int, g: int, first: int, records: np.ndarray) -> None:
         with self.lock:
-            self.records[a, session, first:first + len(records)] = records
-            self.done[a, session] = first + len(records)
+            self.records[a, g, first:first + len(records)] = records
+            self.done[a, g] = first + len(records)
             now = time.perf_counter()
             progress, snapshot = now - self.posted >= PROGRESS_EVERY, now - self.sent >= REDRAW
             if progress:
@@ -669,6 +701,7 @@ class _Live:
     def _post_records(self) -> None:
         with self.lock:
             records, done = self.records.copy(), self.done.copy()
-        # Records only: the heuristic, its coverage and the paths come with the results.
-        results = Results(self.exp, records, done, {}, [], None, None)
+        # Records and the demonstration sets: the paths and the greedy evaluation come
+        # with the results.
+        results = Results(self.exp, records, done, {}, self.sets)
         self.screen.post_message(TrainingScreen.Live(self.run, results))

@@ -1,6 +1,7 @@
 """The paper's figures of one experiment, drawn from its Results (nothing is re-run):
-Figure 3 the learning curves, Figure 4 Student's t against HfDAQL, Figure 5 the first
-episode of each algorithm on the room, and the summary table of `hfdlab train`.
+Figure 3 the learning curves, Figure 4 the t against HfDAQL (core.stats' default test,
+the paired t; the figure names it), Figure 5 the first episode of each algorithm on the
+room, and the summary table of `hfdlab train` with its intervals and tests.
 
     view = ResultsView(lab)          # shows "no results yet"
     view.show(results)               # any core Results, finished or stopped
@@ -30,6 +31,7 @@ from textual.widget import Widget
 from textual.widgets import Static, TabbedContent, TabPane
 
 from hfdlab.core import stats
+from hfdlab.core.demo_sets import describe_sets
 from hfdlab.core.experiment import Results
 from hfdlab.core.figures import (
     EARLY,
@@ -39,12 +41,11 @@ from hfdlab.core.figures import (
     finished_part,
     visits,
 )
-from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
 
 from .. import figures
 from ..safe_text import printable
-from ..train_view import summary_cells, summary_table
+from ..train_view import statistics_lines, summary_cells, summary_table
 from .figure_plot import FigurePlot
 from .footprints_view import FootprintsView
 
@@ -351,22 +352,17 @@ class ResultsView(Widget):
     def _draw_summary(self) -> None:
         results = self.shown
         self.headers, self.rows = summary_cells(results)
-        table = summary_table(results)
+        table = summary_table(results, cells=(self.headers, self.rows))
         table.box, table.pad_edge = box.SIMPLE_HEAD, False  # no rules: it fits 80 columns
         lines: list = [table]
         if self.note:
             lines.insert(0, Text(self.note, style="bold"))
-        for test in stats.early_tests(results):
-            verdict = "significant" if test.significant else "not significant"
-            lines.append(Text(f"first {test.episodes} episodes, {ALGORITHMS[test.algorithm]} "
-                              f"vs HfDAQL: t = {test.t:.2f}, p = {test.p:.3g} ({verdict} at "
-                              f"5%)"))  # fmt: skip
+        # The early tests with their ratio and effect size and intervals, and the episodes
+        # significant raw and with the false discovery rate controlled (Benjamini-Hochberg).
+        lines += [Text(line) for line in statistics_lines(results)]
         if results.demonstrations and "hfdaql" in results.experiment.algorithms:
-            demos = results.demonstrations
-            sources = printable(", ".join(sorted({d.source for d in demos})))  # from a file
-            lines.append(Text(f"HfDAQL's heuristic: {len(demos)} demonstrations ({sources}) of "
-                              f"{', '.join(str(len(d)) for d in demos)} actions, covering "
-                              f"{results.coverage:.0%} of the free cells"))  # fmt: skip
+            lines.append(Text(f"HfDAQL's heuristic: "  # a set's origin may come from a file
+                              f"{printable(describe_sets(results.sets, results.experiment))}"))
         p = results.experiment.params
         lines.append(Text(f"α {p.alpha:g}  γ {p.gamma:g}  ε {p.epsilon:g}  ξ {p.xi:g}  "
                           f"τ {p.tau:g}  η {p.eta:g}  radius {p.radius}", style="dim"))
