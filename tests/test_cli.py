@@ -1,11 +1,12 @@
 """The command line as a user meets it: real runs, and one line + exit 2 for mistakes."""
 
+import argparse
 import csv
 
 import pytest
 import scipy.stats
 
-from hfdlab.tui.cli import main
+from hfdlab.tui.cli import build_parser, main
 
 
 def run(capsys, *argv):
@@ -52,6 +53,37 @@ def test_mistakes_are_one_line_and_exit_2(capsys, argv, words):
     assert words in err
     assert len(err.strip().splitlines()) == 1
     assert "Traceback" not in err
+
+
+def _commands() -> list[tuple[str, list[str]]]:
+    """Every command, with what it requires: a word for each positional and flag."""
+    out = []
+    for group in build_parser()._actions:
+        if not isinstance(group, argparse._SubParsersAction):
+            continue
+        for name, sub in group.choices.items():
+            words = []
+            for a in sub._actions:
+                if not a.option_strings and a.nargs not in ("?", "*"):
+                    words.append("x.hfd")
+                elif a.option_strings and a.required:
+                    words += [a.option_strings[0], "x"]
+            out.append((name, words))
+    return out
+
+
+@pytest.mark.parametrize("name, words", _commands())
+def test_an_unknown_flag_is_named_by_the_command_it_was_given_to(capsys, name, words):
+    # argparse leaves a subcommand's unknown flags to the top parser: "hfdlab: ..." did
+    # not say which command's --help to read.
+    code, out, err = run(capsys, name, *words, "--frobnicate")
+    assert code == 2 and not out
+    assert err.strip() == f"error: hfdlab {name}: unrecognized arguments: --frobnicate"
+
+
+def test_an_unknown_flag_before_any_command_is_the_programs(capsys):
+    code, _, err = run(capsys, "--frobnicate")
+    assert code == 2 and err.strip() == "error: hfdlab: unrecognized arguments: --frobnicate"
 
 
 def test_a_broken_map_file_names_itself(capsys, tmp_path):

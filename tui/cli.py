@@ -48,6 +48,22 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str):  # one line, not usage + traceback
         raise UsageError(f"{self.prog}: {message}")
 
+    def parse_args(self, args=None, namespace=None):
+        # argparse leaves a subcommand's unknown flags to the top parser, which would name
+        # itself ("hfdlab: unrecognized arguments"): the command they were given to says it.
+        namespace, extra = self.parse_known_args(args, namespace)
+        if extra:
+            self._command_parser(namespace).error(f"unrecognized arguments: {' '.join(extra)}")
+        return namespace
+
+    def _command_parser(self, namespace: argparse.Namespace) -> argparse.ArgumentParser:
+        for action in self._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                chosen = action.choices.get(getattr(namespace, action.dest, None) or "")
+                if chosen is not None:
+                    return chosen
+        return self
+
 
 def version() -> str:
     from importlib.metadata import PackageNotFoundError
