@@ -32,6 +32,17 @@ def num(v: float, exact: bool = False) -> str:
     return text.replace("-", MINUS)
 
 
+def signed(v: float) -> str:
+    """A reward or a change with its sign: +1000, −50, −1, 0."""
+    text = num(v)
+    return text if text.startswith(MINUS) or text == "0" else "+" + text
+
+
+def plural(n: int, word: str) -> str:
+    """1 action, 2,500 actions."""
+    return f"{n:,} {word}" if n == 1 else f"{n:,} {word}s"
+
+
 def operand(v: float, exact: bool = False) -> str:
     """A number after an operator: in parentheses when negative, 0.9·(−3.439)."""
     text = num(v, exact)
@@ -49,7 +60,7 @@ def index_text(s: State) -> str:
 
 def reward_text(r: StepRecord) -> str:
     what = "the goal, terminal" if r.terminal else "back-off" if r.backed_off else "one action"
-    return f"r = {num(r.reward)} ({what})"
+    return f"r = {signed(r.reward)} ({what})"
 
 
 def choice_text(r: StepRecord, exact: bool = False) -> str:
@@ -171,5 +182,6 @@ def step_block(r: StepRecord, exact: bool = False) -> list[str]:
 
 def episode_line(e: EpisodeRecord) -> str:
     end = "truncated" if e.truncated else "reached the goal"
-    return (f"episode {e.episode} {end} after {e.steps:,} actions: return {num(e.total)}, "
-            f"{e.backoffs} back-offs, {e.seconds:,.1f} s of robot time")  # fmt: skip
+    return (f"episode {e.episode} {end} after {plural(e.steps, 'action')}: return "
+            f"{num(e.total)}, {plural(e.backoffs, 'back-off')}, {e.seconds:,.1f} s of robot "
+            f"time")  # fmt: skip

@@ -136,6 +136,10 @@ class Inspector:
         self.finished: list[EpisodeRecord] = []
         self.trail: list[tuple[float, float]] = []  # x, y of the episode under way (or last)
         self.last: StepRecord | None = None  # the latest step taken in Python
+        # Every action taken one at a time (step, finish_episode), and how many of their
+        # choices H decided: what a lesson counts, however many a key press took.
+        self.taken = 0
+        self.decided_by_h = 0
 
     @classmethod
     def for_session(cls, lab: Lab, exp: Experiment, algorithm: str, session: int,
@@ -222,6 +226,8 @@ class Inspector:
         self.pose = (x2, y2, k2)
         self.trail.append((x2, y2))
         self.last = record
+        self.taken += 1
+        self.decided_by_h += record.h_decided
         if terminal or self.steps >= p.max_steps:
             self._end(truncated=not terminal)
         return record

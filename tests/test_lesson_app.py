@@ -370,3 +370,155 @@ def test_the_policy_dims_what_is_not_learnt_and_shows_where_h_decides(lab):
             assert isinstance(screen.experiment, Experiment)
 
     run(scenario())
+
+
+async def to_chapter(pilot, index: int) -> None:
+    app = pilot.app
+    while app.lesson.state.chapter_index != index:
+        await pilot.press("pagedown" if app.lesson.state.chapter_index < index else "pageup")
+        await quiet(pilot)
+
+
+def test_chapter_5_says_what_its_keys_do_in_the_state_it_opens_and_waits_for_demos(lab):
+    """Chapter 5 opens the H inspector: the arrow keys its text names select cells (they
+    do not drive: no demonstration recorded by accident), and its try (the radius down
+    to 0) waits until there are demonstrations to spread, then says how far it fell."""
+
+    async def scenario():
+        app = HfdLabApp(lab=lab, start=start_pose(lab), speed=32.0, lesson=load_lesson())
+        async with app.run_test(size=(120, 40)) as pilot:
+            await settle(pilot)
+            await to_chapter(pilot, 4)
+            screen, state = app.lab_screen, app.lesson.state
+            said = pane_text(app).replace("\n", " ")
+            assert screen.cells.active and "The H inspector is on: the arrow keys" in said
+            assert "then c and the arrow keys" not in said
+            cell = screen.cells.cell
+            await pilot.press("up")
+            await quiet(pilot)
+            assert screen.cells.cell == (cell[0], cell[1] + 1)
+            assert not screen.recorder.actions  # the robot did not move
+            assert "First: t for the teacher's demonstrations" in pane_text(app).replace(
+                "\n", " ")  # fmt: skip
+            for _ in range(4):  # nothing to spread: nothing to notice
+                await pilot.press("5")
+                await quiet(pilot)
+            assert app.model.params.radius == 0 and not state.done
+            await pilot.press("t")
+            await quiet(pilot)
+            assert app.model.demonstrations
+            for _ in range(4):
+                await pilot.press("6")
+                await quiet(pilot)
+            before = app.model.coverage
+            for _ in range(4):
+                await pilot.press("5")
+                await quiet(pilot)
+            after = app.model.coverage
+            assert state.done and after < before
+            said = pane_text(app).replace("\n", " ")
+            assert f"✓ Radius 0: coverage fell from {before:.0%} to {after:.0%}" in said
+
+    run(scenario())
+
+
+@pytest.mark.parametrize("chapter", [2, 3])
+def test_the_rest_of_an_episode_counts_every_step_it_took(lab, chapter):
+    """Chapter 3 asks for ten steps, chapter 4 for a choice H decided: f (the rest of
+    the episode, thousands of steps) does both; it said "(0 of 10)" after 2,500."""
+
+    async def scenario():
+        app = HfdLabApp(lab=lab, start=start_pose(lab), speed=32.0, lesson=load_lesson())
+        async with app.run_test(size=(120, 40)) as pilot:
+            await settle(pilot)
+            await to_chapter(pilot, chapter)
+            screen, state = app.screen, app.lesson.state
+            assert isinstance(screen, InspectorScreen)
+            await pilot.press("space")
+            await quiet(pilot)
+            await pilot.press("f")
+            await quiet(pilot)
+            ended = screen.inspector.finished[-1]
+            assert ended.steps > 10
+            assert state.done and "✓" in pane_text(app)
+            if chapter == 2:
+                assert state.count == ended.steps  # every step of the episode, counted
+
+    run(scenario())
+
+
+def test_the_heat_maps_legend_names_the_heading_its_arrows_show_as_the_robot_turns(lab):
+    async def scenario():
+        app = HfdLabApp(lab=lab, start=start_pose(lab), speed=32.0)
+        async with app.run_test(size=(120, 40)) as pilot:
+            await settle(pilot)
+            screen = app.lab_screen
+            await pilot.press("t")
+            await quiet(pilot)
+            await pilot.press("o")
+            await quiet(pilot)
+            for _ in range(3):
+                await pilot.press("right")
+                await settle(pilot)
+                k = int(app.model.physics.k)
+                legend = screen.query_one("#legend").heat
+                assert f"what H favours at θ {k * 22.5:g}°" in legend
+                favoured = heuristics.favoured(lab, app.model.h, k)
+                assert set(screen.map._marks) == {
+                    (int(i), int(j)) for j, i in zip(*np.nonzero(favoured >= 0), strict=True)}
+
+    run(scenario())
+
+
+def test_the_lessons_summary_at_80_columns_has_the_width_it_needs(lab):
+    """Over the map (80 × 24) the training screen's settings hide, as beside it: the
+    summary's columns read whole ("algorithm … la… ep. …" beside the settings)."""
+
+    async def scenario():
+        app = HfdLabApp(lab=lab, start=start_pose(lab), speed=32.0, lesson=load_lesson())
+        async with app.run_test(size=(80, 24)) as pilot:
+            await settle(pilot)
+            await to_chapter(pilot, 7)
+            screen = app.screen
+            assert isinstance(screen, TrainingScreen)
+            side = screen.query_one("#train-side")
+            assert not side.display and side.region.width == 0
+            await pilot.press("e")  # e shows the settings, to type a small run
+            await pilot.pause()
+            assert side.display
+            await type_value(pilot, "episodes", "3")
+            await type_value(pilot, "sessions", "2")
+            await pilot.press("e")
+            await pilot.pause()
+            assert not side.display
+            await pilot.press("f5")
+            await trained(pilot, screen)
+            await quiet(pilot)
+            table = text_of(screen.query_one("#results-summary-table"))
+            for header in ("algorithm", "ep. 1", "last 3", "ep. 1 time", "truncated",
+                           "coverage", "HAQL (ad hoc)"):
+                assert header in table
+            assert "…" not in table
+
+    run(scenario())
+
+
+def test_the_apps_numbers_use_the_minus_sign(lab):
+    """A back-off: −50 in the status and the log, as the inspector and eq. (1) write it."""
+
+    async def scenario():
+        app = HfdLabApp(lab=lab, start=start_pose(lab), speed=32.0)
+        async with app.run_test(size=(120, 40)) as pilot:
+            await settle(pilot)
+            screen = app.lab_screen
+            for _ in range(20):
+                await pilot.press("up")
+                await settle(pilot)
+                if screen.episode["return"] < -50:
+                    break
+            log = "\n".join(str(line.text) for line in screen.query_one("#log").lines)
+            status = text_of(screen.query_one("#status"))
+            assert "reward −50" in log and "-50" not in log
+            assert "return −" in status and "return -" not in status
+
+    run(scenario())

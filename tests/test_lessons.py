@@ -133,19 +133,58 @@ def test_the_lesson_notices_the_thing_to_try_once_with_the_values_of_now(lab):
 
     state = LessonState(load_lesson())
     p = Params()
-    state.open(4, live_values(p, lab, coverage=0.6))  # "press 5 until the radius is 0"
+    demos = [range(40)] * 5  # what the values read of them: how many, how long
+
+    def values(params, **kw):
+        return live_values(params, lab, demonstrations=demos, **kw)
+
+    state.open(4, values(p, coverage=0.6))  # "press 5 until the radius is 0"
     assert state.chapter.tried.when == "param"
     for radius in (3, 2, 1):
         smaller = Params(radius=radius)
-        assert not state.happened("param", live_values(smaller, lab, coverage=0.5),
+        assert not state.happened("param", values(smaller, coverage=0.5),
                                   params=smaller)  # fmt: skip
-    assert not state.happened("key", live_values(p, lab), key="5")  # not what it waits for
+    assert not state.happened("key", values(p), key="5")  # not what it waits for
     zero = Params(radius=0)
-    assert state.happened("param", live_values(zero, lab, coverage=0.6), params=zero)
-    state.update(live_values(zero, lab, coverage=0.25))  # the heuristic spread since
+    assert state.happened("param", values(zero, coverage=0.6), params=zero)
+    state.update(values(zero, coverage=0.25))  # the heuristic spread since
     assert state.noticed.startswith("Radius 0: coverage fell from 60% to 25%")
-    assert not state.happened("param", live_values(zero, lab), params=zero)  # only once
-    assert state.step(1, live_values(zero, lab)) and not state.done  # a new chapter, afresh
+    assert not state.happened("param", values(zero), params=zero)  # only once
+    assert state.step(1, values(zero)) and not state.done  # a new chapter, afresh
+
+
+def test_a_change_to_the_spreading_waits_for_demonstrations_to_spread(lab):
+    # Chapter 5 opened on an empty lab noticed "radius 0: coverage fell from 0% to 0%".
+    from hfdlab.core.params import Params
+    from hfdlab.tui.lesson_state import LessonState, live_values
+    from hfdlab.tui.widgets.lesson_pane import render
+
+    state = LessonState(load_lesson())
+    state.open(4, live_values(Params(), lab, coverage=0.0))
+    say = " ".join(t.plain for t in render(state).renderables if hasattr(t, "plain"))
+    assert "First: t for the teacher's demonstrations" in say
+    for radius in (3, 2, 1, 0):
+        assert not state.happened("param", live_values(Params(radius=radius), lab,
+                                                       coverage=0.0), params=Params(radius=radius))
+    assert not state.done and state.progress() == ""
+    # Then t at radius 0: the teacher's demonstrations and their H; 6 back up to the
+    # default (steps away from 0 begin nothing) and 5 down again. The coverage it fell
+    # from is the one just before the first step towards 0, not the 0% the chapter
+    # opened on, nor the 16% of radius 0.
+    demos = [range(40)] * 5
+    coverages = {0: 0.16, 1: 0.3, 2: 0.45, 3: 0.55, 4: 0.64}
+    state.happened("demonstration", live_values(Params(radius=0), lab, demonstrations=demos,
+                                                coverage=0.0))  # fmt: skip
+    state.update(live_values(Params(radius=0), lab, demonstrations=demos, coverage=0.16))
+    say = " ".join(t.plain for t in render(state).renderables if hasattr(t, "plain"))
+    assert "First: t" not in say
+    for radius in (1, 2, 3, 4, 3, 2, 1, 0):
+        p = Params(radius=radius)
+        done = state.happened("param", live_values(p, lab, demonstrations=demos,
+                                                   coverage=coverages[radius]), params=p)
+        assert done == (radius == 0)
+        state.update(live_values(p, lab, demonstrations=demos, coverage=coverages[radius]))
+    assert state.noticed.startswith("Radius 0: coverage fell from 64% to 16%")
 
 
 def test_keys_count_towards_the_thing_to_try_and_chapters_stop_at_the_ends(lab):
@@ -179,3 +218,57 @@ def test_live_values_fill_every_placeholder_once_trained(lab):
     assert "—" not in values.values(), [k for k, v in values.items() if v == "—"]
     assert values["reach"] == "44" and values["coverage"] == "64%"
     assert values["ep1_q"] == f"{results.field('steps')[0, :, 0].mean():,.0f}"
+
+
+def _pane(state) -> str:
+    from hfdlab.tui.widgets.lesson_pane import render
+
+    return " ".join(t.plain for t in render(state).renderables if hasattr(t, "plain"))
+
+
+def test_the_last_chapter_names_the_default_radius_whatever_the_radius_is_now(lab):
+    # After chapter 5's try (radius 0) it read "the paper gives no spreading radius, so 0
+    # was chosen", and told to "press 5 three times (radius 1)" from wherever it was.
+    from hfdlab.core.params import Params
+    from hfdlab.tui.lesson_state import LessonState, live_values
+
+    state = LessonState(load_lesson())
+    for radius in (0, 4, 7):
+        state.open(7, live_values(Params(radius=radius), lab, coverage=0.5))
+        shown = _pane(state).replace("\n", " ")
+        assert f"so {Params().radius} was chosen" in shown
+        assert f"until the radius is 1 (now {radius})" in shown
+        assert "three times" not in shown
+
+
+def test_a_value_not_known_until_training_is_explained_and_the_note_goes_once_trained(lab):
+    from hfdlab.core.experiment import Experiment, run_experiment
+    from hfdlab.core.params import Params
+    from hfdlab.tui.lesson_state import LessonState, live_values
+
+    state = LessonState(load_lesson())
+    state.open(7, live_values(Params(), lab))
+    shown = _pane(state)
+    assert "episode 1 took — steps" in shown
+    assert "(—: known once trained (F5 on the training screen))" in shown
+    assert "(— until trained)" not in shown
+    results = run_experiment(lab, Experiment(episodes=2, sessions=1, params=Params(
+        max_steps=5_000)))  # fmt: skip
+    state.update(live_values(Params(), lab, coverage=0.5, results=results))
+    shown = _pane(state)
+    assert "—" not in shown and "known once trained" not in shown
+
+
+def test_the_built_in_lesson_relies_on_no_colour(lab):
+    # Under NO_COLOR there is no red: chapter 2 said "drove back by itself (red)".
+    import re
+
+    lesson = load_lesson()
+    colours = re.compile(r"\b(red|green|yellow|blue|cyan|magenta|orange|purple|grey|gray)\b",
+                         re.IGNORECASE)  # fmt: skip
+    for chapter in lesson.chapters:
+        texts = [chapter.text, *chapter.equations]
+        if chapter.tried is not None:
+            texts += [chapter.tried.say, chapter.tried.noticed]
+        for text in texts:
+            assert not colours.search(text), (chapter.title, text)

@@ -309,9 +309,9 @@ class HfdLabApp(App[None]):
 
     def on_inspector_screen_stepped(self, message) -> None:
         if self.lesson is not None:
-            self.lesson.event(LessonEvent("steps"))
-            if message.record.h_decided:
-                self.lesson.event(LessonEvent("h-decided"))
+            self.lesson.event(LessonEvent("steps", message.steps))
+            if message.h_decided:
+                self.lesson.event(LessonEvent("h-decided", message.h_decided))
 
     def show_for_lesson(self, chapter: Chapter) -> None:
         """The screen and view a chapter asks for: the lab (its map, heat map, sonar or H

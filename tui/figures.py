@@ -24,6 +24,8 @@ from hfdlab.core.experiment import Results
 from hfdlab.core.figures import EARLY, SHORT, SMOOTHING, exceedance_sentence, moving_mean
 from hfdlab.core.params import ALGORITHMS
 
+from .numbers import number
+
 # Okabe and Ito's colour-blind-safe palette (the light blue, for a dark background).
 COLORS = {"q": (213, 94, 0), "haql": (86, 180, 233), "hfdaql": (0, 158, 115)}
 GUIDE = (240, 228, 66)  # ±t*: Okabe and Ito's yellow, over every curve
@@ -286,7 +288,7 @@ def _t_ticks(p, lo: float, hi: float, crit: float, height: int) -> None:
     row = span / max(height - 10, 4)
     kept = [float(t) for t in ticks if abs(abs(t) - crit) > 1.5 * row]
     places = [*kept, crit, -crit]
-    labels = [f"{t:g}" for t in kept] + [f"{crit:.2f}", f"{-crit:.2f}"]
+    labels = [number(t) for t in kept] + [number(crit, ".2f"), number(-crit, ".2f")]
     order = np.argsort(places)
     p.yticks([places[n] for n in order], [labels[n] for n in order])
 

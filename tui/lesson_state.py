@@ -19,7 +19,15 @@ import numpy as np
 from hfdlab.core.params import Params
 from hfdlab.core.stats import format_duration
 
-from .lessons import PLACEHOLDERS, Chapter, Lesson, fill
+from .lessons import (
+    AFTER_TRAINING,
+    HEURISTIC_PARAMS,
+    PLACEHOLDERS,
+    Chapter,
+    Lesson,
+    fill,
+    placeholders,
+)
 
 if TYPE_CHECKING:
     from hfdlab.core.experiment import Results
@@ -42,6 +50,10 @@ def live_values(params: Params, lab: Lab | None = None, *, coverage: float | Non
 
     p = params
     v = dict.fromkeys(PLACEHOLDERS, DASH)
+    d = Params()
+    v.update(default_alpha=_g(d.alpha), default_gamma=_g(d.gamma),
+             default_epsilon=_g(d.epsilon), default_xi=_g(d.xi), default_eta=_g(d.eta),
+             default_tau=f"{d.tau:.2f}", default_radius=str(d.radius))  # fmt: skip
     v.update(alpha=_g(p.alpha), gamma=_g(p.gamma), epsilon=_g(p.epsilon), xi=_g(p.xi),
              eta=_g(p.eta), tau=f"{p.tau:.2f}", radius=str(p.radius), adhoc=_g(p.adhoc),
              reach=str(reward_reach(p.gamma)), episodes=f"{episodes:,}",
@@ -95,6 +107,7 @@ class LessonState:
     was: dict[str, str] = field(default_factory=dict)  # the values when the chapter opened
     count: int = 0  # towards the thing to try
     done: bool = False  # the thing to try has happened
+    begun: bool = False  # something counted towards it: `was` stays as it was then
 
     @property
     def noticed(self) -> str:
@@ -120,7 +133,7 @@ class LessonState:
         self.chapter_index = min(max(index, 0), len(self.lesson.chapters) - 1)
         self.values = dict(values)
         self.was = dict(values)
-        self.count, self.done = 0, False
+        self.count, self.done, self.begun = 0, False, False
         return self.chapter
 
     def step(self, by: int, values: Mapping[str, str]) -> bool:
@@ -132,16 +145,48 @@ class LessonState:
         return True
 
     def fill(self, text: str) -> str:
-        """A text of the chapter with its live values (and {was_…} those at its opening)."""
+        """A text of the chapter with its live values (and {was_…} those before the thing
+        to try began)."""
+        return fill(text, self._both())
+
+    def _both(self) -> dict[str, str]:
         both = dict(self.values)
         both.update({f"was_{k}": v for k, v in self.was.items()})
-        return fill(text, both)
+        return both
+
+    def unknown(self) -> str:
+        """What a "—" in the chapter on view means, or "" when it shows none: the values
+        that only a training gives, or others not known yet (H still being spread)."""
+        chapter, both = self.chapter, self._both()
+        texts = [chapter.text, *chapter.equations]
+        if chapter.tried is not None:
+            texts.append(chapter.tried.noticed if self.done else chapter.tried.say)
+        missing = {n for t in texts for n in placeholders(t) if both.get(n, DASH) == DASH}
+        if not missing:
+            return ""
+        if {n.removeprefix("was_") for n in missing} & AFTER_TRAINING:
+            return f"{DASH}: known once trained (F5 on the training screen)"
+        return f"{DASH}: not known yet"
 
     # -- what happens in the app --------------------------------------------------------
 
     def update(self, values: Mapping[str, str]) -> None:
-        """New live values (a heuristic spread, the robot moved)."""
+        """New live values (a heuristic spread, the robot moved). Until the thing to try
+        has begun they are also the values it starts from ({was_…}): a coverage that
+        arrives after the chapter opened is the one a change is measured against."""
         self.values = dict(values)
+        if not self.begun:
+            self.was = dict(values)
+
+    def waiting_for(self, values: Mapping[str, str] | None = None) -> str:
+        """What the thing to try needs first, or "": a change to the heuristic's
+        parameters means something only once there is a demonstration to spread."""
+        tried = self.chapter.tried
+        demos = (self.values if values is None else values).get("demos", "0")
+        if (tried is not None and not self.done and tried.when == "param"
+                and tried.name in HEURISTIC_PARAMS and demos == "0"):
+            return "First: t for the teacher's demonstrations (or drive one)."
+        return ""
 
     def happened(self, what: str, values: Mapping[str, str], *, key: str = "",
                  params: Params | None = None, count: int = 1) -> bool:
@@ -149,13 +194,27 @@ class LessonState:
         "demonstration", "backoff", "steps", "h-decided" (`count` of them), "training"
         or "cell". True when it completes the chapter's thing to try, which is then
         noticed (once)."""
-        self.values = dict(values)
         tried = self.chapter.tried
-        if tried is None or self.done or tried.when != what:
+        if (tried is None or self.done or tried.when != what or self.waiting_for(values)
+                or (what == "key" and key != tried.key)):  # fmt: skip
+            self.update(values)
             return False
-        if what == "key":
-            if key != tried.key:
+        if what == "param" and not self.begun:
+            # A step towards the value asked for begins it (a step away does not): its
+            # {was_…} are the values of just before (self.values, not yet updated).
+            value = getattr(params, tried.name) if params is not None else math.nan
+            try:
+                before = float(self.values.get(tried.name, "nan"))
+            except ValueError:
+                before = math.nan
+            if not math.isnan(before) and (tried.param_distance(float(value))
+                                           >= tried.param_distance(before)):
+                self.update(values)
                 return False
+        # It counts: {was_…} stay the values of just before it (not yet updated).
+        self.begun = True
+        self.values = dict(values)
+        if what == "key":
             self.count += 1
             done = self.count >= tried.times
         elif what == "param":

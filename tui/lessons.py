@@ -54,6 +54,13 @@ PLACEHOLDERS = {
     "h_forward": "H(s, FORWARD) at the robot's state",
     "h_cw": "H(s, TURN_CW) at the robot's state",
     "h_ccw": "H(s, TURN_CCW) at the robot's state",
+    "default_radius": "the default spreading radius, which hfdlab chose (the paper gives none)",
+    "default_tau": "the default τ (hfdlab train's)",
+    "default_eta": "the default η (hfdlab train's)",
+    "default_xi": "the default ξ (hfdlab train's)",
+    "default_alpha": "the default α (hfdlab train's)",
+    "default_gamma": "the default γ (hfdlab train's)",
+    "default_epsilon": "the default ε (hfdlab train's)",
     "reach": "steps from the goal within which V > 0 can be learnt, from γ and the rewards",
     "episodes": "episodes per session of the training",
     "sessions": "training sessions",
@@ -90,6 +97,13 @@ TRY_TEXT = {"say": str, "noticed": str, "when": str}
 CHAPTER_KEYS = {"title": str, "screen": str, "show": str, "algorithm": str, "text": str,
                 "equations": list, "try": dict}  # fmt: skip
 
+# The values that only a training gives (shown as "—" until then).
+AFTER_TRAINING = frozenset(n for n in PLACEHOLDERS if n.split("_")[0] in ("ep1", "time1",
+                                                                          "last50"))
+# The parameters that shape H: changing them means something only once there is a
+# demonstration to spread.
+HEURISTIC_PARAMS = ("eta", "tau", "radius")
+
 _PLACEHOLDER = re.compile(r"\{\{|\}\}|\{([^{}]*)\}|[{}]")
 _CONTROL = re.compile(r"[\x00-\x08\x0b-\x1f\x7f-\x9f]")
 
@@ -112,6 +126,17 @@ class Try:
     at_most: float | None = None
     at_least: float | None = None
     count: int = 1
+
+    def param_distance(self, value: float) -> float:
+        """For when = "param": how far `value` is from the chapter's condition (0: met)."""
+        far = 0.0
+        if self.equals is not None:
+            far += abs(value - self.equals)
+        if self.at_most is not None:
+            far += max(0.0, value - self.at_most)
+        if self.at_least is not None:
+            far += max(0.0, self.at_least - value)
+        return far
 
     def param_reached(self, value: float) -> bool:
         """For when = "param": whether `value` satisfies the chapter's condition."""

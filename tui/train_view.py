@@ -14,6 +14,8 @@ from hfdlab.core.experiment import Experiment, Results, run_experiment
 from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
 
+from .numbers import number
+
 
 def run_with_progress(console: Console, lab: Lab, exp: Experiment, quiet: bool = False,
                       demonstrations: list[Demonstration] | None = None) -> Results:  # fmt: skip
@@ -85,7 +87,7 @@ def print_results(console: Console, lab: Lab, results: Results, plots: bool = Tr
         verdict = "significant" if test.significant else "not significant"
         console.print(
             f"first {test.episodes} episodes, {ALGORITHMS[test.algorithm]} vs HfDAQL: "
-            f"t = {test.t:.2f}, p = {test.p:.3g} ({verdict} at 5%)"
+            f"t = {number(test.t, '.2f')}, p = {test.p:.3g} ({verdict} at 5%)"
         )
     if plots:
         from .figures import learning_curves, t_statistics

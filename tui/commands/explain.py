@@ -72,7 +72,8 @@ def run(args: argparse.Namespace) -> int:
 
     p = exp.params
     say(f"hfdlab explain: {ALGORITHMS[args.algorithm]}, session {args.session} of seed "
-        f"{args.seed}, from episode {args.episode}, {args.steps:,} actions", "bold")  # fmt: skip
+        f"{args.seed}, from episode {args.episode}, {explain.plural(args.steps, 'action')}",
+        "bold")  # fmt: skip
     say(f"map {printable(lab.map.name)}: {lab.nx} × {lab.ny} cells × 16 headings = "
         f"{lab.n_states:,} states, s = (j·{lab.nx} + i)·16 + k")  # fmt: skip
     say(f"α = {p.alpha:g}, γ = {p.gamma:g}, ε = {p.epsilon:g}, ξ = {p.xi:g}; "
@@ -81,7 +82,8 @@ def run(args: argparse.Namespace) -> int:
     if args.episode > 1:
         done = inspector.run_episodes(args.episode - 1)
         say(f"episodes 1–{args.episode - 1} learnt unseen by the compiled loop "
-            f"({sum(e.steps for e in done):,} actions); Q is what they left")  # fmt: skip
+            f"({explain.plural(sum(e.steps for e in done), 'action')}); Q is what they "
+            f"left")  # fmt: skip
     else:
         say("Q(s,a) = 0 for every state and action before the first step")
     say("numbers: every digit (--exact)" if args.exact else
@@ -97,7 +99,8 @@ def run(args: argparse.Namespace) -> int:
             say(explain.episode_line(inspector.finished[-1]), "bold green")
     say("")
     if inspector.under_way:
-        say(f"episode {inspector.episode + 1} is under way after {inspector.steps:,} actions")
+        say(f"episode {inspector.episode + 1} is under way after "
+            f"{explain.plural(inspector.steps, 'action')}")
     return 0
 
 

@@ -9,6 +9,7 @@ from typing import TYPE_CHECKING
 from rich.table import Table
 from rich.text import Text
 
+from ..numbers import number
 from ..safe_text import safe_text
 from . import app, console
 
@@ -88,7 +89,7 @@ def run_info(args: argparse.Namespace) -> int:
         console.print(summary_table(part))
         for test in stats.early_tests(part):
             console.print(f"first {test.episodes} episodes, {ALGORITHMS[test.algorithm]} vs "
-                          f"HfDAQL: t = {test.t:.2f}, p = {test.p:.3g}")  # fmt: skip
+                          f"HfDAQL: t = {number(test.t, '.2f')}, p = {test.p:.3g}")  # fmt: skip
     return 0
 
 

@@ -81,9 +81,11 @@ class InspectorScreen(Screen[None]):
 
     @dataclass
     class Stepped(Message):
-        """For the app (the lesson): one inspected action."""
+        """For the app (the lesson): actions inspected since the last such message, one
+        (space) or many (f, n), and how many of their choices H decided."""
 
-        record: StepRecord
+        steps: int
+        h_decided: int
 
     @dataclass
     class ManyDone(Message, bubble=False):
@@ -108,6 +110,7 @@ class InspectorScreen(Screen[None]):
         self.record: StepRecord | None = None
         self.ended: EpisodeRecord | None = None
         self.inspector = self._new_inspector()
+        self._told = (0, 0)  # the inspector's (taken, decided_by_h) the app was told of
         self._composed = False  # on_mount has run: the widgets can be queried
 
     def _new_inspector(self) -> Inspector:
@@ -165,7 +168,15 @@ class InspectorScreen(Screen[None]):
         record = self.inspector.step()
         self._stepped(record, [self.inspector.finished[-1]] if not self.inspector.under_way
                       else [])  # fmt: skip
-        self.post_message(self.Stepped(record))
+        self._tell_steps()
+
+    def _tell_steps(self) -> None:
+        """Tell the app how many actions the inspector took since it last told it."""
+        ins = self.inspector
+        steps, decided = ins.taken - self._told[0], ins.decided_by_h - self._told[1]
+        self._told = (ins.taken, ins.decided_by_h)
+        if steps:
+            self.post_message(self.Stepped(steps, decided))
 
     def action_finish(self) -> None:
         if not self.busy:
@@ -222,6 +233,7 @@ class InspectorScreen(Screen[None]):
             self.busy = ""
         self.run_number += 1
         self.inspector = self._new_inspector()
+        self._told = (0, 0)
         if self._composed:
             self.query_one("#insp-log", RichLog).clear()
             self._begin()
@@ -266,6 +278,7 @@ class InspectorScreen(Screen[None]):
         if message.run != self.run_number:
             return
         self.busy = ""
+        self._tell_steps()
         for e in message.ended:
             self._log(explain.episode_line(e), "green")
         if message.record is not None:

@@ -43,6 +43,7 @@ from ..messages import (
     TeacherReady,
 )
 from ..model import Recorded, SessionModel
+from ..numbers import number
 from ..widgets.legend import Legend
 from ..widgets.map_view import LabMap, Robot
 from ..widgets.status_panel import StatusInfo, StatusPanel
@@ -225,8 +226,9 @@ class LabScreen(Screen[None]):
         demo = self.recorder.finish("keyboard")
         self.recorder = None
         self.write_log(f"goal! demonstration {self.number} recorded: {len(demo)} actions, "
-                       f"return {self.episode['return']:+g}, {self.episode['seconds']:.1f} s "
-                       f"of robot time. n for a new one.")  # fmt: skip
+                       f"return {number(self.episode['return'], '+g')}, "
+                       f"{self.episode['seconds']:.1f} s of robot time. n for a new "
+                       f"one.")  # fmt: skip
         self.model.add_demonstrations([Recorded(self.number, demo)])
 
     def _trails_changed(self) -> None:
@@ -279,7 +281,7 @@ class LabScreen(Screen[None]):
         self.map.show_trail([p[:2] for p in self.recorder.poses])
         if outcome.backed_off:
             self.write_log(f"back-off: a sonar read under its threshold, reward "
-                           f"{outcome.reward:+g}")  # fmt: skip
+                           f"{number(outcome.reward, '+g')}")  # fmt: skip
             self.post_message(LessonEvent("backoff"))
             self.set_timer(0.6, self._end_flash)
         waiting = self.teleop.finish()
@@ -386,10 +388,18 @@ class LabScreen(Screen[None]):
         self.map.show_heat(self.heat_values(), HEAT_SCALE)
         self._show_marks()
         legend.eta = HEAT_SCALE
-        legend.heat = (f"{self._heat_label()}; → ↻ ↺ what H favours at "
-                       f"θ {self._marks_heading() * 22.5:g}°; scale: η = {HEAT_SCALE:g}, "
-                       f"now η = {eta:g}")  # fmt: skip
         legend.set_class(True, "-heat")
+
+    def _show_marks(self) -> None:
+        """The action H favours in each cell, at the heading the legend names (the one
+        chosen with , and ., else the robot's: both follow it as it turns)."""
+        if not self.overlay or self.model.h is None:
+            return
+        heading = self._marks_heading()
+        self.map.show_marks(favoured_marks(self.model, heading))
+        self.query_one(Legend).heat = (
+            f"{self._heat_label()}; → ↻ ↺ what H favours at θ {heading * 22.5:g}°; "
+            f"scale: η = {HEAT_SCALE:g}, now η = {self.model.params.eta:g}")
 
     def _marks_heading(self) -> int:
         """The heading whose favoured actions the heat map shows: the one chosen (, .),
@@ -399,9 +409,6 @@ class LabScreen(Screen[None]):
         physics = self.model.physics
         return int(physics.k) if physics is not None else 0
 
-    def _show_marks(self) -> None:
-        if self.overlay and self.model.h is not None:
-            self.map.show_marks(favoured_marks(self.model, self._marks_heading()))
 
     def _log_param_change(self) -> None:
         """τ 0.50 → 0.40: H re-spread, coverage unchanged (once H has been spread)."""

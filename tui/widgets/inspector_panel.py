@@ -37,6 +37,7 @@ class InspectorInfo:
 
 
 KEYS = "space: one step · f: rest of the episode · n: next episode · a: algorithm · [ ]: session"
+SHORT_KEYS = "space step · f rest · n next episode · a algorithm · [ ] session"  # under 100
 
 
 class InspectorPanel(Static):
@@ -71,7 +72,7 @@ def render(info: InspectorInfo, compact: bool = False) -> Group:
     if r is None:
         return Group(head, Text("The robot waits at its start pose: Q and H are as the "
                                 "episodes before left them.", style="italic"),
-                     Text(KEYS, style="dim"))  # fmt: skip
+                     Text(SHORT_KEYS if compact else KEYS, style="dim"))  # fmt: skip
     exact = info.exact
     state = Text("s = ")
     state.append(explain.state_text(r.state), style="bold")
@@ -89,7 +90,7 @@ def render(info: InspectorInfo, compact: bool = False) -> Group:
                   style="bold" if r.explored else "")  # fmt: skip
     why = Text(explain.short_why(r, exact) if compact else explain.why(r, exact),
                style="bold magenta" if r.h_decided else "")  # fmt: skip
-    outcome = Text(f"r = {explain.num(r.reward)}{_reward_kind(r)}  " if compact
+    outcome = Text(f"r = {explain.signed(r.reward)}{_reward_kind(r)}  " if compact
                    else f"{explain.reward_text(r)}  ")
     outcome.stylize("bold red" if r.backed_off else "bold green" if r.terminal else "", 0, None)
     outcome.append(f"s′ = {explain.state_text(r.next_state)} = {r.next_state.index}")
@@ -107,7 +108,8 @@ def render(info: InspectorInfo, compact: bool = False) -> Group:
         e = info.ended
         if compact:  # in place of the head line: seven lines in all
             lines[0] = Text(f"{ALGORITHMS[info.algorithm]} · episode {e.episode}: "
-                            f"{'cut' if e.truncated else 'the goal'} after {e.steps:,} actions, "
+                            f"{'cut' if e.truncated else 'the goal'} after "
+                            f"{explain.plural(e.steps, 'action')}, "
                             f"return {explain.num(e.total)} · n: next", style="bold green")
         else:
             lines.append(Text(explain.episode_line(e) + ". n: the next episode",

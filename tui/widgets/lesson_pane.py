@@ -70,11 +70,14 @@ def render(state: LessonState, narrow: bool = False) -> Group:
         head = Text(f"{n}/{total} ", style="dim")
         head.append(chapter.title, style="bold reverse")
         head.append(f"  {where} · L: close", style="dim")
-    else:
-        head = Group(Text(f"chapter {n} of {total} · {state.lesson.title}", style="dim",
-                          no_wrap=True, overflow="ellipsis"),
-                     Text(chapter.title, style="bold reverse"))  # fmt: skip
+    else:  # the lesson's title whole (it wraps), then the chapter's
+        title = Text(f"{n}/{total} ", style="dim")
+        title.append(chapter.title, style="bold reverse")
+        head = Group(Text(state.lesson.title, style="dim"), title)
     text = Text(state.fill(chapter.text))
+    unknown = state.unknown()
+    if unknown:  # what a "—" stands for
+        text.append(f"\n({unknown})", style="dim")
     eqs = Text()
     for line in chapter.equations:
         eqs.append(state.fill(line) + "\n", style="bold cyan")
@@ -87,6 +90,9 @@ def render(state: LessonState, narrow: bool = False) -> Group:
         else:
             todo = Text("Try: ", style="bold yellow")
             todo.append(state.fill(tried.say), style="yellow")
+            waiting = state.waiting_for()
+            if waiting:
+                todo.append(f" {waiting}", style="bold yellow")
             progress = state.progress()
             if progress:
                 todo.append(f"  ({progress})", style="dim")

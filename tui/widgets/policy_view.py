@@ -31,6 +31,7 @@ from hfdlab.sim.lab import Lab
 from hfdlab.sim.rng import derive_seed
 
 from .. import glyphs
+from ..numbers import number
 from .legend import Legend
 from .map_view import LabMap, Robot
 
@@ -323,9 +324,10 @@ class PolicyView(Vertical):
         i, j = self.lab.cell_of(float(x), float(y))
         v = float(learned.q[self.lab.state(i, j, int(k))].max())
         gamma = self.results.experiment.params.gamma
-        why = (f"V = {v:.3g} ≤ 0 there: with γ = {gamma:g} the goal's +1000 outweighs the "
-               f"−1s only within {policy.reward_reach(gamma)} actions of it, and Q has not "
-               f"learnt this far" if v <= 0 else f"V = {v:.3g}: Q has not settled there")
+        why = (f"V = {number(v, '.3g')} ≤ 0 there: with γ = {gamma:g} the goal's +1000 "
+               f"outweighs the −1s only within {policy.reward_reach(gamma)} actions of it, "
+               f"and Q has not learnt this far" if v <= 0
+               else f"V = {number(v, '.3g')}: Q has not settled there")
         return (f"looped: back in state (i {i}, j {j}, k {int(k)}) a "
                 f"{policy.LOOP_VISITS}th time; {why}")  # fmt: skip
 

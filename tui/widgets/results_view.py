@@ -43,6 +43,7 @@ from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
 
 from .. import figures
+from ..numbers import number
 from ..train_view import summary_cells, summary_table
 from .figure_plot import FigurePlot
 from .footprints_view import FootprintsView
@@ -351,15 +352,16 @@ class ResultsView(Widget):
         results = self.shown
         self.headers, self.rows = summary_cells(results)
         table = summary_table(results)
-        table.box, table.pad_edge = box.SIMPLE_HEAD, False  # no rules: it fits 80 columns
+        # No rules and no edges: every column fits 80 columns (76 inside the box).
+        table.box, table.pad_edge, table.show_edge = box.SIMPLE_HEAD, False, False
         lines: list = [table]
         if self.note:
             lines.insert(0, Text(self.note, style="bold"))
         for test in stats.early_tests(results):
             verdict = "significant" if test.significant else "not significant"
             lines.append(Text(f"first {test.episodes} episodes, {ALGORITHMS[test.algorithm]} "
-                              f"vs HfDAQL: t = {test.t:.2f}, p = {test.p:.3g} ({verdict} at "
-                              f"5%)"))  # fmt: skip
+                              f"vs HfDAQL: t = {number(test.t, '.2f')}, p = {test.p:.3g} "
+                              f"({verdict} at 5%)"))  # fmt: skip
         if results.demonstrations and "hfdaql" in results.experiment.algorithms:
             demos = results.demonstrations
             sources = ", ".join(sorted({d.source for d in demos}))

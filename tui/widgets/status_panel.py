@@ -16,6 +16,7 @@ from textual.widgets import Static
 
 from hfdlab.sim import robot
 
+from ..numbers import number
 from . import h_panel
 
 
@@ -58,7 +59,7 @@ def _reward_text(info: StatusInfo) -> Text:
         return Text("–")
     style = "bold white on red" if info.backoff else ("bold green" if info.reward > 0 else "")
     mark = " back-off!" if info.backoff else ""
-    return Text(f"{info.reward:+g}{mark}", style=style)
+    return Text(f"{number(info.reward, '+g')}{mark}", style=style)
 
 
 class StatusPanel(Static):
@@ -91,7 +92,7 @@ class StatusPanel(Static):
             grid.add_row("pose", f"x {x:.2f}  y {y:.2f}  θ {math.degrees(theta) % 360:.1f}°")
             grid.add_row("state", f"i {i}  j {j}  k {k}   ({s:,})")
         grid.add_row("reward", _reward_text(info))
-        grid.add_row("steps", f"{info.steps}  return {info.ret:+g}")
+        grid.add_row("steps", f"{info.steps}  return {number(info.ret, '+g')}")
         grid.add_row("time", f"{info.robot_seconds:.1f} s robot · speed {info.speed:g}×")
         grid.add_row("demos", f"{info.demos} recorded, {info.teacher} by teacher")
         grid.add_row("H", f"τ {info.tau:.2f}  η {info.eta:g}  radius {info.radius}")
@@ -124,7 +125,7 @@ class StatusPanel(Static):
             text.append(f"x {x:.2f} y {y:.2f} θ {math.degrees(theta) % 360:.1f}° ({i},{j},{k})  ")
         text.append("r ")
         text.append_text(_reward_text(info))
-        text.append(f"  steps {info.steps}  return {info.ret:+g}")
+        text.append(f"  steps {info.steps}  return {number(info.ret, '+g')}")
         if info.h_here is not None:
             text.append("  H " + "/".join(f"{v:.3g}" for v in info.h_here))
         text.append("\n")
