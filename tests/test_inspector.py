@@ -142,3 +142,10 @@ def test_explain_mistakes_are_one_line_and_exit_2(capsys, argv, words):
     out, err = capsys.readouterr()
     assert code == 2 and words in err
     assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_explain_counts_in_words_that_agree_with_the_number(capsys):
+    out = _explain(capsys, "--algorithm", "q", "--steps", "1")
+    assert ", 1 action\n" in out.splitlines(keepends=True)[0] and "1 actions" not in out
+    out = _explain(capsys, "--algorithm", "q", "--steps", "2")
+    assert "2 actions" in out.splitlines()[0]

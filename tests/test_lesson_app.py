@@ -443,6 +443,8 @@ def test_the_rest_of_an_episode_counts_every_step_it_took(lab, chapter):
             assert state.done and "✓" in pane_text(app)
             if chapter == 2:
                 assert state.count == ended.steps  # every step of the episode, counted
+            if not ended.truncated:  # its last step reached the goal: the reward's sign
+                assert "r = +1000" in text_of(screen.query_one(InspectorPanel))
 
     run(scenario())
 
