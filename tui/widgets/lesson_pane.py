@@ -71,7 +71,7 @@ def render(state: LessonState, narrow: bool = False) -> Group:
         head.append(chapter.title, style="bold reverse")
         head.append(f"  {where} · L: close", style="dim")
     else:  # the lesson's title whole (it wraps), then the chapter's
-        title = Text(f"{n}/{total} ", style="dim")
+        title = Text(f"chapter {n} of {total}: ", style="dim")
         title.append(chapter.title, style="bold reverse")
         head = Group(Text(state.lesson.title, style="dim"), title)
     text = Text(state.fill(chapter.text))
