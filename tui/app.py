@@ -11,7 +11,11 @@ comes from `sim`, `core` and `saves`; the screens wire keys, workers and widgets
 
 from __future__ import annotations
 
+import asyncio
+import os
+import signal
 import time
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -19,6 +23,7 @@ from typing import TYPE_CHECKING
 from textual import events, work
 from textual.app import App
 from textual.binding import Binding
+from textual.message import Message
 from textual.screen import ModalScreen, Screen
 
 from hfdlab.sim.maps import Map, MapError
@@ -26,20 +31,27 @@ from hfdlab.sim.robot import Action
 
 from . import keys
 from . import teleop as teleop_mod
+from .autosaver import Autosaver
 from .lesson_mode import LessonController, LessonEvent
 from .messages import (
+    AutosaveFailed,
+    AutosaveFound,
+    AutosaveWritten,
     DeleteDemonstration,
     LabFailed,
     LabReady,
+    SaveChecked,
     SessionFailed,
     SessionOpened,
     SessionSaved,
 )
 from .model import SessionModel
+from .safe_text import printable
 from .screens.dialogs import ConfirmScreen, PathScreen
 from .screens.help import HelpScreen
 from .screens.lab import LabScreen
 from .screens.replay import ReplayScreen
+from .workers import DaemonExecutor
 
 if TYPE_CHECKING:
     from hfdlab.core.params import Experiment
@@ -56,6 +68,8 @@ WIDE = (120, 36)
 MEDIUM_HEIGHT = 32
 DEFAULT_SESSION = "session.hfd"  # what ctrl+s offers first, in the current folder
 SUFFIX = ".hfd"
+QUIT_KEY = "ctrl+q"
+SESSION_TIMEOUT = 20.0  # seconds a file job may take before the app gives up waiting
 
 
 class HfdLabApp(App[None]):
@@ -81,6 +95,7 @@ class HfdLabApp(App[None]):
         lesson: Lesson | None = None,
         save_dir: str | Path | None = None,
         browser: bool = False,
+        autosave: Path | None = None,
     ):
         """`room` is the map to open (or the lab itself, ready made); `start` the pose
         (x, y, heading bin) of the first demonstration, else a seeded random one. A
@@ -89,7 +104,8 @@ class HfdLabApp(App[None]):
         sessions are saved and opened in that folder only; `browser` shows the keys
         that a browser leaves to the page (S save, O open, Q quit) in the footer. A
         `lesson` opens lesson mode on its first chapter (L opens the built-in lesson
-        otherwise)."""
+        otherwise). `autosave` is the folder of the autosaves (tui/autosaver.py); None:
+        none."""
         super().__init__()
         if room is None and lab is None:
             raise ValueError("HfdLabApp needs a map or a lab")
@@ -98,6 +114,7 @@ class HfdLabApp(App[None]):
         self.metrics: dict[str, float | list[float]] = {"key_to_motion": []}
         self.error: str | None = None  # why the map was refused, for the command line
         self.session_busy = False  # saving or opening in a worker
+        self._job = 0  # the number of the file job last started (see _begin_job)
         self.save_dir = None if save_dir is None else Path(save_dir).resolve()
         self.browser = browser
         self._given_lab = lab
@@ -106,6 +123,12 @@ class HfdLabApp(App[None]):
         self._opening = session
         self._lab_screen: LabScreen | None = None
         self._training: TrainingScreen | None = None
+        self.executor = DaemonExecutor()  # where the thread workers run (tui/workers.py)
+        self.quitting = False  # ctrl+q was pressed: input is dropped, the app ends
+        self._modal_wanted: str | None = None  # the modal screen a key asked for (help, ...)
+        self._modal_makers: dict[str, Callable[[], Screen]] = {}
+        self._modal_drawing = False  # a change of the modal screen is not on screen yet
+        self.autosaver = Autosaver(self, autosave) if autosave is not None else None
         self.lesson: LessonController | None = None
         if lesson is not None:
             self.lesson = LessonController(self, lesson, open_pane=True)
@@ -122,16 +145,62 @@ class HfdLabApp(App[None]):
         """The lab: the bottom of the screen stack, there while the app runs."""
         return self._lab_screen
 
+    # -- quitting: at once, whatever is queued or running ----------------------------------
+
+    def post_message(self, message: Message) -> bool:
+        # ctrl+q jumps the queue: behind a flood of keys (thousands from an SSH session's
+        # key repeat take seconds to digest) it would wait its turn.
+        if isinstance(message, events.Key) and message.key == QUIT_KEY:
+            if not self.quitting:
+                self.quit_now()
+            return True
+        return super().post_message(message)
+
+    async def action_quit(self) -> None:
+        self.quit_now()
+
+    def quit_now(self, return_code: int = 0) -> None:
+        """End the app: write the autosave if a change waits for it, stop the workers that
+        can stop, drop the input still queued, and exit; the thread workers that cannot
+        stop at once (a compile, a file being read) are daemons and end with the process."""
+        if self.quitting:
+            return
+        self.quitting = True
+        if self.autosaver is not None:
+            self.autosaver.flush()
+        for screen in {*self.screen_stack, self._training} - {None}:
+            stop = getattr(screen, "stop_now", None)
+            if stop is not None:
+                stop()  # a training or re-run stops at its next chunk of episodes
+        self.workers.cancel_all()
+        self.exit(return_code=return_code)
+
+    def _signalled(self, signum: int) -> None:
+        # SIGHUP (the terminal or the SSH connection is gone) or SIGTERM: the autosave
+        # keeps the work, and the app ends as ctrl+q ends it.
+        self.quit_now(128 + signum)
+
+    def on_load(self) -> None:
+        # Before any worker: thread workers in daemon threads, so that quitting never
+        # waits for one (a numba compile, a slow file, a training's last chunk).
+        loop = asyncio.get_running_loop()
+        loop.set_default_executor(self.executor)
+        if not self.is_headless:  # a real terminal: it can hang up
+            for signum in (signal.SIGHUP, signal.SIGTERM):
+                loop.add_signal_handler(signum, self._signalled, signum)
+
     def on_mount(self) -> None:
         if self.lesson is not None:
             self.lesson.attach()
-        self.sub_title = self.model.room.name
+        self.sub_title = printable(self.model.room.name)
         self._layout_for(self.size.width, self.size.height)
         self.call_after_refresh(self._first_frame_shown)
 
     def on_ready(self) -> None:
         # After the lab screen is mounted (the app mounts first): it hears the lab.
         self._prepare_lab()
+        if self.autosaver is not None:
+            self.autosaver.start()
 
     def _first_frame_shown(self) -> None:
         self.metrics["first_frame"] = time.perf_counter() - self._launched
@@ -168,15 +237,62 @@ class HfdLabApp(App[None]):
         """Replay mode on `session` (in place of a replay already open)."""
         screen = ReplayScreen(session, path, self.lab_screen.teleop.speed)
         if not screen.tracks and session.results is None:
-            self.notify("the session holds no demonstrations, episodes or results to replay",
-                        title="opened")  # fmt: skip
+            self.say("the session holds no demonstrations, episodes or results to replay",
+                     title="opened")  # fmt: skip
             return
         if isinstance(self.screen, ReplayScreen):
             self.pop_screen()
         self.push_screen(screen)
 
     def action_help(self) -> None:
-        self.push_screen(HelpScreen(self.key_rows()))
+        self.toggle_modal("help", lambda: HelpScreen(self.key_rows()))
+
+    # -- modal screens that a key opens and closes: help, the demonstrations list ----------
+
+    def toggle_modal(self, name: str, make: Callable[[], Screen] | None = None) -> None:
+        """Open the modal screen `name` (made by `make`, else as the last time), or close it
+        if it is open or about to be. The screen stack follows once the last change has
+        been drawn: a flood of the key (each opening or closing redraws the whole
+        screen) opens and closes it a few times and leaves it as the last press would."""
+        if make is not None:
+            self._modal_makers[name] = make
+        self._modal_wanted = None if self._modal_wanted == name else name
+        self._apply_modal()
+
+    def close_modal(self, name: str) -> None:
+        """Close the modal screen `name` (Esc on it, or its last row deleted)."""
+        if self._modal_wanted == name:
+            self._modal_wanted = None
+        self._apply_modal()
+
+    def action_toggle_modal(self, name: str) -> None:
+        self.toggle_modal(name)
+
+    def action_close_modal(self, name: str) -> None:
+        self.close_modal(name)
+
+    def _apply_modal(self) -> None:
+        if self.quitting or self._modal_drawing:
+            return  # the change under way calls again once it is on screen
+        top = self.screen
+        shown = getattr(top, "modal_name", None)
+        wanted = self._modal_wanted
+        if shown == wanted:
+            return
+        if shown is None and isinstance(top, ModalScreen):
+            self._modal_wanted = None  # a dialog came on top meanwhile: it goes first
+            return
+        if shown is not None:
+            top.dismiss(None)
+        if wanted is not None:
+            self.push_screen(self._modal_makers[wanted]())
+        self._modal_drawing = True
+        self.call_after_refresh(self._modal_drawn)
+
+    def _modal_drawn(self) -> None:
+        self._modal_drawing = False
+        self._apply_modal()  # the key may have been pressed again meanwhile
+
 
     def get_key_display(self, binding: Binding) -> str:
         """In a browser, the footer shows the key the browser leaves to the page."""
@@ -190,7 +306,7 @@ class HfdLabApp(App[None]):
             return
         question = "Quit hfdlab? What is not saved (S) is lost."
         self.push_screen(ConfirmScreen(question, "quit", "stay"),
-                         lambda yes: self.exit() if yes else None)  # fmt: skip
+                         lambda yes: self.quit_now() if yes else None)  # fmt: skip
 
     def key_rows(self) -> list[tuple[str, str]]:
         """The lab's keys and the app's, for the help screen."""
@@ -234,6 +350,22 @@ class HfdLabApp(App[None]):
         self.lab_screen.begin()
         if self.lesson is not None:
             self.lesson.lab_ready()
+        if self.autosaver is not None:
+            self.autosaver.offer()
+
+    def on_autosave_written(self, message: AutosaveWritten) -> None:
+        self.autosaver.written(message)
+
+    def on_autosave_failed(self, message: AutosaveFailed) -> None:
+        self.autosaver.failed(message)
+
+    def on_autosave_found(self, message: AutosaveFound) -> None:
+        self.autosaver.found(message)
+
+    def end_autosave(self) -> Path | None:
+        """Once the app has ended: write what is unsaved and keep the autosave if anything
+        is (its path), else remove it."""
+        return self.autosaver.close() if self.autosaver is not None else None
 
     @property
     def ready(self) -> bool:
@@ -242,7 +374,9 @@ class HfdLabApp(App[None]):
     @property
     def settled(self) -> bool:
         """Ready, not moving, and no worker running: what tests and snapshots wait for."""
-        return self.lab_screen.settled and not any(w.is_running for w in self.workers)
+        return (self.lab_screen.settled and not self._modal_drawing
+                and not (self.autosaver is not None and self.autosaver.busy)
+                and not any(w.is_running for w in self.workers))  # fmt: skip
 
     # -- what the screens post up ----------------------------------------------------------
 
@@ -257,7 +391,7 @@ class HfdLabApp(App[None]):
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         """Keys that make no sense now are greyed out in the footer and do nothing."""
-        if action in ("quit", "ask_quit"):
+        if action in ("quit", "ask_quit", "toggle_modal", "close_modal"):
             return True
         if action in ("save_session", "open_session"):
             return self._session_keys(action)
@@ -272,6 +406,8 @@ class HfdLabApp(App[None]):
     # -- the lesson (tui/lesson_mode.py): its pane on every screen ----------------------------
 
     async def on_event(self, event: events.Event) -> None:
+        if self.quitting and isinstance(event, events.InputEvent):
+            return  # keys and clicks still queued when ctrl+q came
         # Every key, before any binding takes it: the lesson may be waiting for it.
         lesson = self.lesson
         if (isinstance(event, events.Key) and not event.is_forwarded and lesson is not None
@@ -385,14 +521,34 @@ class HfdLabApp(App[None]):
     def _save_to(self, answer: str | None) -> None:
         if answer is None:
             return
-        path = self._session_file(answer, "save")
-        if path is None:
+        if answer.endswith(("/", os.sep)):
+            self._session_failed(f"{answer}: names a folder, not a file", "save")
             return
-        if path.is_dir():
-            self._session_failed(f"{path}: is a folder, not a file", "save")
-        elif not (path.parent if str(path.parent) else Path(".")).is_dir():
-            self._session_failed(f"{path}: no such folder {path.parent}", "save")
-        elif path.exists():
+        path = self._session_file(answer, "save")
+        if path is not None:
+            self._check_target(self._begin_job("save"), path)
+
+    @work(thread=True, group="session")
+    def _check_target(self, job: int, path: Path) -> None:
+        """In a worker (a stat may hang on a network folder): can `path` take the file?"""
+        from hfdlab.core.results import TargetError, check_target
+
+        try:
+            check_target(path)
+        except TargetError as exc:
+            self.post_message(SessionFailed(str(exc), "save", job))
+            return
+        except OSError as exc:  # the file system's own error, say where
+            self.post_message(SessionFailed(f"{path}: cannot write ({exc.strerror or exc})",
+                                            "save", job))  # fmt: skip
+            return
+        self.post_message(SaveChecked(path, path.exists(), job))
+
+    def on_save_checked(self, message: SaveChecked) -> None:
+        if not self._job_answered(message.job, f"checked {self.shown(message.path)}"):
+            return
+        path = message.path
+        if message.exists:
             question = f"{self.shown(path)} exists. Overwrite it?"
             self.push_screen(ConfirmScreen(question, "overwrite", "keep it"),
                              lambda yes: self._save(path) if yes else None)  # fmt: skip
@@ -401,40 +557,37 @@ class HfdLabApp(App[None]):
 
     def _save(self, path: Path) -> None:
         session, note = self.model.current_session()
-        try:
-            session.experiment.check()
-        except ValueError as exc:
-            self._session_failed(f"{path}: cannot save this session ({exc})", "save")
-            return
-        self.session_busy = True
-        self.refresh_bindings()
-        self._write_session(session, path, note)
+        self._write_session(self._begin_job("save"), session, path, note)
 
-    @work(thread=True, exclusive=True, group="session")
-    def _write_session(self, session: Session, path: Path, note: str) -> None:
-        from hfdlab.saves.session import save_session
+    @work(thread=True, group="session")
+    def _write_session(self, job: int, session: Session, path: Path, note: str) -> None:
+        from hfdlab.saves.session import UnsavableSession, save_session
 
         started = time.perf_counter()
         try:
             save_session(path, session)
+        except UnsavableSession as exc:  # one line naming the file already
+            self.post_message(SessionFailed(str(exc), "save", job))
+            return
         except OSError as exc:
             self.post_message(SessionFailed(f"{path}: cannot write ({exc.strerror or exc})",
-                                            "save"))  # fmt: skip
+                                            "save", job))  # fmt: skip
             return
         self.post_message(SessionSaved(path, path.stat().st_size,
-                                       time.perf_counter() - started, note))  # fmt: skip
+                                       time.perf_counter() - started, note, job))  # fmt: skip
 
     def on_session_saved(self, message: SessionSaved) -> None:
-        self.session_busy = False
+        shown = self.shown(message.path)
+        if not self._job_answered(message.job, f"saved the session to {shown}"):
+            return
         self.model.saved_to(message.path)
         m = self.model
         what = f"{len(m.demonstrations)} demonstrations" if not m.results else "results"
-        line = (f"saved the session to {self.shown(message.path)} ({message.size / 1e6:.2f} MB, "
+        line = (f"saved the session to {shown} ({message.size / 1e6:.2f} MB, "
                 f"{message.seconds:.2f} s)")  # fmt: skip
         self.lab_screen.write_log(line + (f"; {message.note}" if message.note else ""))
-        self.notify(f"{message.path.name}: {what} saved" + (f"; {message.note}"
-                    if message.note else ""), title="saved", markup=False)  # fmt: skip
-        self.refresh_bindings()
+        self.say(f"{message.path.name}: {what} saved" + (f"; {message.note}"
+                 if message.note else ""), title="saved")  # fmt: skip
 
     def action_open_session(self) -> None:
         hint = self._where("A .hfd file, or minari:DATASET_ID for a Minari dataset's "
@@ -462,56 +615,91 @@ class HfdLabApp(App[None]):
         # A dataset brings demonstrations only: the app's protocol, seed and parameters stay.
         experiment = replace(self.model.current_session()[0].experiment, seed=self.model.seed,
                              params=self.model.params)  # fmt: skip
-        self.session_busy = True
-        self.refresh_bindings()
+        job = self._begin_job("open")
         self.lab_screen.write_log(f"opening {shown} …")
-        self._read_session(spec, experiment)
+        self._read_session(job, spec, experiment)
 
-    @work(thread=True, exclusive=True, group="session")
-    def _read_session(self, spec: str, experiment: Experiment) -> None:
+    @work(thread=True, group="session")
+    def _read_session(self, job: int, spec: str, experiment: Experiment) -> None:
         from hfdlab.saves.container import SessionError
         from hfdlab.saves.minari import DatasetError
+        from hfdlab.saves.replay import tracks
         from hfdlab.saves.sources import MINARI, session_from
 
         started = time.perf_counter()
         try:
             session = session_from(spec, experiment)
+            tracks(session)  # what replay mode will need: a failure is one line here
         except (SessionError, DatasetError) as exc:
-            self.post_message(SessionFailed(str(exc), "open"))
+            self.post_message(SessionFailed(str(exc), "open", job))
             return
         except Exception as exc:  # a hole in the checks: say so, and lose nothing
             self.post_message(SessionFailed(f"{spec}: cannot be read ({type(exc).__name__}: "
-                                            f"{exc})", "open"))  # fmt: skip
+                                            f"{exc})", "open", job))  # fmt: skip
             return
         path = None if spec.startswith(MINARI) else Path(spec)
-        self.post_message(SessionOpened(session, path, time.perf_counter() - started, spec))
+        self.post_message(SessionOpened(session, path, time.perf_counter() - started, spec,
+                                        job))  # fmt: skip
 
     def on_session_opened(self, message: SessionOpened) -> None:
-        self.session_busy = False
-        self.adopt_session(message.session, message.path)
         if message.path is None:
             what = f"{message.name}: {len(message.session.demonstrations)} demonstrations"
         else:
             what = self.shown(message.path)
+        if not self._job_answered(message.job, f"opened {what}; not taken, too late"):
+            return
+        self.adopt_session(message.session, message.path)
         self.lab_screen.write_log(f"opened {what} in {message.seconds:.2f} s")
         self.open_replay(message.session, message.path or message.name)
 
     def on_session_failed(self, message: SessionFailed) -> None:
-        self._session_failed(message.error, message.doing)
+        title = "cannot save" if message.doing == "save" else "cannot open"
+        if self._job_answered(message.job, f"{title}: {message.error}"):
+            self._session_failed(message.error, message.doing)
 
     def _session_failed(self, error: str, doing: str) -> None:
         """One line, as a notification and in the log; the session in the app is as it was."""
-        self.session_busy = False
         title = "cannot save" if doing == "save" else "cannot open"
-        self.notify(error, title=title, severity="error", timeout=10, markup=False)
+        self.say(error, title=title, severity="error", timeout=10)
         self.lab_screen.write_log(f"{title}: {error}")
+
+    def _begin_job(self, doing: str) -> int:
+        """A file job starts: ctrl+s and ctrl+o wait until it answers or times out."""
+        self._job += 1
+        self.session_busy = True
+        self.set_timer(SESSION_TIMEOUT, lambda job=self._job: self._job_timed_out(job, doing))
         self.refresh_bindings()
+        return self._job
+
+    def _job_answered(self, job: int, late: str) -> bool:
+        """Whether the answer of `job` is the one awaited (the busy state ends); a late
+        one is only noted in the log."""
+        if job != self._job or not self.session_busy:
+            self.lab_screen.write_log(f"(late answer, after {SESSION_TIMEOUT:g} s) {late}")
+            return False
+        self.session_busy = False
+        self.refresh_bindings()
+        return True
+
+    def _job_timed_out(self, job: int, doing: str) -> None:
+        if job != self._job or not self.session_busy:
+            return
+        self.session_busy = False
+        self._job += 1  # its answer, if it ever comes, is late
+        self._session_failed(f"no answer from the file system after {SESSION_TIMEOUT:g} s "
+                             f"(a slow or hung network folder?); gave up waiting", doing)
+        self.refresh_bindings()
+
+    def say(self, message: str, **kwargs) -> None:
+        """A notification of text that may quote a user or a file: never read as markup,
+        its control characters shown as escapes."""
+        self.notify(printable(message), markup=False, **kwargs)
 
     def adopt_session(self, session: Session, path: Path | None = None) -> None:
         """Make a session the app's own: its lab, demonstrations, parameters, seed, results
         and greedy run replace what the model held (the lab screen follows)."""
         self.model.adopt(session, path)
-        self.sub_title = self.model.room.name
+        self.sub_title = printable(self.model.room.name)
 
     def _session_keys(self, action: str) -> bool | None:
         """ctrl+s and ctrl+o work in the lab and in replay mode; ctrl+s also on the other

@@ -14,6 +14,7 @@ if TYPE_CHECKING:  # the lab needs numba; this module must stay light to import
     from hfdlab.core.demonstrations import Demonstration
     from hfdlab.core.experiment import Results
     from hfdlab.core.params import Params
+    from hfdlab.saves.autosave import Orphan
     from hfdlab.saves.session import Session
     from hfdlab.sim.lab import Lab
     from hfdlab.sim.physics import PhysicsEngine
@@ -73,6 +74,16 @@ class SessionSaved(Message):
     size: int
     seconds: float
     note: str = ""  # anything the user should know about what the file holds
+    job: int = 0  # the app's number of the file job (tui/app.py)
+
+
+@dataclass
+class SaveChecked(Message):
+    """A save target was checked and can take the file; `exists`: it replaces one."""
+
+    path: Path
+    exists: bool
+    job: int = 0
 
 
 @dataclass
@@ -84,6 +95,33 @@ class SessionOpened(Message):
     path: Path | None
     seconds: float
     name: str = ""
+    job: int = 0
+
+
+@dataclass
+class AutosaveWritten(Message):
+    """The session's autosave (of this `generation` of changes) is on disk at `path`."""
+
+    path: Path
+    generation: int
+
+
+@dataclass
+class AutosaveFailed(Message):
+    """The autosave could not be written; `error` is one line naming the file."""
+
+    error: str
+
+
+@dataclass
+class AutosaveFound(Message):
+    """An autosave left by an app that is gone, read and checked: `session` restores it
+    (None: it cannot be read, `error` says why); `others` more are kept in its folder."""
+
+    orphan: Orphan
+    session: Session | None
+    others: int
+    error: str = ""
 
 
 @dataclass
@@ -92,6 +130,7 @@ class SessionFailed(Message):
 
     error: str
     doing: str  # "save" | "open"
+    job: int = 0
 
 
 # -- what the session model announces (tui/model.py): not Textual messages, but the

@@ -31,9 +31,11 @@ from textual.widgets.option_list import Option
 from hfdlab.sim.robot import Action
 
 from ..keys import KEY_NAMES
+from ..safe_text import printable
 from ..teleop import FPS, Motion
 from ..widgets.legend import Legend
 from ..widgets.map_view import LabMap, Robot
+from ..workers import Throttle
 from .help import HelpScreen
 
 if TYPE_CHECKING:
@@ -138,8 +140,17 @@ class ReplayScreen(Screen[None]):
         self._rerun_progress = (0, 0)
         self._rerun_seconds = 0.0
         self._cancel = threading.Event()
+        # Keys change what is wanted at once; the drawing, the seeking and the switching
+        # follow within a frame, so that a flood of keys (] ] ] …, v v v …) costs a few
+        # redraws and at most the track's own length of re-animation.
+        self._redraw = Throttle(self, self._show)
+        self._target: int | None = None  # the position the keys asked for, not reached yet
+        self._view_wanted = "replay-pane"
+        self._view_drawing = False
+        self._track_wanted: int | None = None
+        self._track_apply = Throttle(self, self._load_wanted_track)
         name = self.path.name if self.path is not None else "session"
-        self.sub_title = f"replay: {name}"
+        self.sub_title = f"replay: {printable(name)}"
 
     # -- layout -------------------------------------------------------------------------
 
@@ -170,9 +181,11 @@ class ReplayScreen(Screen[None]):
         yield Footer()
 
     @staticmethod
-    def _track_line(track: Track, loaded: bool = False) -> str:
-        """A line of the list; the track being replayed is marked (not by colour alone)."""
-        return f"{'▸' if loaded else ' '}{track.short or track.label:<20}{len(track):>9,}"
+    def _track_line(track: Track, loaded: bool = False) -> Text:
+        """A line of the list; the track being replayed is marked (not by colour alone).
+        Its label may quote the file (a demonstration's source): plain text."""
+        name = printable(track.short or track.label)
+        return Text(f"{'▸' if loaded else ' '}{name:<20}{len(track):>9,}")
 
     def on_mount(self) -> None:
         self._timer = self.set_interval(1 / FPS, self._on_tick, pause=True)
@@ -186,7 +199,11 @@ class ReplayScreen(Screen[None]):
         self._show()
 
     def on_unmount(self) -> None:
-        self._cancel.set()  # a re-run still going stops at its next chunk of episodes
+        self.stop_now()
+
+    def stop_now(self) -> None:
+        """A re-run still going stops at its next chunk of episodes."""
+        self._cancel.set()
 
     def on_resize(self) -> None:
         self.call_after_refresh(self._show)  # the app decides compact or wide first
@@ -203,6 +220,7 @@ class ReplayScreen(Screen[None]):
         from hfdlab.saves.replay import Reanimation
 
         self._stop_motion()
+        self._target = None
         previous, self.index = self.index, index
         track = self.tracks[index]
         self.reanimation = Reanimation(self.physics, track)
@@ -217,11 +235,17 @@ class ReplayScreen(Screen[None]):
             options.highlighted = index
         if self.playing:
             self._timer.resume()
-        self._show()
+        self._redraw.request()
 
     def on_option_list_option_selected(self, event: OptionList.OptionSelected) -> None:
         event.stop()
-        self.load_track(int(event.option.id))
+        self._track_wanted = int(event.option.id)
+        self._track_apply.request()
+
+    def _load_wanted_track(self) -> None:
+        if self._track_wanted is not None and self.is_mounted:
+            index, self._track_wanted = self._track_wanted, None
+            self.load_track(index)
 
     # -- playing ------------------------------------------------------------------------
 
@@ -235,35 +259,57 @@ class ReplayScreen(Screen[None]):
             if r.at_end and self.motion is None:
                 r.seek(0)
                 self.query_one("#map", LabMap).show_trail([])
+            self._target = None
             self.playing = True
             self._timer.resume()
             self._on_tick()
-        self._show()
+        self._redraw.request()
 
     def action_step(self, count: int) -> None:
+        """`count` actions on (or back): one is animated, more are re-animated without
+        frames; presses that come faster add up, and the track gets there within its
+        ticks (a tick re-animates for TICK_BUDGET at most)."""
         r = self.reanimation
         if r is None:
             return
         self.playing = False
-        if count == 1 and self.motion is None and not r.at_end:
+        if count == 1 and self.motion is None and self._target is None and not r.at_end:
             self._start_motion(time.perf_counter())
             self._timer.resume()
             self._on_tick()
             return
+        base = self._target if self._target is not None else r.position
         self._stop_motion()
-        if count != 1:
-            before = len(r.disagreements)
-            r.seek(r.position + count)
-            if len(r.disagreements) > before:
-                self._announce(r.disagreements[before])
-        self._show()
+        self._target = min(max(base + count, 0), len(r.track))
+        self._seek_some()
+        self._redraw.request()
+
+    def _seek_some(self) -> None:
+        """Towards the position asked for: back at once, on for at most TICK_BUDGET."""
+        r, target = self.reanimation, self._target
+        if r is None or target is None:
+            return
+        if target <= r.position:
+            r.seek(target)
+        else:
+            deadline = time.perf_counter() + TICK_BUDGET
+            while r.position < target and time.perf_counter() < deadline:
+                _, check = r.advance()
+                if not check.agrees:
+                    self._announce(check)
+            r.seek(r.position)  # the robot where the re-animation stands
+        if r.position == target:
+            self._target = None
+        else:
+            self._timer.resume()  # the rest in the next ticks
 
     def action_restart(self) -> None:
         if self.reanimation is not None:
             self.playing = False
+            self._target = None
             self._stop_motion()
             self.reanimation.seek(0)
-            self._show()
+            self._redraw.request()
 
     def action_speed(self, step: int) -> None:
         index = SPEEDS.index(self.speed) + step
@@ -272,7 +318,7 @@ class ReplayScreen(Screen[None]):
         if m is not None:  # keep the action under way where it is
             m.started = now - (now - m.started) * self.speed / speed
         self.speed = speed
-        self._show()
+        self._redraw.request()
 
     def _start_motion(self, started: float) -> None:
         """Run the next action on the physics engine; its frames are shown when due."""
@@ -293,6 +339,12 @@ class ReplayScreen(Screen[None]):
             self._finish_motion()
 
     def _on_tick(self) -> None:
+        if self._target is not None:
+            self._seek_some()
+            if self._target is None:
+                self._timer.pause()
+            self._show()
+            return
         r = self.reanimation
         now = time.perf_counter()
         deadline = now + TICK_BUDGET
@@ -330,7 +382,7 @@ class ReplayScreen(Screen[None]):
             return
         self._warned = True
         self.notify(f"the physics engine and the recording disagree at {check.describe()}",
-                    title="replay", severity="warning", timeout=8)  # fmt: skip
+                    title="replay", severity="warning", timeout=8, markup=False)  # fmt: skip
 
     def check_text(self) -> Text:
         """The verdict on the re-animation so far: agreement, or the first difference."""
@@ -359,7 +411,7 @@ class ReplayScreen(Screen[None]):
         self._rerun_progress = (0, len(exp.algorithms) * exp.sessions * exp.episodes)
         self.refresh_bindings()
         self._rerun()
-        self._show()
+        self._redraw.request()
 
     @work(thread=True, exclusive=True, group="rerun")
     def _rerun(self) -> None:
@@ -384,14 +436,14 @@ class ReplayScreen(Screen[None]):
     def on_replay_screen_rerun_progress(self, message: RerunProgress) -> None:
         if self.rerun_state == "running":
             self._rerun_progress = (message.done, message.total)
-            self._show()
+            self._redraw.request()
 
     def on_replay_screen_rerun_done(self, message: RerunDone) -> None:
         self.reproduction = message.reproduction
         self.rerun_state = "reproduced" if message.reproduction.identical else "differs"
         self._rerun_seconds = message.seconds
         self.refresh_bindings()
-        self._show()
+        self._redraw.request()
 
     def rerun_text(self) -> Text:
         exp = self.session.experiment
@@ -472,11 +524,12 @@ class ReplayScreen(Screen[None]):
         recorded = "→ recorded" if moving else "recorded  "
         seconds = r.seconds(done)
         if self.compact:
-            return Text(f"{mode} {self.speed:g}× · {track.short or track.label}\n{doing}\n"
+            return Text(f"{mode} {self.speed:g}× · {printable(track.short or track.label)}\n"
+                        f"{doing}\n"
                         f"x {x:.2f} y {y:.2f} θ {math.degrees(theta) % 360:.1f}° "
                         f"({i},{j},{k}) · {seconds:,.1f} s")  # fmt: skip
         return Text(
-            f"{mode} at {self.speed:g}× robot time\n{track.label}\n{doing}\n"
+            f"{mode} at {self.speed:g}× robot time\n{printable(track.label)}\n{doing}\n"
             f"robot time {seconds:,.1f} s\n"
             f"physics   x {x:.3f} y {y:.3f} θ {math.degrees(theta) % 360:.1f}°\n"
             f"{recorded}x {rx:.3f} y {ry:.3f} θ {rk * 22.5:.1f}°\n"
@@ -490,9 +543,22 @@ class ReplayScreen(Screen[None]):
         (view.scroll_page_down if pages > 0 else view.scroll_page_up)(animate=False)
 
     def action_view(self) -> None:
+        """Switch between the replay and the results; the switch follows once the last one
+        has been drawn (each redraws the whole screen): a flood of v ends as its last
+        press would."""
+        self._view_wanted = ("replay-results" if self._view_wanted == "replay-pane"
+                             else "replay-pane")  # fmt: skip
+        self._apply_view()
+
+    def _apply_view(self) -> None:
+        if self._view_drawing or not self.is_mounted:
+            return
         switcher = self.query_one(ContentSwitcher)
-        if switcher.current == "replay-pane":
+        if switcher.current == self._view_wanted:
+            return
+        if self._view_wanted == "replay-results":
             self.playing = False
+            self._target = None
             self._stop_motion()
             switcher.current = "replay-results"
             # the figures' own keys (1-4, a, [ ]) and ← → between their tabs
@@ -501,7 +567,13 @@ class ReplayScreen(Screen[None]):
             switcher.current = "replay-pane"
             self.query_one(OptionList).focus()
         self.refresh_bindings()
-        self._show()
+        self._redraw.request()
+        self._view_drawing = True
+        self.call_after_refresh(self._view_drawn)
+
+    def _view_drawn(self) -> None:
+        self._view_drawing = False
+        self._apply_view()
 
     def action_help(self) -> None:
         rows = []
@@ -513,8 +585,8 @@ class ReplayScreen(Screen[None]):
 
         rows.extend((keys, f"the results (v): {what}") for keys, what in ResultsView.KEYS)
         rows.append(("ctrl+s S / ctrl+o O", "save the session / open another one"))
-        self.app.push_screen(HelpScreen(rows, about=HELP_ABOUT, foot="Esc, ? or F1 closes this "
-                                        "screen."))  # fmt: skip
+        self.app.toggle_modal("help", lambda: HelpScreen(rows, about=HELP_ABOUT,
+                              foot="Esc, ? or F1 closes this screen."))  # fmt: skip
 
     def action_tracks(self) -> None:
         """Esc in the results goes back to the tracks, not out of replay mode."""
