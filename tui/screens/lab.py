@@ -44,11 +44,8 @@ from ..messages import (
     TeacherReady,
 )
 from ..model import Recorded, SessionModel
-<<<<<<< HEAD
 from ..numbers import number
-=======
 from ..safe_text import printable
->>>>>>> main
 from ..widgets.legend import Legend
 from ..widgets.map_view import LabMap, Robot
 from ..widgets.status_panel import StatusInfo, StatusPanel

@@ -31,11 +31,8 @@ from hfdlab.sim.lab import Lab
 from hfdlab.sim.rng import derive_seed
 
 from .. import glyphs
-<<<<<<< HEAD
 from ..numbers import number
-=======
 from ..workers import Latest, Throttle
->>>>>>> main
 from .legend import Legend
 from .map_view import LabMap, Robot
 
