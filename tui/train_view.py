@@ -16,6 +16,8 @@ from hfdlab.core.experiment import Experiment, Results, run_experiment
 from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
 
+from .numbers import number
+
 
 def run_with_progress(console: Console, lab: Lab, exp: Experiment, quiet: bool = False,
                       sets: Sequence[DemoSet] | None = None) -> Results:  # fmt: skip
@@ -108,8 +110,8 @@ def statistics_lines(results: Results, test: str = "paired",
     for e in stats.early_tests(results, test=test, resample=resample):
         lines.append(
             f"episodes 1-{e.episodes}, {ALGORITHMS[e.algorithm]} against HfDAQL: "
-            f"{e.ratio.format('.1f', '×')} HfDAQL's steps; {name} = {e.t:.2f} over {exp.runs} "
-            f"sessions, p = {e.p:.2g} ({'' if e.significant else 'not '}significant at 5%); "
+            f"{e.ratio.format('.1f', '×')} HfDAQL's steps; {name} = {number(e.t, '.2f')} over "
+            f"{exp.runs} sessions, p = {e.p:.2g} ({'' if e.significant else 'not '}significant at 5%); "
             f"effect {e.effect_name} = {e.effect.format('.2f')}"
         )  # fmt: skip
     for a, c in stats.significant_counts(results, test).items():

@@ -353,7 +353,8 @@ class ResultsView(Widget):
         results = self.shown
         self.headers, self.rows = summary_cells(results)
         table = summary_table(results, cells=(self.headers, self.rows))
-        table.box, table.pad_edge = box.SIMPLE_HEAD, False  # no rules: it fits 80 columns
+        # No rules and no edges: every column fits 80 columns (76 inside the box).
+        table.box, table.pad_edge, table.show_edge = box.SIMPLE_HEAD, False, False
         lines: list = [table]
         if self.note:
             lines.insert(0, Text(self.note, style="bold"))
