@@ -111,7 +111,8 @@ def statistics_lines(results: Results, test: str = "paired",
         lines.append(
             f"episodes 1-{e.episodes}, {ALGORITHMS[e.algorithm]} against HfDAQL: "
             f"{e.ratio.format('.1f', '×')} HfDAQL's steps; {name} = {number(e.t, '.2f')} over "
-            f"{exp.runs} sessions, p = {e.p:.2g} ({'' if e.significant else 'not '}significant at 5%); "
+            f"{exp.runs} sessions, p = {e.p:.2g} "
+            f"({'' if e.significant else 'not '}significant at 5%); "
             f"effect {e.effect_name} = {e.effect.format('.2f')}"
         )  # fmt: skip
     for a, c in stats.significant_counts(results, test).items():
