@@ -404,12 +404,12 @@ def test_chapter_5_says_what_its_keys_do_in_the_state_it_opens_and_waits_for_dem
                 await pilot.press("5")
                 await quiet(pilot)
             assert app.model.params.radius == 0 and not state.done
+            for _ in range(4):  # back to radius 4: at 0 no teacher set covers 64 %
+                await pilot.press("6")
+                await quiet(pilot)
             await pilot.press("t")
             await quiet(pilot)
             assert app.model.demonstrations
-            for _ in range(4):
-                await pilot.press("6")
-                await quiet(pilot)
             before = app.model.coverage
             for _ in range(4):
                 await pilot.press("5")
@@ -497,7 +497,7 @@ def test_the_lessons_summary_at_80_columns_has_the_width_it_needs(lab):
             await trained(pilot, screen)
             await quiet(pilot)
             table = text_of(screen.query_one("#results-summary-table"))
-            for header in ("algorithm", "ep. 1", "last 3", "ep. 1 time", "truncated",
+            for header in ("steps per episode", "ep. 1", "last 3", "robot time", "truncated",
                            "coverage", "HAQL (ad hoc)"):
                 assert header in table
             assert "…" not in table

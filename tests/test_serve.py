@@ -276,10 +276,10 @@ def test_a_served_lesson_opens_every_tab_on_its_first_chapter(tmp_path):
     server = Served("--port", "0", "--lesson", str(lesson), "--save-dir", str(tmp_path),
                     cwd=tmp_path)  # fmt: skip
     try:
-        text = asyncio.run(_open_a_tab(server, "The state of the robot"))
+        text = asyncio.run(_open_a_tab(server, "chapter 1 of 1"))
     finally:
         assert server.stop() == 0
-    assert "chapter 1 of 1" in text and "The state of the robot" in text, text
+    assert "chapter 1 of 1: The state of the" in text and "Week 3" in text, text
     printed = "\n".join(server.lines)
     assert "hfdlab serves" in printed and "Week 3" in printed, printed
 
