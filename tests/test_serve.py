@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import asyncio
 import http.client
 import re
 import shlex
@@ -183,7 +184,12 @@ def _wait(condition, what: str, timeout: float = BOUND) -> None:
 
 async def _open_a_tab(server: Served, until: str, then=None) -> str:
     """Open a tab as the page does (its Origin, 120 × 40) and read its terminal until
-    `until` shows; then await `then()` with the tab still open. The terminal's text."""
+    `until` shows; then await `then()` with the tab still open. The terminal's text.
+    The whole of it is bounded (a tab that never closes cannot hold the test)."""
+    return await asyncio.wait_for(_read_a_tab(server, until, then), 3 * BOUND)
+
+
+async def _read_a_tab(server: Served, until: str, then=None) -> str:
     import aiohttp
     import pyte
 
