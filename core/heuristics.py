@@ -249,7 +249,8 @@ def provenance(
     """For cell (i, j), sources[k][a]: the demonstrated pair that gave H(s, a) its value
     in :func:`spread` of all the demonstrations' pairs (the same value, bit for bit), or
     None where H = 0. Of several pairs that give the same value, the first demonstrated
-    keeps it: a later one only replaces a smaller value (Algorithm 2's test)."""
+    keeps it: a later one only replaces a smaller value (Algorithm 2's test). This is
+    the default rule's provenance (same_action, blocked cells not spreading)."""
     powers = spreading_values(eta, tau, radius)
     # Free distances are symmetric, so the distance from every taught cell to (i, j)
     # is the distance from (i, j) to it. A taught cell that is not free reaches no

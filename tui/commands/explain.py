@@ -45,11 +45,7 @@ def add(commands) -> None:
 def _check(args: argparse.Namespace) -> Experiment:
     exp = Experiment(algorithms=(args.algorithm,), demos=args.demos, seed=args.seed,
                      params=options.params_from(args))  # fmt: skip
-    try:
-        exp.check()
-    except ValueError as exc:
-        raise UsageError(f"hfdlab explain: {exc}") from None
-    return exp
+    return options.checked(exp, "explain")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -121,7 +121,11 @@ def experiment_from(args: argparse.Namespace, command: str, **overrides) -> Expe
         eval_max_steps=args.eval_max_steps,
     )  # fmt: skip
     settings.update(overrides)
-    exp = Experiment(**settings)
+    return checked(Experiment(**settings), command)
+
+
+def checked(exp: Experiment, command: str) -> Experiment:
+    """`exp`, if Experiment.check passes; else a UsageError naming `command`."""
     try:
         exp.check()
     except ValueError as exc:
