@@ -51,6 +51,7 @@ from .screens.dialogs import ConfirmScreen, PathScreen
 from .screens.help import HelpScreen
 from .screens.lab import LabScreen
 from .screens.replay import ReplayScreen
+from .textual_leaks import unpin_styles_caches
 from .workers import DaemonExecutor
 
 if TYPE_CHECKING:
@@ -106,6 +107,7 @@ class HfdLabApp(App[None]):
         `lesson` opens lesson mode on its first chapter (L opens the built-in lesson
         otherwise). `autosave` is the folder of the autosaves (tui/autosaver.py); None:
         none."""
+        unpin_styles_caches()  # once per process: see tui/textual_leaks.py
         super().__init__()
         if room is None and lab is None:
             raise ValueError("HfdLabApp needs a map or a lab")

@@ -21,13 +21,14 @@ from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.message import Message
 from textual.screen import Screen
-from textual.widgets import Footer, RichLog, Static
+from textual.widgets import RichLog, Static
 
 from hfdlab.core import explain
 from hfdlab.core.experiment import default_demonstrations
 from hfdlab.core.inspector import EpisodeRecord, Inspector, StepRecord
 from hfdlab.core.params import ALGORITHMS, Experiment
 
+from ..textual_leaks import Footer
 from ..widgets.inspector_panel import InspectorInfo, InspectorPanel
 from ..widgets.map_view import LabMap, Robot
 from .help import HelpScreen

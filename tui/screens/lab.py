@@ -23,7 +23,7 @@ from textual.binding import Binding
 from textual.containers import Container, Vertical, VerticalScroll
 from textual.reactive import reactive
 from textual.screen import Screen
-from textual.widgets import Footer, Header, RichLog, Static
+from textual.widgets import RichLog, Static
 
 from hfdlab.core.params import Params
 from hfdlab.sim.robot import Action
@@ -46,6 +46,7 @@ from ..messages import (
 from ..model import Recorded, SessionModel
 from ..numbers import number
 from ..safe_text import printable
+from ..textual_leaks import Footer, Header
 from ..widgets.legend import Legend
 from ..widgets.map_view import LabMap, Robot
 from ..widgets.status_panel import StatusInfo, StatusPanel

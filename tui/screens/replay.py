@@ -25,7 +25,7 @@ from textual.binding import Binding
 from textual.containers import Container, Vertical
 from textual.message import Message
 from textual.screen import Screen
-from textual.widgets import ContentSwitcher, Footer, Header, OptionList, Static
+from textual.widgets import ContentSwitcher, OptionList, Static
 from textual.widgets.option_list import Option
 
 from hfdlab.sim.robot import Action
@@ -33,6 +33,7 @@ from hfdlab.sim.robot import Action
 from ..keys import KEY_NAMES
 from ..safe_text import printable
 from ..teleop import FPS, Motion
+from ..textual_leaks import Footer, Header
 from ..widgets.legend import Legend
 from ..widgets.map_view import LabMap, Robot
 from ..workers import Throttle

@@ -30,13 +30,14 @@ from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.message import Message
 from textual.screen import Screen
-from textual.widgets import Footer, Header, Static, TabPane
+from textual.widgets import Static, TabPane
 from textual.worker import Worker
 
 from hfdlab.core.experiment import Experiment, Results, run_experiment
 from hfdlab.core.params import ALGORITHMS, Params
 
 from ..safe_text import printable
+from ..textual_leaks import Footer, Header
 from ..widgets.policy_view import PolicyView
 from ..widgets.results_view import ResultsView
 from ..widgets.settings_panel import SettingsPanel, experiment_of

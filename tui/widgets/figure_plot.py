@@ -38,6 +38,13 @@ class FigurePlot(PlotextPlot):
         self.error = ""  # why the last drawing failed, "" when it did not
         self._cache: tuple[tuple, RenderableType] | None = None
 
+    def on_unmount(self) -> None:
+        # textual-plotext (1.0.1) subscribes every plot to the app's theme signal when it
+        # is mounted and never unsubscribes. The signal's WeakKeyDictionary keeps the
+        # plot's callback, and the callback keeps the plot: every figure of every screen
+        # ever closed (its plotext figure, its data, its drawing) stayed for good.
+        self.app.theme_changed_signal.unsubscribe(self)
+
     def draw_with(self, draw: Draw | None, placeholder: str = "") -> None:
         """Draw with `draw` from now on (None: show `placeholder`), at once."""
         self._draw, self.placeholder = draw, placeholder
