@@ -4,20 +4,28 @@ and 2.5 MB per ctrl+o/Esc cycle with no plateau")? In process (App.run_test, 120
 - RUNS training runs on the training screen (F5, 3 algorithms × 2 sessions × 20
   episodes, each to its end), back to the lab and in again between runs;
 - CYCLES ctrl+o / Esc cycles: a saved session (2 sessions × 3 episodes) opened in
-  replay mode, its results shown (v), and closed again.
+  replay mode, its results shown (v), and closed again (Esc to its tracks, Esc to
+  the lab).
 
-After each run or cycle, a full garbage collection and the resident set size. It
-prints the growth per run (cycle) over the first half and over the second half: a
-plateau is a second half near zero, a leak the same slope in both. With --trace,
+After each run or cycle, a full garbage collection, then the resident set size and
+the count of screens, widgets and their styles caches alive and of objects of
+hfdlab's classes (tests/test_memory.py's `alive`). With --trim, also the resident
+set after glibc's malloc_trim: memory that Python has freed but the allocator still
+holds (fragmentation, not a leak); the trim changes what follows, so the plain RSS
+is then not comparable with a run without it.
+It prints the growth per run (cycle) over the first half and over the second half:
+a plateau is a second half near zero, a leak the same slope in both. With --trace,
 also the Python allocations that grew most over the second half (tracemalloc).
 
-    .venv/bin/python benchmarks/memory.py [--runs 20] [--cycles 40] [--trace]
+    .venv/bin/python benchmarks/memory.py [--runs 20] [--cycles 40] [--trim] [--trace]
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import ctypes
+import ctypes.util
 import gc
 import os
 import sys
@@ -37,6 +45,31 @@ def rss_mb() -> float:
         return int(f.read().split()[1]) * PAGE / 1e6
 
 
+def _malloc_trim():
+    """glibc's malloc_trim (gives the free memory of malloc's arenas back), or None."""
+    name = ctypes.util.find_library("c")
+    libc = ctypes.CDLL(name) if name else None
+    return getattr(libc, "malloc_trim", None)
+
+
+MALLOC_TRIM = _malloc_trim()
+
+
+def sample(trim: bool) -> dict[str, float]:
+    """The figures after a run or a cycle (see the module's docstring)."""
+    from tests.test_memory import alive
+
+    figures = {"RSS MB": rss_mb()}
+    if trim and MALLOC_TRIM is not None:
+        MALLOC_TRIM(0)
+        figures["RSS after malloc_trim MB"] = rss_mb()
+    counts = alive()  # after the RSS: its list of every object is memory too
+    ours = sum(n for name, n in counts.items() if name.startswith("hfdlab."))
+    figures["widgets and styles caches"] = sum(counts.values()) - ours
+    figures["objects of hfdlab classes"] = ours
+    return figures
+
+
 def slope(values: list[float]) -> tuple[float, float]:
     """MB per step over the first half and over the second half."""
     half = len(values) // 2
@@ -45,7 +78,7 @@ def slope(values: list[float]) -> tuple[float, float]:
     return first, second
 
 
-async def measure(runs: int, cycles: int, trace: bool) -> None:
+async def measure(runs: int, cycles: int, trace: bool, trim: bool) -> None:
     from hfdlab.sim.lab import Lab
     from hfdlab.tui.app import HfdLabApp
     from hfdlab.tui.cli import main
@@ -63,7 +96,7 @@ async def measure(runs: int, cycles: int, trace: bool) -> None:
         screen = await open_training(pilot)
         await type_value(pilot, "episodes", "20")
         await type_value(pilot, "sessions", "2")
-        after_runs = [rss_mb()]
+        after_runs = [sample(trim)]
         snapshots = {}
         for n in range(runs):
             await pilot.press("f5")
@@ -72,14 +105,14 @@ async def measure(runs: int, cycles: int, trace: bool) -> None:
             await settle(pilot)
             await pilot.press("T")
             await trained(pilot, screen)
-            after_runs.append(rss_mb())
+            after_runs.append(sample(trim))
             if trace and n == runs // 2:
                 snapshots["runs"] = tracemalloc.take_snapshot()
         if trace:
             snapshots["runs-end"] = tracemalloc.take_snapshot()
         await pilot.press("escape")
         await settle(pilot)
-        after_cycles = [rss_mb()]
+        after_cycles = [sample(trim)]
         for n in range(cycles):
             await pilot.press("ctrl+o")
             await answer(pilot, str(session))
@@ -89,19 +122,22 @@ async def measure(runs: int, cycles: int, trace: bool) -> None:
                 await pilot.pause(0.01)
                 if replay._view_wanted != "replay-pane" and app.settled:
                     break
-            await pilot.press("escape")
+            await pilot.press("escape", "escape")
             await settle(pilot)
-            after_cycles.append(rss_mb())
+            after_cycles.append(sample(trim))
             if trace and n == cycles // 2:
                 snapshots["cycles"] = tracemalloc.take_snapshot()
         if trace:
             snapshots["cycles-end"] = tracemalloc.take_snapshot()
 
-    for what, values in (("training run", after_runs), ("ctrl+o/Esc cycle", after_cycles)):
-        first, second = slope(values)
-        print(f"{what:<17} {len(values) - 1:3d} times: RSS {values[0]:7.1f} -> "
-              f"{values[-1]:7.1f} MB; per {what}: first half {first:+6.3f} MB, second half "
-              f"{second:+6.3f} MB")  # fmt: skip
+    for what, samples in (("training run", after_runs), ("ctrl+o/Esc cycle", after_cycles)):
+        print(f"{len(samples) - 1} times a {what}: before -> after, and per {what} over the "
+              f"first half and the second half")  # fmt: skip
+        for name in samples[0]:
+            values = [s[name] for s in samples]
+            first, second = slope(values)
+            print(f"  {name:<26} {values[0]:9.1f} -> {values[-1]:9.1f}   first half "
+                  f"{first:+8.3f}   second half {second:+8.3f}")  # fmt: skip
     if trace:
         for what in ("runs", "cycles"):
             print(f"\nPython allocations grown most over the second half of the {what}:")
@@ -115,10 +151,11 @@ def cli() -> None:
     parser.add_argument("--runs", type=int, default=20)
     parser.add_argument("--cycles", type=int, default=40)
     parser.add_argument("--trace", action="store_true")
+    parser.add_argument("--trim", action="store_true", help="also the RSS after malloc_trim")
     args = parser.parse_args()
     if args.trace:
         tracemalloc.start(5)
-    asyncio.run(measure(args.runs, args.cycles, args.trace))
+    asyncio.run(measure(args.runs, args.cycles, args.trace, args.trim))
 
 
 if __name__ == "__main__":
