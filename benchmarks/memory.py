@@ -17,7 +17,7 @@ It prints the growth per run (cycle) over the first half and over the second hal
 a plateau is a second half near zero, a leak the same slope in both. With --trace,
 also the Python allocations that grew most over the second half (tracemalloc).
 
-    .venv/bin/python benchmarks/memory.py [--runs 20] [--cycles 40] [--trim] [--trace]
+    .venv/bin/python benchmarks/memory.py [--runs 20] [--cycles 40] [--trim] [--series] [--trace]
 """
 
 from __future__ import annotations
@@ -78,7 +78,7 @@ def slope(values: list[float]) -> tuple[float, float]:
     return first, second
 
 
-async def measure(runs: int, cycles: int, trace: bool, trim: bool) -> None:
+async def measure(runs: int, cycles: int, trace: bool, trim: bool, series: bool) -> None:
     from hfdlab.sim.lab import Lab
     from hfdlab.tui.app import HfdLabApp
     from hfdlab.tui.cli import main
@@ -136,6 +136,8 @@ async def measure(runs: int, cycles: int, trace: bool, trim: bool) -> None:
         for name in samples[0]:
             values = [s[name] for s in samples]
             first, second = slope(values)
+            if series:
+                print("   ", " ".join(f"{v:.1f}" for v in values))
             print(f"  {name:<26} {values[0]:9.1f} -> {values[-1]:9.1f}   first half "
                   f"{first:+8.3f}   second half {second:+8.3f}")  # fmt: skip
     if trace:
@@ -152,10 +154,11 @@ def cli() -> None:
     parser.add_argument("--cycles", type=int, default=40)
     parser.add_argument("--trace", action="store_true")
     parser.add_argument("--trim", action="store_true", help="also the RSS after malloc_trim")
+    parser.add_argument("--series", action="store_true", help="every value, not only slopes")
     args = parser.parse_args()
     if args.trace:
         tracemalloc.start(5)
-    asyncio.run(measure(args.runs, args.cycles, args.trace, args.trim))
+    asyncio.run(measure(args.runs, args.cycles, args.trace, args.trim, args.series))
 
 
 if __name__ == "__main__":
