@@ -66,19 +66,24 @@ class _Parser(argparse.ArgumentParser):
         return self
 
 
-def version() -> str:
-    from importlib.metadata import PackageNotFoundError
-    from importlib.metadata import version as package_version
+class _Version(argparse.Action):
+    """``--version``: the installed version, looked up only when asked for (reading the
+    package metadata costs every other command about 50 ms)."""
 
-    try:
-        return package_version("hfdlab")
-    except PackageNotFoundError:
-        return "unknown"
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help="show the program's version number and exit"):  # fmt: skip
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from hfdlab.saves.session import app_version
+
+        parser._print_message(f"hfdlab {app_version()}\n", sys.stdout)
+        parser.exit()
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="hfdlab", description=DESCRIPTION)
-    parser.add_argument("--version", action="version", version=f"hfdlab {version()}")
+    parser.add_argument("--version", action=_Version)
     app.add_flags(parser)
     commands = parser.add_subparsers(dest="command", parser_class=_Parser)
     for command in COMMANDS:

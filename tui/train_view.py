@@ -17,11 +17,14 @@ from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
 
 from .numbers import number
+from .prefetch import prefetch
 
 
 def run_with_progress(console: Console, lab: Lab, exp: Experiment, quiet: bool = False,
                       sets: Sequence[DemoSet] | None = None) -> Results:  # fmt: skip
-    """`sets` for HfDAQL (None: the scripted teacher's, as run_experiment draws them)."""
+    """`sets` for HfDAQL (None: the scripted teacher's, as run_experiment draws them).
+    The statistics that the summary needs are imported while the sessions run."""
+    prefetch("hfdlab.core.stats")
     if quiet:
         return run_experiment(lab, exp, sets=sets)
     columns = (TextColumn("{task.description:<14}"), BarColumn(), MofNCompleteColumn(),

@@ -155,6 +155,7 @@ def _run(store, executor, args: argparse.Namespace) -> int:
 
     from hfdlab.core.sweep import SweepError
 
+    from ..prefetch import prefetch
     from ..sweep_view import describe_cells, progress_bar
 
     sweep = store.sweep
@@ -177,6 +178,7 @@ def _run(store, executor, args: argparse.Namespace) -> int:
         if todo:
             with console.status("starting the workers (each loads the compiled engine) ..."):
                 executor.warm_up(sweep.map)
+            prefetch("hfdlab.core.stats")  # for the summary, while the workers run
         start = time.perf_counter()
         if args.quiet:
             for result in executor.run(todo, sweep.map, sessions, store.write_session):
