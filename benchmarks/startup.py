@@ -11,6 +11,14 @@ time (user + system: on a machine shared with other work the wall time says more
 about the others than about us), the ratios,
 and where the time of this tree's start goes (``-X importtime``: UI libraries and
 the heaviest imports).
+
+Beside them, what any run of the protocol pays before its own code, each step in a
+fresh process that also does the steps before it (so each figure is net of them): the
+interpreter; numpy and rich; numba's first call of a cached function (it loads numba's
+typing registries, and through them scipy.linalg); scipy.stats, for the tests. And the
+protocol's sessions in a warm process (their wall on this machine's cores, nothing
+imported). Their sum is what the protocol costs here when nothing overlaps; this tree
+imports scipy.stats while the sessions run.
 """
 
 from __future__ import annotations
@@ -77,6 +85,46 @@ def imports(argv: list[str]) -> tuple[list[str], list[tuple[float, str]]]:
     return sorted(ui), sorted(top, reverse=True)[:8]
 
 
+FLOOR = {
+    "the interpreter": "pass",
+    "numpy and rich": "import numpy, rich.console",
+    "numba's first cached call": "from hfdlab.sim.lab import Lab; Lab.load()",
+    "scipy.stats": "from scipy import stats",
+}
+SESSIONS = """
+import time
+from hfdlab.core.experiment import run_experiment
+from hfdlab.core.params import Experiment
+from hfdlab.sim.lab import Lab
+lab, exp = Lab.load(), Experiment()
+run_experiment(lab, exp)
+start = time.perf_counter()
+run_experiment(lab, exp)
+print(time.perf_counter() - start)
+"""
+
+
+def floor(runs: int) -> dict[str, float]:
+    """Median wall seconds of each step of :data:`FLOOR`, net of the steps before it, and
+    of the protocol's sessions in a warm process."""
+    walls, steps, before = {}, [], 0.0
+    for name, step in FLOOR.items():
+        steps.append(step)
+        code = "; ".join(steps)
+        ts = []
+        for _ in range(runs):
+            start = time.perf_counter()
+            subprocess.run([sys.executable, "-c", code], check=True)
+            ts.append(time.perf_counter() - start)
+        walls[name] = statistics.median(ts) - before
+        before += walls[name]
+    walls["the sessions, warm"] = statistics.median(
+        float(subprocess.run([sys.executable, "-c", SESSIONS], capture_output=True, text=True,
+                             check=True).stdout)
+        for _ in range(max(1, runs // 2)))  # fmt: skip
+    return walls
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--before", default="main", help="the commit to compare with")
@@ -109,6 +157,14 @@ def main() -> None:
     print("  heaviest top-level imports of this tree (cumulative):")
     for seconds, module in top:
         print(f"    {seconds * 1e3:7.0f} ms  {module}")
+    parts = floor(args.runs)
+    print("  what the protocol pays (median wall, each step net of those before it):")
+    for name, seconds in parts.items():
+        print(f"    {seconds:6.2f} s  {name}")
+    least = sum(parts.values())
+    after = statistics.median(w for w, _ in times["after"])
+    print(f"    {least:6.2f} s  in all, one after another; this tree takes "
+          f"{after / least:.2f}× that")
     print("load average " + " ".join(f"{x:.1f}" for x in os.getloadavg()))
 
 
