@@ -1,7 +1,7 @@
-"""Three leaks in Textual 8 that kept every widget the app ever drew, and what the app
-does about them (its memory grew by megabytes per training run and per session
-opened, with no plateau; `benchmarks/memory.py` measures it, `benchmarks/
-library_leaks.py` reproduces each leak in a few lines).
+"""Three leaks in Textual 8 and textual-plotext 1.0 that kept every widget the app ever
+drew, and what the app does about them (its memory grew by megabytes per training run
+and per session opened, with no plateau; `benchmarks/memory.py` measures it,
+`benchmarks/library_leaks.py` reproduces each leak in a few lines).
 
 - A watcher that a widget sets on a longer-lived object (`self.watch(app, ...)`,
   `data_bind`) is stored on that object and dropped only when the attribute watched
@@ -17,8 +17,8 @@ library_leaks.py` reproduces each leak in a few lines).
 - textual-plotext's plot subscribes to the app's theme signal and never unsubscribes;
   that fix is in `widgets/figure_plot.py`.
 
-Each fix relies on Textual internals (`__watchers`, `_closing`, the cached method);
-if a Textual release changes them, the fix does nothing and
+The two Textual fixes rely on its internals (`__watchers`, `_closing`, the cached
+method); if a Textual release changes them, the fix does nothing and
 tests/test_memory.py says that widgets pile up again.
 """
 
