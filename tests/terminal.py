@@ -53,12 +53,13 @@ class Terminal:
         self.output.extend(chunk)
         return bool(chunk)
 
-    def read_until(self, needle: bytes, timeout: float) -> bool:
-        """Read output until `needle` has been written (since the start), or `timeout`."""
+    def read_until(self, needle: bytes, timeout: float, since: int = 0) -> bool:
+        """Read output until `needle` has been written (since byte `since` of the output),
+        or `timeout`."""
         end = time.monotonic() + timeout
-        while needle not in self.output:
+        while self.output.find(needle, since) < 0:
             if time.monotonic() > end or not self._read(0.05):
-                return needle in self.output
+                return self.output.find(needle, since) >= 0
         return True
 
     def drain(self, quiet: float = 0.3, timeout: float = 30.0) -> None:

@@ -60,6 +60,11 @@ def screen_figures(lab: Lab, results: Results, size: tuple[int, int] = SIZE,
             view.action_figure(figure)
             await pilot.pause()
             await pilot.pause()
+            for _ in range(6000):  # the figure is built in a worker: at most a minute
+                if view.settled:
+                    break
+                await pilot.pause(0.01)
+            await pilot.pause()
             app.svgs[f"{name}.svg"] = app.export_screenshot(title=f"hfdlab: {name}")
         app.exit()
 

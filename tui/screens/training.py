@@ -654,8 +654,9 @@ class TrainingScreen(SteadyKeys, Screen[None]):
 
     @property
     def settled(self) -> bool:
-        """No training, no Q being learned, no greedy episode computing or playing."""
-        return not self.running and not self.policy_view.busy and not any(
+        """No training, no Q being learned, no greedy episode computing or playing, and
+        the figures drawn."""
+        return not self.running and not self.policy_view.busy and self.view.settled and not any(
             w.is_running for w in self.workers if w.node is self
         )
 

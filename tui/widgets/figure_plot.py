@@ -4,20 +4,56 @@ the data. A drawing that fails becomes one line in the pane, never an exit.
 
     plot = FigurePlot(id="curves")
     plot.draw_with(lambda p, width, height: figures.plot_learning_curves(p, results))
+
+plotext builds a figure in pure Python, which takes 0.2-0.6 s for a pane of the
+app (more on a loaded machine): on the event loop, every key waited behind it,
+ctrl+q included. So a figure is built in a thread worker, on a plotext figure of
+its own (plotext's figures are not meant to be shared between threads), one build
+at a time in the whole app; the widget never builds while it renders: it shows
+the last figure built until the one for its current data, size and theme lands,
+and a flood of requests (a resize storm, a live redraw a second) builds the first
+and the latest only.
 """
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Callable
+from dataclasses import dataclass
 
-from rich.console import Group, RenderableType
+from rich.console import Console, Group, RenderableType
 from rich.text import Text
+from textual.message import Message
 from textual_plotext import PlotextPlot
+from textual_plotext.plot import Plot
 
 from ..figures import Drawn
+from ..workers import Latest
 
 Draw = Callable[[object, int, int], Drawn]  # (plt, width, height) -> what was drawn
 MIN_PLOT_ROWS = 6
+DEFAULT_SIZE = (100, 30)  # what a figure that was never laid out is drawn at
+# One figure built at a time, whichever widget asks: builds share the cores with a
+# training, and the event loop with the GIL.
+BUILDING = threading.Lock()
+
+
+@dataclass(frozen=True)
+class Request:
+    """One drawing asked for: the `seq`-th request of its widget, for the widget's
+    `generation`-th draw function, at a size and a theme; `build`: the plot's text
+    too (False: only what is drawn, for a figure not on screen)."""
+
+    seq: int
+    generation: int
+    width: int
+    height: int
+    theme: str
+    build: bool = True
+
+    @property
+    def key(self) -> tuple:
+        return (self.generation, self.width, self.height, self.theme)
 
 
 class FigurePlot(PlotextPlot):
@@ -30,64 +66,141 @@ class FigurePlot(PlotextPlot):
     }
     """
 
+    @dataclass
+    class Built(Message):
+        """From the builder thread: what a request drew and built (or why it failed)."""
+
+        request: Request
+        drawn: Drawn | None
+        shown: RenderableType | None
+        error: str
+
+    class Updated(Message):
+        """The figure on screen, or what it draws, changed (for the host)."""
+
+        def __init__(self, plot: FigurePlot) -> None:
+            super().__init__()
+            self.plot = plot
+
     def __init__(self, draw: Draw | None = None, placeholder: str = "", **kwargs):
         super().__init__(**kwargs)
         self._draw = draw
         self.placeholder = placeholder
-        self.drawn: Drawn | None = None  # what the last drawing put on the plot
-        self.error = ""  # why the last drawing failed, "" when it did not
-        self._cache: tuple[tuple, RenderableType] | None = None
+        # What the last drawing to land put on the plot, and why it failed ("" if it
+        # did not): what is on screen, or about to be once it is built.
+        self.drawn: Drawn | None = None
+        self.error = ""
+        self._generation = 0  # how many draw functions it was given
+        self._floor = 0  # drawings of generations up to this one are thrown away
+        self._seq = 0  # requests made
+        self._landed = 0  # requests landed
+        self._asked: tuple | None = None  # the key of the last build asked for
+        self._shown: RenderableType | None = None  # the last figure built
+        self._shown_key: tuple | None = None
+        self._builds = Latest(self, self._build, group="figure")
+
+    # -- what the host calls ------------------------------------------------------------------
 
     def draw_with(self, draw: Draw | None, placeholder: str = "") -> None:
-        """Draw with `draw` from now on (None: show `placeholder`), at once."""
+        """Draw with `draw` from now on (None: show `placeholder`). What it draws is
+        worked out at once in the builder, shown or not (a hidden tab), and built
+        too when the figure is on screen; until then the last figure stays."""
         self._draw, self.placeholder = draw, placeholder
-        self._cache = None
-        self.drawn, self.error = None, ""
-        if draw is not None:  # what it shows is known before its first frame (or a hidden tab)
-            try:
-                self._plot.clear_figure()
-                self.drawn = draw(self._plot, self.size.width or 100, self.size.height or 30)
-            except Exception as exc:
-                self.error = f"{type(exc).__name__}: {exc}"
+        self._generation += 1
+        if draw is None:
+            self.drawn, self.error = None, ""
+            self._floor = self._generation
+            self._shown = self._shown_key = self._asked = None
+        else:
+            width, height = self.size
+            if not (width and height):
+                width, height = DEFAULT_SIZE
+            self._request(width, height, build=self.is_on_screen)
         self.refresh()
 
-    def render(self) -> RenderableType:
+    @property
+    def settled(self) -> bool:
+        """Every drawing asked for has landed."""
+        return self._landed == self._seq
+
+    @property
+    def current(self) -> bool:
+        """What it shows is its latest drawing at its size and theme."""
+        return self._draw is None or self._shown_key == self._key()
+
+    # -- drawing --------------------------------------------------------------------------------
+
+    def _key(self) -> tuple:
         width, height = self.size
+        return (self._generation, width, height, self._get_plotext_theme_name(self.app.theme))
+
+    def _request(self, width: int, height: int, build: bool = True) -> None:
+        self._seq += 1
+        request = Request(self._seq, self._generation, width, height,
+                          self._get_plotext_theme_name(self.app.theme), build)  # fmt: skip
+        if build:
+            self._asked = request.key
+        self._builds.request(request, self._draw, self.app.console)
+
+    def render(self) -> RenderableType:
         if self._draw is None:
             return Text(self.placeholder, style="dim")
-        key = (width, height, self._get_plotext_theme_name(self.app.theme))
-        if self._cache is not None and self._cache[0] == key:
-            return self._cache[1]
-        try:
-            shown = self._figure(width, height, key[2])
-            self.error = ""
-        except Exception as exc:  # a figure must never take the app down with it
-            self.error = f"{type(exc).__name__}: {exc}"
-            self.log.error(f"figure {self.id}: {self.error}")
-            shown = Text(f"this figure could not be drawn at {width} × {height}: {self.error}",
-                         style="bold red")  # fmt: skip
-        self._cache = (key, shown)
-        return shown
+        key = self._key()
+        if key != self._shown_key and key != self._asked and key[1] and key[2]:
+            self._request(key[1], key[2])
+        if self._shown is None:
+            return Text("drawing the figure …", style="dim")
+        return self._shown
 
-    def _figure(self, width: int, height: int, theme: str) -> RenderableType:
-        p = self._plot
-        p.clear_figure()
-        drawn = self._draw(p, width, height)
-        self.drawn = drawn
-        head = [Text(drawn.title, style="bold", no_wrap=True, overflow="ellipsis")]
-        if drawn.keys:
-            head.append(drawn.legend(width))
-        if drawn.y_title:
-            head.append(Text(f"▲ {drawn.y_title}", style="dim", no_wrap=True,
-                             overflow="ellipsis"))  # fmt: skip
-        notes = [Text(note) for note in drawn.notes if note]
-        used = sum(len(t.wrap(self.app.console, width)) for t in head + notes)
-        rows = height - used
-        if rows < MIN_PLOT_ROWS:
-            return Group(*head, Text(f"(the plot needs {MIN_PLOT_ROWS + used} rows: the pane "
-                                     f"has {height})", style="dim"), *notes)  # fmt: skip
-        p.plotsize(width, rows)
-        p._set_size(width, rows)  # as textual-plotext does: the size sticks only so
-        p.theme(theme)
-        plot = Text.from_ansi(p.build().rstrip("\n"), no_wrap=True)
-        return Group(*head, plot, *notes)
+    def _build(self, request: Request, draw: Draw, console: Console) -> None:
+        """In the builder thread: draw on a plotext figure of its own, build, post."""
+        drawn = shown = None
+        error = ""
+        with BUILDING:
+            try:
+                p = Plot()
+                drawn = draw(p, request.width, request.height)
+                if request.build:
+                    shown = _figure(p, drawn, request, console)
+            except Exception as exc:  # a figure must never take the app down with it
+                error = f"{type(exc).__name__}: {exc}"
+                shown = Text(f"this figure could not be drawn at {request.width} × "
+                             f"{request.height}: {error}", style="bold red")  # fmt: skip
+        self.post_message(self.Built(request, drawn, shown, error))
+
+    def on_figure_plot_built(self, message: Built) -> None:
+        message.stop()
+        request = message.request
+        self._landed = max(self._landed, request.seq)
+        if self._draw is None or request.generation <= self._floor:
+            return
+        # Requests land in order: each is newer than what is shown, even if an even
+        # newer one is on its way (a live figure redrawn faster than it builds).
+        if message.error:
+            self.log.error(f"figure {self.id}: {message.error}")
+        self.drawn, self.error = message.drawn, message.error
+        if request.build or message.error:
+            self._shown, self._shown_key = message.shown, request.key
+            self.refresh()
+        self.post_message(self.Updated(self))
+
+
+def _figure(p: Plot, drawn: Drawn, request: Request, console: Console) -> RenderableType:
+    """The head, the plot that fits under it and the notes, at the request's size."""
+    width, height = request.width, request.height
+    head = [Text(drawn.title, style="bold", no_wrap=True, overflow="ellipsis")]
+    if drawn.keys:
+        head.append(drawn.legend(width))
+    if drawn.y_title:
+        head.append(Text(f"▲ {drawn.y_title}", style="dim", no_wrap=True, overflow="ellipsis"))
+    notes = [Text(note) for note in drawn.notes if note]
+    used = sum(len(t.wrap(console, width)) for t in head + notes)
+    rows = height - used
+    if rows < MIN_PLOT_ROWS:
+        return Group(*head, Text(f"(the plot needs {MIN_PLOT_ROWS + used} rows: the pane "
+                                 f"has {height})", style="dim"), *notes)  # fmt: skip
+    p.plotsize(width, rows)
+    p._set_size(width, rows)  # as textual-plotext does: the size sticks only so
+    p.theme(request.theme)
+    plot = Text.from_ansi(p.build().rstrip("\n"), no_wrap=True)
+    return Group(*head, plot, *notes)

@@ -10,13 +10,16 @@ A stopped run's figures come from the sessions in which every algorithm finished
 (or, if none did, from the episodes that every session reached), and say so.
 Extra panes (TabPane) given to the constructor become more tabs. Every figure is
 drawn again from the data whenever its size changes, and a drawing that fails is a
-line in its pane. `f` saves the figure shown: the screen as SVG and, with
-matplotlib (the `figures` extra), the publication figure as PNG and PDF.
+line in its pane. The figures and the summary's statistics are worked out in
+thread workers (a live redraw cost the event loop half a second): each pane shows
+what it had until its new content lands; `settled` says when all of it has. `f`
+saves the figure shown (once it is drawn): the screen as SVG and, with matplotlib
+(the `figures` extra), the publication figure as PNG and PDF.
 """
 
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +30,7 @@ from textual import work
 from textual.app import ComposeResult
 from textual.binding import Binding
 from textual.containers import ScrollableContainer, Vertical, VerticalScroll
+from textual.message import Message
 from textual.widget import Widget
 from textual.widgets import Static, TabbedContent, TabPane
 
@@ -46,6 +50,7 @@ from hfdlab.sim.lab import Lab
 from .. import figures
 from ..safe_text import printable
 from ..train_view import statistics_lines, summary_cells, summary_table
+from ..workers import Latest
 from .figure_plot import FigurePlot
 from .footprints_view import FootprintsView
 
@@ -99,13 +104,13 @@ class ResultsView(Widget):
         self.results: Results | None = None  # as given to show()
         self.shown: Results | None = None  # the part the figures show
         self.note = ""
-        # What the figures show, for whoever needs the numbers (tests, saving).
-        self.curves: dict[str, np.ndarray] = {}  # Figure 3: the curves drawn
-        self.t: dict[str, np.ndarray] = {}  # Figure 4: t of each algorithm against HfDAQL
-        self.critical: float | None = None
-        self.counts = ""  # Figure 4: the counts under it, in words
+        # The summary table shown, for whoever needs the numbers (tests).
         self.headers: tuple[str, ...] = ()
-        self.rows: list[tuple[str, ...]] = []  # the summary table
+        self.rows: list[tuple[str, ...]] = []
+        self._summaries = Latest(self, self._summarise, group="results-summary")
+        self._summary_asked = self._summary_landed = 0  # requests made, and landed
+        self._summary_floor = 0  # summaries asked for up to this one are thrown away
+        self._save_waits = False  # `f` waits for the figure on view to be drawn
         self.curves_view = figures.CurvesView()
         self.algorithm = 0
         self.session = 0
@@ -150,6 +155,41 @@ class ResultsView(Widget):
         self._draw_t()
         self._draw_footprint()
         self._draw_summary()
+
+    # What the figures show, for whoever needs the numbers (tests): what the drawing on
+    # screen (or about to be, once built) put on the plot.
+
+    def _drawn(self, name: str):
+        return self.query_one(f"#results-{name}-plot", FigurePlot).drawn if self.shown else None
+
+    @property
+    def curves(self) -> dict[str, np.ndarray]:
+        """Figure 3: the curves drawn."""
+        drawn = self._drawn("curves")
+        return drawn.values if drawn else {}
+
+    @property
+    def t(self) -> dict[str, np.ndarray]:
+        """Figure 4: t of each algorithm against HfDAQL."""
+        drawn = self._drawn("t")
+        return drawn.values if drawn else {}
+
+    @property
+    def critical(self) -> float | None:
+        drawn = self._drawn("t")
+        return drawn.critical if drawn else None
+
+    @property
+    def counts(self) -> str:
+        """Figure 4: the counts under it, in words."""
+        drawn = self._drawn("t")
+        return drawn.notes[0] if drawn and drawn.critical is not None else ""
+
+    @property
+    def settled(self) -> bool:
+        """Every figure and the summary show what was last asked of them."""
+        return (self._summary_landed == self._summary_asked
+                and all(plot.settled for plot in self.query(FigurePlot)))  # fmt: skip
 
     @property
     def figure(self) -> str:
@@ -237,6 +277,12 @@ class ResultsView(Widget):
         if self.shown is None:
             return
         figure = self.figure
+        if figure in ("curves", "t"):
+            plot = self.query_one(f"#results-{figure}-plot", FigurePlot)
+            if not plot.current:  # its figure is on its way: saved once it is on screen
+                self._save_waits = True
+                return
+        self._save_waits = False
         number = PUBLISHED.get(figure)
         stem = self._free_stem(FIGURE_FILES.get(figure, figure))
         svg = stem.with_suffix(".svg")
@@ -255,6 +301,13 @@ class ResultsView(Widget):
         else:
             self.notify(Text(f"saved {svg}; drawing the publication figure …"))
             self._publish(number, stem, self.results, self.session)
+
+    def on_figure_plot_updated(self, message: FigurePlot.Updated) -> None:
+        message.stop()
+        if (self._save_waits and self.shown is not None and message.plot.current
+                and message.plot.id == f"results-{self.figure}-plot"):  # fmt: skip
+            self._save_waits = False
+            self.call_after_refresh(self.action_save_figure)
 
     def _free_stem(self, name: str) -> Path:
         """folder/name, or name-2, name-3 ... : the first whose files are all new."""
@@ -290,8 +343,9 @@ class ResultsView(Widget):
     # -- drawing ------------------------------------------------------------------------------
 
     def _show_placeholder(self, note: str = "") -> None:
-        self.curves, self.t, self.critical, self.headers, self.rows = {}, {}, None, (), []
-        self.counts = ""
+        self.headers, self.rows = (), []
+        self._summary_floor = self._summary_asked
+        self._save_waits = False
         self.footprints.show(None)
         none = self.query_one("#results-none", Static)
         none.update("no results yet" + (f"\n{note}" if note else ""))
@@ -307,9 +361,7 @@ class ResultsView(Widget):
             drawn.notes.append(keys)
             return drawn
 
-        plot = self.query_one("#results-curves-plot", FigurePlot)
-        plot.draw_with(draw)
-        self.curves = plot.drawn.values if plot.drawn else {}
+        self.query_one("#results-curves-plot", FigurePlot).draw_with(draw)
 
     def _draw_t(self) -> None:
         shown, zoom = self.shown, self.curves_view.zoom
@@ -319,12 +371,7 @@ class ResultsView(Widget):
             drawn.notes.append("z zoom · f save")
             return drawn
 
-        plot = self.query_one("#results-t-plot", FigurePlot)
-        plot.draw_with(draw)
-        drawn = plot.drawn
-        self.t = drawn.values if drawn else {}
-        self.critical = drawn.critical if drawn else None
-        self.counts = drawn.notes[0] if drawn and drawn.critical is not None else ""
+        self.query_one("#results-t-plot", FigurePlot).draw_with(draw)
 
     def _draw_footprint(self) -> None:
         self.footprints.show(self.results, self.session)
@@ -349,22 +396,56 @@ class ResultsView(Widget):
         message.stop()
         self._footprint_info()
 
+    @dataclass
+    class Summarised(Message):
+        """From the summary's worker: the table's cells and what the pane shows."""
+
+        asked: int
+        headers: tuple[str, ...]
+        rows: list[tuple[str, ...]]
+        shown: Group
+
     def _draw_summary(self) -> None:
-        results = self.shown
-        self.headers, self.rows = summary_cells(results)
-        table = summary_table(results, cells=(self.headers, self.rows))
-        # No rules and no edges: every column fits 80 columns (76 inside the box).
-        table.box, table.pad_edge, table.show_edge = box.SIMPLE_HEAD, False, False
-        lines: list = [table]
-        if self.note:
-            lines.insert(0, Text(self.note, style="bold"))
-        # The early tests with their ratio and effect size and intervals, and the episodes
-        # significant raw and with the false discovery rate controlled (Benjamini-Hochberg).
-        lines += [Text(line) for line in statistics_lines(results)]
-        if results.demonstrations and "hfdaql" in results.experiment.algorithms:
-            lines.append(Text(f"HfDAQL's heuristic: "  # a set's origin may come from a file
-                              f"{printable(describe_sets(results.sets, results.experiment))}"))
-        p = results.experiment.params
-        lines.append(Text(f"α {p.alpha:g}  γ {p.gamma:g}  ε {p.epsilon:g}  ξ {p.xi:g}  "
-                          f"τ {p.tau:g}  η {p.eta:g}  radius {p.radius}", style="dim"))
-        self.query_one("#results-summary-table", Static).update(Group(*lines))
+        self._summary_asked += 1
+        self._summaries.request(self._summary_asked, self.shown, self.note)
+
+    def _summarise(self, asked: int, results: Results, note: str) -> None:
+        """In a thread worker: the summary table, its tests and intervals (scipy); a
+        failure is a line in the pane, as a figure's is."""
+        try:
+            headers, rows, shown = _summary(results, note)
+        except Exception as exc:
+            self.log.error(f"summary: {type(exc).__name__}: {exc}")
+            headers, rows = (), []
+            shown = Group(Text(f"the summary could not be worked out: {type(exc).__name__}: "
+                               f"{exc}", style="bold red"))  # fmt: skip
+        self.post_message(self.Summarised(asked, headers, rows, shown))
+
+    def on_results_view_summarised(self, message: Summarised) -> None:
+        message.stop()
+        self._summary_landed = max(self._summary_landed, message.asked)
+        # Requests land in order: each is newer than the table shown.
+        if message.asked > self._summary_floor:
+            self.headers, self.rows = message.headers, message.rows
+            self.query_one("#results-summary-table", Static).update(message.shown)
+
+
+def _summary(results: Results, note: str) -> tuple[tuple[str, ...], list, Group]:
+    """The summary table's cells and what its pane shows."""
+    headers, rows = summary_cells(results)
+    table = summary_table(results, cells=(headers, rows))
+    # No rules and no edges: every column fits 80 columns (76 inside the box).
+    table.box, table.pad_edge, table.show_edge = box.SIMPLE_HEAD, False, False
+    lines: list = [table]
+    if note:
+        lines.insert(0, Text(note, style="bold"))
+    # The early tests with their ratio and effect size and intervals, and the episodes
+    # significant raw and with the false discovery rate controlled (Benjamini-Hochberg).
+    lines += [Text(line) for line in statistics_lines(results)]
+    if results.demonstrations and "hfdaql" in results.experiment.algorithms:
+        lines.append(Text(f"HfDAQL's heuristic: "  # a set's origin may come from a file
+                          f"{printable(describe_sets(results.sets, results.experiment))}"))
+    p = results.experiment.params
+    lines.append(Text(f"α {p.alpha:g}  γ {p.gamma:g}  ε {p.epsilon:g}  ξ {p.xi:g}  "
+                      f"τ {p.tau:g}  η {p.eta:g}  radius {p.radius}", style="dim"))
+    return headers, rows, Group(*lines)
