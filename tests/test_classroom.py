@@ -31,7 +31,7 @@ from hfdlab.tui.screens.lab import ETA_STEP, HEADINGS, TAU_STEP
 from hfdlab.tui.screens.replay import ReplayScreen
 from hfdlab.tui.widgets.results_view import ResultsView
 
-from .hostile import member_swap, rewrite
+from .hostile import member_swap, rewrite, snapshot
 from .test_app import settle, start_pose
 from .test_replay import answer, replaying, same_demonstrations
 from .test_training import open_training, type_value
@@ -221,6 +221,57 @@ def test_ctrl_o_on_a_first_episode_path_without_poses_is_one_line_in_the_lab(
             await replaying(pilot)
 
     run(scenario())
+
+
+# -- items 8 and 9: ctrl+o on what is not a regular file ------------------------------
+
+
+def test_ctrl_o_on_a_fifo_dev_zero_or_a_link_to_a_fifo_is_one_line_and_the_keys_still_work(
+    lab, tmp_path, trained
+):
+    fifo = tmp_path / "pipe.hfd"
+    os.mkfifo(fifo)
+    link = tmp_path / "link.hfd"
+    link.symlink_to(fifo)
+    saved = tmp_path / "after.hfd"
+    bad = {fifo: "is a FIFO", "/dev/zero": "is a character device", link: "is a FIFO"}
+
+    async def scenario():
+        app = HfdLabApp(lab=lab, start=start_pose(lab), seed=3, speed=32.0)
+        async with app.run_test(size=(120, 40), notifications=True) as pilot:
+            await settle(pilot)
+            await pilot.press("t")
+            await settle(pilot)
+            demos = app.model.demonstrations
+            before = snapshot(tmp_path)
+            for path, problem in bad.items():
+                await pilot.press("ctrl+o")
+                await answer(pilot, str(path))
+                # Waited for by pauses, not for the workers: a read that hangs fails here.
+                await drawn(pilot, lambda: toasts(app) and not app.session_busy, str(path))
+                (shown,) = toasts(app)
+                title, message = shown.split("\n", 1)
+                assert title == "cannot open" and "\n" not in message
+                assert message.startswith(str(path)) and problem in message, message
+                assert logged(f"cannot open: {path}", app)
+                assert not any(w.is_running for w in app.workers if w.group == "session")
+                assert app.screen is app.lab_screen and app.model.demonstrations == demos
+                assert app.check_action("open_session", ()) and app.check_action(
+                    "save_session", ())  # fmt: skip
+                app.clear_notifications()
+            assert snapshot(tmp_path) == before and fifo.is_fifo() and link.is_symlink()
+            # ctrl+s and ctrl+o work as before: the demonstrations save, a session opens.
+            await pilot.press("ctrl+s")
+            await answer(pilot, str(saved))
+            await settle(pilot)
+            assert same_demonstrations(load_session(saved).demonstrations,
+                                       [r.demonstration for r in demos])  # fmt: skip
+            await pilot.press("ctrl+o")
+            await answer(pilot, str(trained))
+            screen = await replaying(pilot)
+            assert screen.session.results is not None
+
+    run(asyncio.wait_for(scenario(), 300))  # bounded: a hang is a failure, not a stall
 
 
 # -- item 5: floods of every key that triggers work -----------------------------------
