@@ -5,12 +5,10 @@ never end the app, a drawing that fails is a line in its pane, the keys scroll, 
 and save; and a few snapshots of the new figures."""
 
 import asyncio
-import io
 from pathlib import Path
 
 import numpy as np
 import pytest
-from rich.console import Console
 
 from hfdlab.core import stats
 from hfdlab.core.experiment import Experiment, run_experiment
@@ -46,10 +44,7 @@ def session_file(lab, tmp_path_factory) -> Path:
 
 def plot_text(plot: FigurePlot) -> list[str]:
     """The lines a figure widget shows, as text."""
-    console = Console(width=plot.size.width, color_system=None, file=io.StringIO())
-    lines = console.render_lines(plot.render(), console.options.update_width(plot.size.width),
-                                 pad=False)  # fmt: skip
-    return ["".join(segment.text for segment in line) for line in lines]
+    return plot.text().splitlines()
 
 
 async def open_results(pilot) -> ResultsView:

@@ -48,7 +48,8 @@ if TYPE_CHECKING:
     from hfdlab.sim.lab import Lab
 
 REDRAW = 0.25  # seconds: the worker sends the records so far at most 4 times a second
-LIVE_REDRAW = 1.0  # seconds: the live figures are drawn again at most once a second
+LIVE_REDRAW = 1.0  # seconds: the live figures are drawn again at most once a second,
+# counted from when the last ones were there
 PROGRESS_EVERY = 0.05  # seconds between progress messages from the worker
 FIGURE_KEYS = Binding.Group("figures", compact=True)
 INSPECTOR = "inspector"  # the name the one-step inspector's screen is installed under
@@ -189,6 +190,7 @@ class TrainingScreen(SteadyKeys, Screen[None]):
         self._pending: Results | None = None
         self._live_part: tuple | None = None  # what the live figures show, see below
         self._drawn_at = 0.0
+        self._progress_shape: tuple | None = None  # what the progress lines last looked like
         self.inspector = None  # the one-step inspector, kept once opened
         self._side_lent = False  # the settings' column hidden while Figure 5 is shown
 
@@ -229,6 +231,7 @@ class TrainingScreen(SteadyKeys, Screen[None]):
     def on_screen_resume(self) -> None:
         self._show_demos()
         self._show_status()
+        self._redraw_pending()  # the records that came while another screen was on top
 
     def take_lab(self, demonstrations: list[Demonstration], params: Params,
                  results: Results | None = None) -> None:  # fmt: skip
@@ -405,6 +408,13 @@ class TrainingScreen(SteadyKeys, Screen[None]):
     def _redraw_pending(self) -> None:
         if self._pending is None or not self.running:
             return
+        if not self.is_current:  # the lab (or a dialog) is on top: drawn when it is back
+            return
+        if not self.view.settled:
+            # The last live figures are still being built (in a worker, sharing the GIL
+            # with the event loop): the interval starts once they are there.
+            self._drawn_at = time.perf_counter()
+            return
         if time.perf_counter() - self._drawn_at < LIVE_REDRAW:
             return  # the timer comes back to it
         results, self._pending = self._pending, None
@@ -473,6 +483,7 @@ class TrainingScreen(SteadyKeys, Screen[None]):
         widget = self.query_one("#train-progress", Static)
         if exp is None:
             widget.update(Text("F5 or r starts training", style="dim"))
+            self._progress_shape = None
             return
         text = Text()
         total = exp.runs * exp.episodes
@@ -486,16 +497,19 @@ class TrainingScreen(SteadyKeys, Screen[None]):
         if not self.running and self.seconds is not None:
             text.append(f"{'stopped after' if self.stopped else 'trained in'} "
                         f"{self.seconds:.1f} s", style="italic")  # fmt: skip
-        widget.update(text)
+        # 20 times a second while it trains, the same lines as wide: no layout of the
+        # whole screen for them (that cost the event loop tens of milliseconds a time).
+        shape = (self.running, len(exp.algorithms), self.seconds is None)
+        widget.update(text, layout=shape != self._progress_shape)
+        self._progress_shape = shape
 
     def _show_status(self, override: str | None = None) -> None:
-        status = self.query_one("#train-status", Static)
         exp = self.training
         if override is not None:
-            status.update(Text(override, style="bold"))
+            text = Text(override, style="bold")
         elif exp is None:
-            status.update(Text("choose the algorithms and parameters, then F5 (or r) to "
-                               "train", style="italic"))  # fmt: skip
+            text = Text("choose the algorithms and parameters, then F5 (or r) to train",
+                        style="italic")  # fmt: skip
         else:
             shape = f"{len(exp.algorithms)} × {exp.sessions} sessions × {exp.episodes} episodes"
             if self.state == "stopping":
@@ -511,8 +525,11 @@ class TrainingScreen(SteadyKeys, Screen[None]):
                 state = f"results of {shape}"
             else:
                 state = f"trained {shape} in {self.seconds:.1f} s"
-            status.update(Text(f"{state} · HfDAQL from {self.trained_from}"
-                               if "hfdaql" in exp.algorithms else state))  # fmt: skip
+            text = Text(f"{state} · HfDAQL from {self.trained_from}"
+                        if "hfdaql" in exp.algorithms else state)  # fmt: skip
+        # One row, whatever it says (app.tcss): 20 times a second while training, and no
+        # layout of the whole screen for it.
+        self.query_one("#train-status", Static).update(text, layout=False)
 
     # -- the figures' keys (the results view has them too, when it has focus) ---------------
 

@@ -6,17 +6,19 @@ the data. A drawing that fails becomes one line in the pane, never an exit.
     plot.draw_with(lambda p, width, height: figures.plot_learning_curves(p, results))
 
 plotext builds a figure in pure Python, which takes 0.2-0.6 s for a pane of the
-app (more on a loaded machine): on the event loop, every key waited behind it,
-ctrl+q included. So a figure is built in a thread worker, on a plotext figure of
+app, and turning its text into the lines of the screen 15-80 ms more (more on a
+loaded machine): on the event loop, every key waited behind them, ctrl+q included.
+So a figure is built in a thread worker, on a plotext figure and a Rich console of
 its own (plotext's figures are not meant to be shared between threads), one build
-at a time in the whole app; the widget never builds while it renders: it shows
-the last figure built until the one for its current data, size and theme lands,
-and a flood of requests (a resize storm, a live redraw a second) builds the first
-and the latest only.
+at a time in the whole app, down to the lines (Strips) the widget shows; the widget
+never builds while it renders: it shows the last figure built until the one for its
+current data, size and theme lands, and a flood of requests (a resize storm, a live
+redraw a second) builds the first and the latest only.
 """
 
 from __future__ import annotations
 
+import io
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -24,6 +26,8 @@ from dataclasses import dataclass
 from rich.console import Console, Group, RenderableType
 from rich.text import Text
 from textual.message import Message
+from textual.strip import Strip
+from textual.style import Style as VisualStyle
 from textual_plotext import PlotextPlot
 from textual_plotext.plot import Plot
 
@@ -33,22 +37,25 @@ from ..workers import Latest
 Draw = Callable[[object, int, int], Drawn]  # (plt, width, height) -> what was drawn
 MIN_PLOT_ROWS = 6
 DEFAULT_SIZE = (100, 30)  # what a figure that was never laid out is drawn at
-# One figure built at a time, whichever widget asks: builds share the cores with a
-# training, and the event loop with the GIL.
+# One figure (or summary, tui/widgets/results_view.py) worked out at a time, whichever
+# widget asks: they share the cores with a training, and the GIL with the event loop,
+# which gets half of it beside one worker and a third beside two.
 BUILDING = threading.Lock()
 
 
 @dataclass(frozen=True)
 class Request:
     """One drawing asked for: the `seq`-th request of its widget, for the widget's
-    `generation`-th draw function, at a size and a theme; `build`: the plot's text
-    too (False: only what is drawn, for a figure not on screen)."""
+    `generation`-th draw function, at a size and a theme, its lines in the pane's
+    `style`; `build`: the plot's text too (False: only what is drawn, for a figure
+    not on screen)."""
 
     seq: int
     generation: int
     width: int
     height: int
     theme: str
+    style: VisualStyle
     build: bool = True
 
     @property
@@ -72,7 +79,8 @@ class FigurePlot(PlotextPlot):
 
         request: Request
         drawn: Drawn | None
-        shown: RenderableType | None
+        shown: list[Strip] | None  # the lines, and them in the request's style
+        styled: list[Strip] | None
         error: str
 
     class Updated(Message):
@@ -95,8 +103,10 @@ class FigurePlot(PlotextPlot):
         self._seq = 0  # requests made
         self._landed = 0  # requests landed
         self._asked: tuple | None = None  # the key of the last build asked for
-        self._shown: RenderableType | None = None  # the last figure built
+        self._shown: list[Strip] | None = None  # the lines of the last figure built
         self._shown_key: tuple | None = None
+        self._styled: tuple | None = None  # (lines, width, style, them in that style)
+        self._noted: tuple[tuple, list[Strip]] | None = None  # a note instead of a figure
         self._builds = Latest(self, self._build, group="figure")
 
     # -- what the host calls ------------------------------------------------------------------
@@ -115,7 +125,7 @@ class FigurePlot(PlotextPlot):
             width, height = self.size
             if not (width and height):
                 width, height = DEFAULT_SIZE
-            self._request(width, height, build=self.is_on_screen)
+            self._request(width, height, build=self.screen.is_current and self.is_on_screen)
         self.refresh()
 
     @property
@@ -137,36 +147,69 @@ class FigurePlot(PlotextPlot):
     def _request(self, width: int, height: int, build: bool = True) -> None:
         self._seq += 1
         request = Request(self._seq, self._generation, width, height,
-                          self._get_plotext_theme_name(self.app.theme), build)  # fmt: skip
+                          self._get_plotext_theme_name(self.app.theme), self.visual_style,
+                          build)  # fmt: skip
         if build:
             self._asked = request.key
-        self._builds.request(request, self._draw, self.app.console)
+        self._builds.request(request, self._draw)
 
-    def render(self) -> RenderableType:
+    def _lines(self) -> list[Strip]:
+        """What the pane shows now, line by line; a build is asked for if the figure
+        shown is not the one for the current drawing, size and theme."""
         if self._draw is None:
-            return Text(self.placeholder, style="dim")
+            return self._note(self.placeholder)
         key = self._key()
         if key != self._shown_key and key != self._asked and key[1] and key[2]:
             self._request(key[1], key[2])
         if self._shown is None:
-            return Text("drawing the figure …", style="dim")
+            return self._note("drawing the figure …")
         return self._shown
 
-    def _build(self, request: Request, draw: Draw, console: Console) -> None:
-        """In the builder thread: draw on a plotext figure of its own, build, post."""
-        drawn = shown = None
+    def _note(self, text: str) -> list[Strip]:
+        """A dim line instead of a figure (made once for its text and width)."""
+        key = (text, self.size.width)
+        if self._noted is None or self._noted[0] != key:
+            self._noted = (key, _strips(Text(text, style="dim"), self.size.width))
+        return self._noted[1]
+
+    def render_line(self, y: int) -> Strip:
+        # The Line API: the figure's lines come built from the worker; here they only
+        # take the pane's colours and width.
+        lines, width, visual = self._lines(), self.size.width, self.visual_style
+        styled = self._styled
+        if styled is None or styled[0] is not lines or styled[1:3] != (width, visual):
+            styled = self._styled = (lines, width, visual, _styled(lines, width, visual))
+        if 0 <= y < len(styled[3]):
+            return styled[3][y]
+        return Strip.blank(width, visual.rich_style)
+
+    def text(self) -> str:
+        """The figure shown, as plain text (for tests and whoever reads the screen)."""
+        return "\n".join(line.text for line in self._lines())
+
+    def _build(self, request: Request, draw: Draw) -> None:
+        """In the builder thread: draw on a plotext figure of its own, build, render to
+        lines, post."""
+        drawn = shown = styled = None
         error = ""
         with BUILDING:
+            console = Console(file=io.StringIO(), width=request.width, height=request.height,
+                              color_system="truecolor", force_terminal=True,
+                              legacy_windows=False)  # fmt: skip
             try:
                 p = Plot()
                 drawn = draw(p, request.width, request.height)
                 if request.build:
-                    shown = _figure(p, drawn, request, console)
+                    shown = _strips(_figure(p, drawn, request, console), request.width,
+                                    console)  # fmt: skip
             except Exception as exc:  # a figure must never take the app down with it
                 error = f"{type(exc).__name__}: {exc}"
-                shown = Text(f"this figure could not be drawn at {request.width} × "
-                             f"{request.height}: {error}", style="bold red")  # fmt: skip
-        self.post_message(self.Built(request, drawn, shown, error))
+                shown = _strips(Text(f"this figure could not be drawn at {request.width} × "
+                                     f"{request.height}: {error}", style="bold red"),
+                                request.width, console)  # fmt: skip
+            if shown is not None:
+                styled = _styled(shown, request.width, request.style)
+        self.post_message(self.Built(request, drawn, shown, styled, error))
 
     def on_figure_plot_built(self, message: Built) -> None:
         message.stop()
@@ -181,8 +224,25 @@ class FigurePlot(PlotextPlot):
         self.drawn, self.error = message.drawn, message.error
         if request.build or message.error:
             self._shown, self._shown_key = message.shown, request.key
+            self._styled = (message.shown, request.width, request.style, message.styled)
             self.refresh()
         self.post_message(self.Updated(self))
+
+
+def _strips(renderable: RenderableType, width: int, console: Console | None = None) -> list[Strip]:
+    """`renderable` as the lines of a pane `width` columns wide."""
+    width = max(width, 1)
+    if console is None:
+        console = Console(file=io.StringIO(), width=width, color_system="truecolor",
+                          force_terminal=True, legacy_windows=False)  # fmt: skip
+    options = console.options.update(width=width, highlight=False)
+    return [Strip(line) for line in console.render_lines(renderable, options, pad=False)]
+
+
+def _styled(lines: list[Strip], width: int, style: VisualStyle) -> list[Strip]:
+    """`lines` in a pane's colours (under their own), `width` columns each."""
+    rich = style.rich_style
+    return [line.apply_style(rich).crop_extend(0, width, rich) for line in lines]
 
 
 def _figure(p: Plot, drawn: Drawn, request: Request, console: Console) -> RenderableType:

@@ -120,7 +120,10 @@ class FootprintsView(ScrollView, can_focus=True):
 
     def _invalidate(self) -> None:
         self._drawn_for = None
-        self._ensure()
+        # On screen it is drawn now (its size decides the scrolling); in a hidden tab
+        # (a live redraw a second) only when it is shown.
+        if self.region:
+            self._ensure()
         self.refresh()
 
     def _ensure(self) -> None:

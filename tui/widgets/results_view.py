@@ -51,7 +51,7 @@ from .. import figures
 from ..safe_text import printable
 from ..train_view import statistics_lines, summary_cells, summary_table
 from ..workers import Latest
-from .figure_plot import FigurePlot
+from .figure_plot import BUILDING, FigurePlot
 from .footprints_view import FootprintsView
 
 __all__ = ["FIGURES", "FIGURE_FILES", "ResultsView", "finished_part", "visits"]
@@ -413,7 +413,8 @@ class ResultsView(Widget):
         """In a thread worker: the summary table, its tests and intervals (scipy); a
         failure is a line in the pane, as a figure's is."""
         try:
-            headers, rows, shown = _summary(results, note)
+            with BUILDING:  # one at a time with the figures' builds
+                headers, rows, shown = _summary(results, note)
         except Exception as exc:
             self.log.error(f"summary: {type(exc).__name__}: {exc}")
             headers, rows = (), []
