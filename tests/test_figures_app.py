@@ -5,10 +5,12 @@ never end the app, a drawing that fails is a line in its pane, the keys scroll, 
 and save; and a few snapshots of the new figures."""
 
 import asyncio
+import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
+from textual_plotext.plot import Plot
 
 from hfdlab.core import stats
 from hfdlab.core.experiment import Experiment, run_experiment
@@ -18,7 +20,7 @@ from hfdlab.saves.session import Session, load_session, save_session
 from hfdlab.tui import figures
 from hfdlab.tui.app import HfdLabApp
 from hfdlab.tui.screen_figures import FiguresApp
-from hfdlab.tui.widgets.figure_plot import FigurePlot
+from hfdlab.tui.widgets.figure_plot import BUILDING, FigurePlot
 from hfdlab.tui.widgets.results_view import ResultsView
 
 from .test_app import settle
@@ -155,6 +157,56 @@ def test_a_figure_whose_drawing_fails_is_one_line_in_its_pane(session_file):
             assert plot.error == "IndexError: list index out of range"
             (line,) = [line for line in plot_text(plot) if line.strip()]
             assert "could not be drawn" in line and "list index out of range" in line
+
+    run(scenario())
+
+
+def test_figures_are_built_off_the_event_loop_and_the_last_one_stays_until_the_next(
+    session_file, monkeypatch
+):
+    session = load_session(session_file)
+    on_the_loop = []
+    build = Plot.build
+
+    def watched(self):
+        on_the_loop.append(threading.current_thread() is threading.main_thread())
+        return build(self)
+
+    monkeypatch.setattr(Plot, "build", watched)
+
+    async def scenario():
+        app = FiguresApp(session.lab, session.results)
+        async with app.run_test(size=(120, 40)) as pilot:
+            view = app.query_one(ResultsView)
+            view.focus_figure()
+            await pilot.pause()
+            assert view.settled
+            plot = app.query_one("#results-curves-plot", FigurePlot)
+            mean = plot.text()
+            assert "mean over 3 sessions" in mean and "moving mean" not in mean.splitlines()[0]
+            BUILDING.acquire()  # the builder is slow (a loaded machine): nothing lands
+            try:
+                await pilot.press("m")  # Fig. 3 as a moving mean
+                for size in STORM[:4]:
+                    await pilot.resize_terminal(*size)
+                    await pilot.pause()
+                await pilot.resize_terminal(120, 40)
+                await pilot.pause()
+                # The keys answer, and the figure shown is the last one built.
+                assert view.curves_view.smooth and not view.settled
+                assert plot.text() == mean
+                await pilot.press("2", "1")
+                assert view.figure == "curves" and plot.text() == mean
+            finally:
+                BUILDING.release()
+            for _ in range(3000):
+                await pilot.pause(0.01)
+                if view.settled:
+                    break
+            title = plot.text().splitlines()[0]
+            assert title.startswith("Fig. 3: steps per episode, moving mean over 10 episodes")
+            assert plot.current and plot.error == ""
+            assert on_the_loop and not any(on_the_loop), "a figure was built on the event loop"
 
     run(scenario())
 
