@@ -15,6 +15,8 @@ import termios
 import time
 from pathlib import Path
 
+import pyte
+
 
 class Terminal:
     """`argv` run in a pseudo-terminal of `size` (columns, rows)."""
@@ -22,6 +24,10 @@ class Terminal:
     def __init__(self, argv: list[str], env: dict[str, str], size: tuple[int, int] = (120, 40),
                  cwd: str | Path | None = None):  # fmt: skip
         self.output = bytearray()
+        # What the terminal shows: Textual writes only what changed, so text on screen
+        # may reach the output in pieces, between cursor moves and styles.
+        self.screen = pyte.Screen(*size)
+        self._stream = pyte.ByteStream(self.screen)
         self.status: int | None = None  # the exit status, once it ended
         pid, fd = pty.fork()
         if pid == 0:  # the child
@@ -35,6 +41,7 @@ class Terminal:
         self.resize(*size)
 
     def resize(self, columns: int, rows: int) -> None:
+        self.screen.resize(rows, columns)
         fcntl.ioctl(self.fd, termios.TIOCSWINSZ, struct.pack("HHHH", rows, columns, 0, 0))
         os.kill(self.pid, signal.SIGWINCH)
 
@@ -51,16 +58,22 @@ class Terminal:
         except OSError:  # the program ended and its side of the terminal is gone
             return False
         self.output.extend(chunk)
+        self._stream.feed(chunk)
         return bool(chunk)
 
     def read_until(self, needle: bytes, timeout: float, since: int = 0) -> bool:
-        """Read output until `needle` has been written (since byte `since` of the output),
-        or `timeout`."""
+        """Read output until `needle` has been written (since byte `since` of the output)
+        or, with no `since`, shows on the screen; or `timeout`."""
         end = time.monotonic() + timeout
-        while self.output.find(needle, since) < 0:
+        while not self._has(needle, since):
             if time.monotonic() > end or not self._read(0.05):
-                return self.output.find(needle, since) >= 0
+                return self._has(needle, since)
         return True
+
+    def _has(self, needle: bytes, since: int) -> bool:
+        if self.output.find(needle, since) >= 0:
+            return True
+        return not since and needle.decode(errors="replace") in "\n".join(self.screen.display)
 
     def drain(self, quiet: float = 0.3, timeout: float = 30.0) -> None:
         """Read until nothing has been written for `quiet` seconds (at most `timeout`)."""
