@@ -9,7 +9,7 @@ BIN    := $(VENV)/bin
 # used). As root (CI) it is installed when missing; otherwise the test says what to do.
 CHROMIUM := /usr/bin/chromium
 
-.PHONY: run test lint bench clean
+.PHONY: run test warm lint bench clean
 
 $(BIN)/python:
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "hfdlab needs Python 3.11 or newer")'
@@ -24,7 +24,12 @@ $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	@touch $@ $(VENV)/.installed
 
-run: $(VENV)/.installed
+# numba compiles the fast engine once per machine and set of sources (tens of seconds,
+# said while it happens); later runs check a marker and go on at once.
+warm: $(VENV)/.installed
+	@$(BIN)/python -m hfdlab.core.warm
+
+run: warm
 	$(BIN)/hfdlab
 
 $(CHROMIUM):
@@ -37,6 +42,7 @@ $(CHROMIUM):
 
 test: $(VENV)/.installed-test | $(CHROMIUM)
 	$(BIN)/ruff check .
+	@$(BIN)/python -m hfdlab.core.warm
 	$(BIN)/python -m pytest
 
 bench: $(VENV)/.installed

@@ -17,9 +17,9 @@ from collections import defaultdict
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from hfdlab.sim import engine
+from hfdlab.sim.compiled import njit
 from hfdlab.sim.engine import HEADINGS
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.rng import SplitMix64, below, derive_seed, seed_state

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
-from numba import njit
 
+from hfdlab.sim.compiled import njit
 from hfdlab.sim.engine import HEADINGS, N_ACTIONS
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.robot import Action

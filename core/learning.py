@@ -9,9 +9,8 @@ on the same inputs they give the same results bit for bit.
 
 from __future__ import annotations
 
-from numba import njit
-
 from hfdlab.sim import engine
+from hfdlab.sim.compiled import njit
 from hfdlab.sim.engine import N_ACTIONS, hot_loop
 from hfdlab.sim.rng import SplitMix64, below, uniform
 

@@ -30,9 +30,9 @@ import math
 from collections import namedtuple
 
 import numpy as np
-from numba import njit
 
 from . import robot
+from .compiled import njit
 from .geometry import INF, disk_contact, segment_hits_rect, sweep_interval
 from .rng import below
 from .robot import Action

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from .compiled import njit
 
 INF = math.inf
 # Below this a direction component counts as zero (cos 90° is 6e-17, not 0).

@@ -15,9 +15,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
 from hfdlab.sim import engine, robot
+from hfdlab.sim.compiled import njit
 from hfdlab.sim.engine import HEADINGS, FastWorld, hot_loop
 
 N_SONARS = len(robot.SONARS)

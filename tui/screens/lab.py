@@ -25,6 +25,7 @@ from textual.reactive import reactive
 from textual.screen import Screen
 from textual.widgets import RichLog, Static
 
+from hfdlab.core import warm
 from hfdlab.core.params import Params
 from hfdlab.sim.robot import Action
 
@@ -148,7 +149,7 @@ class LabScreen(SteadyKeys, Screen[None]):
         self._timer = self.set_interval(1 / teleop_mod.FPS, self._on_tick, pause=True)
         self.model.subscribe(self._model_changed)
         room = self.model.room
-        self._show_status("preparing the lab: compiling the fast engine (numba)…")
+        self._show_status(_preparing())
         self.write_log(f"opening {room.name} ({Path(room.source).name}); preparing the lab …")
 
     def on_unmount(self) -> None:
@@ -759,6 +760,15 @@ class LabScreen(SteadyKeys, Screen[None]):
         """Ready, not moving, the teacher not driving, H spread and everything drawn."""
         return (self.model.ready and not self.teleop.busy and not self.teacher_loading
                 and not self._spreader.busy and not self._redraw.pending)  # fmt: skip
+
+
+def _preparing() -> str:
+    """What the lab says while its worker loads the fast engine: a cold compile takes
+    tens of seconds, which nobody should take for a hang."""
+    if warm.is_warm():
+        return "preparing the lab: loading the fast engine…"
+    return (f"preparing the lab: compiling the fast engine, once on this machine "
+            f"(usually ~{warm.USUAL_SECONDS} s; later starts take about a second)…")
 
 
 def _fmt(v: float) -> str:
