@@ -7,6 +7,7 @@ it in COMMANDS. Text from a user or a file is printed through :mod:`.safe_text`.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import signal
 import sys
@@ -187,14 +188,22 @@ interrupted = False  # main() was interrupted (Ctrl-C, SIGTERM)
 
 
 def run() -> None:
-    """The ``hfdlab`` program. After an interrupt it ends at once: nothing is left to
-    write, and the jobs of a stopped run need not finish their chunk of episodes."""
+    """The ``hfdlab`` program. It ends through ``os._exit`` once its output is flushed:
+    every command has closed (and an atomic save has synced) each file it wrote before
+    :func:`main` returns, so the interpreter's teardown (about half a second of freeing
+    numba's, scipy's and Textual's modules) would only cost time; after an interrupt, the
+    jobs of a stopped run need not finish their chunk of episodes either."""
     status = main()
-    if interrupted:
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(status)
-    sys.exit(status)
+    _flush_output()
+    os._exit(status)
+
+
+def _flush_output() -> None:
+    """Flush what is buffered for stdout and stderr; a reader that has gone (a closed
+    pipe: ``hfdlab train | head``) gets nothing more, and that is not an error."""
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(BrokenPipeError, ValueError):
+            stream.flush()
 
 
 if __name__ == "__main__":
