@@ -43,3 +43,27 @@ def test_a_sweep_and_its_report_import_no_ui_library(tmp_path):
                      "--workers", "1")  # fmt: skip
     assert probe == {"code": 0, "ui": []}
     assert imported("sweep", "--report", store, "--no-plots") == {"code": 0, "ui": []}
+
+
+LIGHT = {
+    # module: the heavy libraries it may import (each costs a start its import time)
+    "hfdlab.core.limits": set(),  # read by every loader before any library
+    "hfdlab.core.params": set(),  # the parameters and open choices, read by the CLI
+    "hfdlab.sim.files": set(),  # the file rules, used before anything is parsed
+    "hfdlab.sim.kernel_cache": set(),  # run at every start of the fast engine
+    "hfdlab.core.warm": set(),  # make run checks it before opening the app
+    "hfdlab.tui.cli": {"numpy", "rich"},  # the parsers: --help and bad flags answer at once
+}
+HEAVY = {"numpy", "numba", "scipy", "textual", "textual_plotext", "plotext", "pyarrow",
+         "pymunk", "distributed", "dask", "gymnasium", "minari", "rich", "h5py"}
+
+
+@pytest.mark.parametrize("module", sorted(LIGHT))
+def test_the_modules_that_must_stay_light_import_no_heavy_library(module):
+    probe = (f"import json, sys; import {module}; "
+             "print(json.dumps(sorted({m.split('.')[0] for m in sys.modules})))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         timeout=120)
+    assert out.returncode == 0, out.stderr
+    heavy = set(json.loads(out.stdout)) & HEAVY - LIGHT[module]
+    assert not heavy, f"importing {module} imports {sorted(heavy)}"
