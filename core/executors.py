@@ -11,8 +11,13 @@ its own executor, which is replaced, so it costs only the cell it was running. O
 Dask, the scheduler reschedules the cells of a lost worker itself.
 
 The pool's processes are spawned (a fresh interpreter each: no lock of the parent's
-threads is inherited) and each watches its parent: a sweep that is killed takes its
-workers with it instead of leaving them waiting for work forever.
+threads is inherited) and each holds a :mod:`.lifeline` to the sweep, set before
+anything else it does: a sweep that is killed, at whatever moment, takes its workers
+with it instead of leaving them waiting for work forever. multiprocessing's resource
+tracker, which the sweep also starts, ends by itself once the sweep and its workers
+are gone (it reads a pipe that only they hold open).
+
+On Dask, hfdlab only connects to a scheduler that runs already: it starts no process.
 """
 
 from __future__ import annotations
@@ -28,11 +33,11 @@ from queue import Empty
 
 from hfdlab.sim.maps import Map
 
+from . import lifeline
 from .sweep import Cell, CellResult, OnSession, SweepError, run_cell, warm_up
 
 # A cell whose worker dies this many times is not tried again: it kills them.
 MAX_ATTEMPTS = 3
-WATCH_SECONDS = 0.5  # how often a worker checks that its sweep is still there
 STREAM_SECONDS = 0.2  # how often the pool takes the finished sessions in
 
 
@@ -43,25 +48,16 @@ class CellFailed(SweepError):
 _STREAM = None  # in a worker of the local pool: where finished sessions go
 
 
-def _worker_start(stream) -> None:
-    """A worker leaves ctrl-c to the sweep, which stops the workers itself, ends when
-    the sweep's process is gone (however it ended), and sends each session it
-    finishes to `stream`."""
+def _worker_start(sweep: lifeline.Parent, stream) -> None:
+    """A worker ends when the `sweep` that started it is gone (however it ended, even
+    before this worker got here), leaves ctrl-c to the sweep, which stops the workers
+    itself, and sends each session it finishes to `stream`."""
     import signal
-    import threading
-    import time
 
+    lifeline.hold(sweep)
     global _STREAM
     _STREAM = stream
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    parent = os.getppid()
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(WATCH_SECONDS)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="watch-parent", daemon=True).start()
 
 
 def _run_streamed(cell: Cell, the_map: Map, sessions: tuple[int, ...] | None) -> CellResult:
@@ -87,9 +83,12 @@ class LocalPool:
 
     def _executor(self, slot: int) -> ProcessPoolExecutor:
         if self._slots[slot] is None:
+            # Its process starts at the first submit, just after this, in this thread
+            # (which lifeline.parent() tells the worker).
+            sweep = lifeline.parent()
             self._slots[slot] = ProcessPoolExecutor(1, mp_context=self._context,
                                                     initializer=_worker_start,
-                                                    initargs=(self._stream,))  # fmt: skip
+                                                    initargs=(sweep, self._stream))  # fmt: skip
         return self._slots[slot]
 
     def _discard(self, slot: int) -> None:

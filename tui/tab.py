@@ -13,26 +13,19 @@ import argparse
 import os
 import signal
 import sys
-import threading
-import time
 
-WATCH = 0.5  # seconds between looks at the server
+from hfdlab.core import lifeline
+
 QUIT_GRACE = 5.0  # seconds the app has to quit once its server is gone
 
 
 def follow_the_server(server_pid: int) -> None:
     """End this tab's app with its server, even one killed without a word (SIGKILL)
-    that closed nothing: once the process's parent is no longer the server, the app
-    gets SIGTERM (Textual's web driver quits on it), and after QUIT_GRACE it is gone."""
-
-    def watch() -> None:
-        while os.getppid() == server_pid:
-            time.sleep(WATCH)
-        os.kill(os.getpid(), signal.SIGTERM)
-        time.sleep(QUIT_GRACE)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="follow-the-server", daemon=True).start()
+    that closed nothing, and even before the app was ready: the app gets SIGTERM
+    (Textual's web driver quits on it), and after QUIT_GRACE it is gone. The server
+    starts its tabs from its event loop, on its main thread (asyncio's signal handlers
+    need it there), so that thread lasts as long as the server."""
+    lifeline.hold(lifeline.Parent(server_pid, lasting_thread=True), signal.SIGTERM, QUIT_GRACE)
 
 
 def main(argv: list[str] | None = None) -> int:
