@@ -127,8 +127,9 @@ def _alive(process: psutil.Process) -> bool:
 
 
 def _cmdline(process: psutil.Process) -> list[str]:
+    """Its command line; a zombie has none left, only its name."""
     try:
-        return process.cmdline()
+        return process.cmdline() or [process.name()]
     except psutil.Error:
         return []
 
@@ -196,6 +197,25 @@ def test_the_issues_sweep_killed_ten_times_at_random_leaves_nothing(tmp_path):
         _kill_and_hold(sweep)
         workers_seen += sweep.ever(WORKER)
     assert workers_seen, "no kill came after the pool's workers had started"
+
+
+def test_a_sweep_on_dask_starts_no_process_and_leaves_none(tmp_path):
+    """On Dask, hfdlab only connects to a scheduler that runs already: a sweep killed
+    once connected has started no process of its own (the cluster's workers are its
+    owner's, here threads of the test). The Client's report of its system runs
+    ``uname -p`` (Python's platform module), which ends by itself at once."""
+    from distributed import LocalCluster
+
+    cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                           protocol="tcp://", host="127.0.0.1",
+                           dashboard_address=None)  # fmt: skip
+    with cluster:
+        argv = [*SHORT_SWEEP[:-2], "--scheduler", cluster.scheduler_address]
+        sweep = Family(argv, tmp_path)
+        ours = set(cluster.scheduler.clients)
+        sweep.wait_for(lambda: set(cluster.scheduler.clients) - ours, "the sweep's client")
+        _kill_and_hold(sweep)
+    assert set(sweep.words.values()) <= {"uname -p", "uname"}, sweep.words
 
 
 # -- a pool started from a thread that ends -----------------------------------------
