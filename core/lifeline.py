@@ -11,8 +11,13 @@ passes :func:`parent` to the child; the child calls :func:`hold` first thing:
     multiprocessing.get_context("spawn").Process(target=work, args=(lifeline.parent(), ...))
     #   ... and `work` calls lifeline.hold(its_parent) before anything else
 
-    # a child started as a command line gets the pid as a flag, and rebuilds it:
+    # a child started as a command line gets the pid as a flag, and rebuilds it
+    # (lasting_thread=True when the parent starts it from its main thread):
     lifeline.hold(lifeline.Parent(args.parent_pid, lasting_thread=True), signal.SIGTERM)
+
+The pid must be the child's own parent (a shell in between must ``exec`` it), and
+:func:`hold` is called from the child's main thread (the kernel keeps the request per
+thread).
 
 How the child learns that its parent is gone, three ways at once:
 
@@ -45,6 +50,7 @@ from typing import NamedTuple
 WATCH = 0.5  # seconds between the watching thread's looks at the parent
 GRACE = 5.0  # seconds a child that was signalled has to end by itself
 PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+KILL = getattr(signal, "SIGKILL", signal.SIGTERM)  # Windows has no SIGKILL
 
 
 class Parent(NamedTuple):
@@ -60,7 +66,7 @@ def parent() -> Parent:
     return Parent(os.getpid(), threading.current_thread() is threading.main_thread())
 
 
-def hold(of: Parent, signum: int = signal.SIGKILL, grace: float = GRACE) -> None:
+def hold(of: Parent, signum: int = KILL, grace: float = GRACE) -> None:
     """In a child, first thing: from now on this process ends when `of` is gone (is no
     longer its parent): it gets `signum`, then ``os._exit(1)`` after `grace` seconds.
     If the parent is gone already, that starts at once."""
