@@ -79,7 +79,9 @@ class Family:
                 continue
         for process in found:
             self.seen.setdefault(process.pid, process)
-            self.words[process.pid] = " ".join(_cmdline(process)) or self.words.get(process.pid, "")
+            # A zombie has no command line left, only its name.
+            words = " ".join(_cmdline(process)) or self.words.get(process.pid)
+            self.words[process.pid] = words or _name(process)
         return [p for p in found if _alive(p)]
 
     def ever(self, words: str) -> bool:
@@ -127,11 +129,17 @@ def _alive(process: psutil.Process) -> bool:
 
 
 def _cmdline(process: psutil.Process) -> list[str]:
-    """Its command line; a zombie has none left, only its name."""
     try:
-        return process.cmdline() or [process.name()]
+        return process.cmdline()
     except psutil.Error:
         return []
+
+
+def _name(process: psutil.Process) -> str:
+    try:
+        return process.name()
+    except psutil.Error:
+        return "?"
 
 
 WORKER = "spawn_main"  # words of a pool worker's command line
@@ -149,7 +157,7 @@ def _kill_and_hold(family: Family) -> None:
 
 # -- the sweep's local pool, and multiprocessing's resource tracker ----------------------
 
-SHORT_SWEEP = [str(HFDLAB), "sweep", "--grid", "tau=0.25,0.5", "--episodes", "3",
+SHORT_SWEEP = [str(HFDLAB), "sweep", "--grid", "tau=0.25,0.5", "--episodes", "300",
                "--sessions", "4", "--store", "st", "--no-plots", "--quiet",
                "--workers", "2"]  # fmt: skip
 
@@ -206,16 +214,21 @@ def test_a_sweep_on_dask_starts_no_process_and_leaves_none(tmp_path):
     ``uname -p`` (Python's platform module), which ends by itself at once."""
     from distributed import LocalCluster
 
+    # Every server of it on 127.0.0.1 (its HTTP routes would listen everywhere).
     cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                           protocol="tcp://", host="127.0.0.1",
-                           dashboard_address=None)  # fmt: skip
+                           protocol="tcp://", host="127.0.0.1", dashboard_address=None,
+                           scheduler_kwargs={"dashboard_address": "127.0.0.1:0",
+                                             "dashboard": False},
+                           worker_dashboard_address="127.0.0.1:0")  # fmt: skip
     with cluster:
         argv = [*SHORT_SWEEP[:-2], "--scheduler", cluster.scheduler_address]
         sweep = Family(argv, tmp_path)
+        argv_seen = sweep.parent.cmdline()
         ours = set(cluster.scheduler.clients)
         sweep.wait_for(lambda: set(cluster.scheduler.clients) - ours, "the sweep's client")
         _kill_and_hold(sweep)
-    assert set(sweep.words.values()) <= {"uname -p", "uname"}, sweep.words
+    # uname, or the fork that was about to become it (the sweep's own command line)
+    assert set(sweep.words.values()) <= {"uname -p", "uname", " ".join(argv_seen)}, sweep.words
 
 
 # -- a pool started from a thread that ends -----------------------------------------
