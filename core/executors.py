@@ -11,9 +11,9 @@ its own executor, which is replaced, so it costs only the cell it was running. O
 Dask, the scheduler reschedules the cells of a lost worker itself.
 
 The pool's processes are spawned (a fresh interpreter each: no lock of the parent's
-threads is inherited) and each holds a :mod:`.lifeline` to the sweep, set before
-anything else it does: a sweep that is killed, at whatever moment, takes its workers
-with it instead of leaving them waiting for work forever. multiprocessing's resource
+threads is inherited) and each holds a :mod:`.lifeline` to the sweep, first thing
+once its interpreter has started: a sweep that is killed, at whatever moment, takes
+its workers with it instead of leaving them waiting for work forever. multiprocessing's resource
 tracker, which the sweep also starts, ends by itself once the sweep and its workers
 are gone (it reads a pipe that only they hold open).
 
