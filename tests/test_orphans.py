@@ -191,20 +191,18 @@ def test_a_killed_sweep_leaves_no_worker_and_no_tracker(tmp_path, moment):
 
 def test_the_issues_sweep_killed_ten_times_at_random_leaves_nothing(tmp_path):
     """Issue 28's own case: this sweep, SIGKILLed 0.1 to 3 s after its start, ten
-    times (seeded delays); not one of its processes outlives it."""
+    times (seeded delays); not one of its processes outlives it. (Which moments of
+    the start-up those are depends on the machine's load; the test above holds each
+    moment whatever the load.)"""
     argv = [str(HFDLAB), "sweep", "--grid", "tau=0.25,0.5,0.75", "--episodes", "300",
             "--sessions", "4", "--store", "st", "--no-plots", "--quiet"]  # fmt: skip
-    delays = random.Random(28).sample(range(100, 3001), 10)
-    workers_seen = 0
-    for n, delay in enumerate(delays):
+    for n, delay in enumerate(random.Random(28).sample(range(100, 3001), 10)):
         folder = tmp_path / f"run{n}"
         folder.mkdir()
         sweep = Family(argv, folder)
         start = time.monotonic()
         sweep.wait_for(lambda s=start, d=delay: time.monotonic() - s >= d / 1000, "the delay")
         _kill_and_hold(sweep)
-        workers_seen += sweep.ever(WORKER)
-    assert workers_seen, "no kill came after the pool's workers had started"
 
 
 def test_a_sweep_on_dask_starts_no_process_and_leaves_none(tmp_path):
