@@ -15,10 +15,14 @@ seed, so ``env.reset(seed=episode_seed)`` and its actions replay it exactly. The
 dataset's metadata holds the map (TOML), the sources and the session it came from,
 under the key ``"hfdlab"``; each episode's metadata its ``source``.
 
-Reading checks the dataset before Minari opens it: its ``metadata.json`` must name
-this environment and carry its spaces (so that Minari never makes an environment
-from the file, which would import the module the file names), and its map must be
-the lab's. Every episode is then checked as a session file's demonstrations are.
+Reading is hfdlab's own, never Minari's (which would make the environment a dataset
+names, importing its module): the dataset's folder is resolved once, from the same
+root Minari uses (a ``$MINARI_DATASETS_PATH`` that begins with ``~`` is refused, as
+Minari would not expand it), and is a received folder: nothing below it may be a link
+or anything but a regular file. Its ``metadata.json`` must name this environment,
+carry its spaces and the lab's map; its data file is surveyed before any data is read
+(see :mod:`hfdlab.saves.dataset_file`), and every episode is then checked as a session
+file's demonstrations are.
 """
 
 from __future__ import annotations
@@ -39,16 +43,21 @@ from hfdlab.core.demonstrations import Demonstration
 from hfdlab.core.limits import MAX_DEMONSTRATION_ACTIONS, MAX_DEMONSTRATIONS
 from hfdlab.sim import engine
 from hfdlab.sim.engine import HEADINGS
-from hfdlab.sim.files import NotARegularFile, kind_problem, read_regular
+from hfdlab.sim.files import NotARegularFile, check_tree, open_within, read_within
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.maps import MapError, load_map, parse_map, same_room
 from hfdlab.sim.rng import seed_state
 
+from .dataset_file import DataFileError, Episode, read_episodes
+
 ENV_ID = "hfdlab/FEILab-v0"  # hfdlab.sim.gym.ENV_ID, without importing Gymnasium
 ROOT_VARIABLE = "MINARI_DATASETS_PATH"  # the variable Minari reads for its root
+DEFAULT_ROOT = os.path.join("~", ".minari", "datasets")  # Minari's root without it
 FORMAT = "hfdlab-demonstrations"
 SCHEMA = 1
 MAX_METADATA_BYTES = 16 * 2**20
+MAX_FOLDER_ENTRIES = 100  # files and folders in a dataset's folder (Minari writes three)
+MAX_ID_CHARS = 200
 MAX_EPISODES = MAX_DEMONSTRATIONS  # as many as a session holds, and as many actions
 MAX_STEPS = MAX_DEMONSTRATION_ACTIONS
 # The data file of at most MAX_STEPS steps: observations, actions, rewards, flags and
@@ -65,19 +74,50 @@ class DatasetError(ValueError):
 
 
 def check_id(dataset_id: str) -> None:
+    if len(dataset_id) > MAX_ID_CHARS:
+        raise DatasetError(f"{_printable(dataset_id[:40])!r}… is not a Minari dataset id: "
+                           f"it is longer than {MAX_ID_CHARS} characters")  # fmt: skip
     if not _ID.fullmatch(dataset_id) or ".." in dataset_id.split("/"):
         raise DatasetError(f"{dataset_id!r} is not a Minari dataset id: it takes the form "
                            "NAMESPACE/NAME-vN, e.g. hfdlab/teacher-v0")  # fmt: skip
 
 
+def resolved_root(root: str | Path | None = None) -> Path:
+    """Minari's root folder as one absolute path, resolved once, for both checking and
+    loading (or writing): `root` when given (a folder the user named: ``~`` expands),
+    else ``$MINARI_DATASETS_PATH`` as Minari reads it (relative to the current folder),
+    else ``~/.minari/datasets``. A variable that begins with ``~`` is refused: Minari
+    does not expand it (it would use a folder named ``~`` here), so a reader that did
+    would check one folder while Minari used another."""
+    value = os.environ.get(ROOT_VARIABLE) if root is None else str(root)
+    shown = f"${ROOT_VARIABLE}" if root is None else str(root)
+    if root is None and value and value.startswith("~"):
+        raise DatasetError(f"${ROOT_VARIABLE} is {_printable(value)!r}: Minari does not expand "
+                           f"a leading ~ (it would use a folder named ~ in {Path.cwd()}); "
+                           "give the folder without ~, e.g. $HOME/...")  # fmt: skip
+    # An empty variable is as none: Minari cannot make a root of "" either.
+    where = Path(value or DEFAULT_ROOT).expanduser()
+    try:
+        os.stat(where)
+    except FileNotFoundError:
+        pass  # made when a dataset is written; reading says there is no such dataset
+    except OSError as exc:  # a name longer than the system allows, a loop of links
+        shown = shown if len(shown) <= 200 else shown[:200] + "…"
+        raise DatasetError(f"{_printable(shown)}: cannot be used as Minari's root "
+                           f"({exc.strerror or exc})") from None  # fmt: skip
+    return Path(os.path.realpath(where))
+
+
+def _printable(text: str) -> str:
+    return "".join(c if c.isprintable() else "?" for c in text)
+
+
 @contextlib.contextmanager
-def minari_root(root: str | Path | None) -> Iterator[None]:
-    """Point Minari at `root` (when given) for the duration."""
-    if root is None:
-        yield
-        return
+def minari_root(root: Path) -> Iterator[None]:
+    """Point Minari at the resolved folder `root` for the duration, so that it writes
+    exactly where hfdlab checked."""
     before = os.environ.get(ROOT_VARIABLE)
-    os.environ[ROOT_VARIABLE] = str(Path(root).expanduser().resolve())
+    os.environ[ROOT_VARIABLE] = str(root)
     try:
         yield
     finally:
@@ -85,18 +125,6 @@ def minari_root(root: str | Path | None) -> Iterator[None]:
             os.environ.pop(ROOT_VARIABLE, None)
         else:
             os.environ[ROOT_VARIABLE] = before
-
-
-def root_dir() -> Path:
-    """Minari's current root folder (as minari.storage.datasets_root_dir finds it, without
-    creating it)."""
-    return Path(os.environ.get(ROOT_VARIABLE) or os.path.join("~", ".minari", "datasets")
-                ).expanduser()  # fmt: skip
-
-
-def dataset_path(dataset_id: str) -> Path:
-    """Where Minari keeps (or would keep) a dataset under its current root."""
-    return root_dir() / dataset_id
 
 
 # -- writing ----------------------------------------------------------------------------
@@ -182,9 +210,10 @@ def export_dataset(
     if len(demos) > MAX_EPISODES or sum(len(d) for d in demos) > MAX_STEPS:
         raise DatasetError(f"{dataset_id}: more than {MAX_EPISODES:,} demonstrations or "
                            f"{MAX_STEPS:,} actions")  # fmt: skip
-    with minari_root(root):
-        path = dataset_path(dataset_id)
-        if path.exists():
+    base = resolved_root(root)
+    path = base / dataset_id
+    with minari_root(base):
+        if os.path.lexists(path):
             raise DatasetError(f"{dataset_id}: a dataset already exists at {path} (Minari "
                                "never overwrites one: choose another name or version)")  # fmt: skip
         import gymnasium as gym
@@ -227,52 +256,72 @@ def export_dataset(
 # -- reading ----------------------------------------------------------------------------
 
 
-def _metadata(dataset_id: str, path: Path) -> dict:
-    file = path / "data" / "metadata.json"
+def _folder(dataset_id: str, root: str | Path | None) -> Path:
+    """The dataset's folder, resolved once (the root and the dataset's own name: links
+    the user made there are theirs), and refused when anything below it is a link, a
+    FIFO, a device or a socket: it is a folder one received."""
     fail = f"minari:{dataset_id}"
-    if not file.exists():
-        raise DatasetError(f"{fail}: no such dataset under {root_dir()} (Minari's root: "
-                           f"${ROOT_VARIABLE}, else ~/.minari/datasets)")  # fmt: skip
+    check_id(dataset_id)
     try:
-        meta = json.loads(read_regular(file, MAX_METADATA_BYTES).decode("utf-8"))
+        base = resolved_root(root)
+    except DatasetError as exc:
+        raise DatasetError(f"{fail}: {exc}") from None
+    folder = base / dataset_id
+    try:
+        if not os.path.lexists(folder / "data" / "metadata.json"):
+            raise DatasetError(f"{fail}: no such dataset under {base} (Minari's root: "
+                               f"${ROOT_VARIABLE}, else ~/.minari/datasets)")  # fmt: skip
+        folder = Path(os.path.realpath(folder))
+        check_tree(folder, max_entries=MAX_FOLDER_ENTRIES)
     except NotARegularFile as exc:
-        raise DatasetError(f"{fail}: metadata.json {exc}") from None
-    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
-        raise DatasetError(f"{fail}: metadata.json cannot be read ({exc})") from None
+        raise DatasetError(f"{fail}: {exc}") from None
+    except OSError as exc:
+        raise DatasetError(f"{fail}: cannot be read ({exc.strerror or exc})") from None
+    return folder
+
+
+def _metadata(folder: Path, fail: str) -> dict:
+    try:
+        meta = _json(read_within(folder, "data/metadata.json", MAX_METADATA_BYTES), fail,
+                     "metadata.json")  # fmt: skip
+    except NotARegularFile as exc:
+        raise DatasetError(f"{fail}: {exc}") from None
+    except OSError as exc:
+        raise DatasetError(f"{fail}: metadata.json cannot be read ({exc.strerror or exc})"
+                           ) from None  # fmt: skip
     if not isinstance(meta, dict):
         raise DatasetError(f"{fail}: metadata.json is not a JSON object")
     return meta
+
+
+def _json(text: str | bytes, fail: str, what: str):
+    try:
+        return json.loads(text)
+    except (UnicodeDecodeError, ValueError, RecursionError) as exc:
+        raise DatasetError(f"{fail}: {what} cannot be read ({str(exc)[:200]})") from None
 
 
 def _env_spec(meta: dict, fail: str) -> dict:
     text = meta.get("env_spec")
     if not isinstance(text, str):
         raise DatasetError(f"{fail}: names no environment (it must be a dataset of {ENV_ID})")
-    try:
-        spec = json.loads(text)
-    except ValueError:
-        spec = None
+    spec = _json(text, fail, "its environment spec")
     if not isinstance(spec, dict) or not isinstance(spec.get("id"), str):
         raise DatasetError(f"{fail}: its environment spec cannot be read")
     if spec["id"] != ENV_ID:
-        env = "".join(c if c.isprintable() else "?" for c in spec["id"])[:80]
-        raise DatasetError(f"{fail}: a dataset of {env}, not of {ENV_ID}")
+        raise DatasetError(f"{fail}: a dataset of {_printable(spec['id'])[:80]}, not of {ENV_ID}")
     return spec
 
 
-def _check_data_files(folder: Path, fail: str) -> None:
-    """Every file Minari will open is a regular file of a bounded size (a FIFO would
-    block it for ever, a device never end)."""
-    try:
-        for item in folder.iterdir():
-            problem = kind_problem(item.stat().st_mode)
-            if problem:
-                raise DatasetError(f"{fail}: data/{item.name} {problem}")
-            if item.stat().st_size > MAX_DATA_BYTES:
-                raise DatasetError(f"{fail}: data/{item.name} is larger than a dataset of "
-                                   f"{MAX_STEPS:,} steps")  # fmt: skip
-    except OSError as exc:
-        raise DatasetError(f"{fail}: cannot be read ({exc.strerror or exc})") from None
+def _space(meta: dict, key: str, n: int, fail: str, what: str) -> None:
+    """Refuse a dataset whose `key` is not Minari's form of Discrete(n) (read as JSON:
+    hfdlab never has Gymnasium or Minari build a space or an environment from it)."""
+    if not isinstance(meta.get(key), str):
+        raise DatasetError(f"{fail}: metadata.json lacks its {key}")
+    space = _json(meta[key], fail, f"its {key}")
+    if not isinstance(space, dict) or space.get("type") != "Discrete" \
+            or space.get("n") != n or space.get("start", 0) != 0:  # fmt: skip
+        raise DatasetError(f"{fail}: its {what}")
 
 
 def _dataset_map(meta: dict, spec: dict, fail: str):
@@ -293,68 +342,58 @@ def _dataset_map(meta: dict, spec: dict, fail: str):
         raise DatasetError(str(exc)) from None
 
 
-def dataset_lab(dataset_id: str, *, root: str | Path | None = None) -> Lab:
-    """The lab of the map a dataset of FEILab-v0 was recorded on."""
+def load_dataset(dataset_id: str, lab: Lab | None = None, *,
+                 root: str | Path | None = None) -> tuple[Lab, list[Demonstration]]:  # fmt: skip
+    """The lab and the episodes (as demonstrations) of a Minari dataset of FEILab-v0:
+    on `lab`'s map (a dataset of another is refused), else on the dataset's own. The
+    dataset's folder is found once; its ``metadata.json`` and its data file are read
+    by hfdlab from there (never by Minari, which would build the environment a dataset
+    names), each checked as it is read. Any problem is a :class:`DatasetError` naming
+    the dataset."""
     fail = f"minari:{dataset_id}"
-    check_id(dataset_id)
-    with minari_root(root):
-        meta = _metadata(dataset_id, dataset_path(dataset_id))
-        room = _dataset_map(meta, _env_spec(meta, fail), fail)
+    folder = _folder(dataset_id, root)
+    meta = _metadata(folder, fail)
+    spec = _env_spec(meta, fail)
+    room = _dataset_map(meta, spec, fail)
+    if lab is None:
+        try:
+            lab = Lab.from_map(room)
+        except MapError as exc:
+            raise DatasetError(str(exc)) from None
+    elif not same_room(room, lab.map):
+        raise DatasetError(f"{fail}: recorded on another map ({room.name}), not on this "
+                           f"lab's ({lab.map.name}); give that map with --map")  # fmt: skip
+    _space(meta, "observation_space", lab.n_states, fail,
+           f"observations are not this lab's {lab.n_states:,} states")  # fmt: skip
+    _space(meta, "action_space", 3, fail, "actions are not the lab's three")
+    if meta.get("data_format", "hdf5") != "hdf5":
+        raise DatasetError(f"{fail}: stored as {_printable(str(meta['data_format']))[:40]}; "
+                           "hfdlab reads Minari's HDF5 datasets")  # fmt: skip
+    episodes = meta.get("total_episodes")
+    if type(episodes) is not int or not 0 < episodes <= MAX_EPISODES:
+        raise DatasetError(f"{fail}: holds no episodes, or more than {MAX_EPISODES:,}")
+    data = "data/main_data.hdf5"
     try:
-        return Lab.from_map(room)
-    except MapError as exc:
-        raise DatasetError(str(exc)) from None
+        with open_within(folder, data, MAX_DATA_BYTES) as raw:
+            read = read_episodes(raw, episodes=episodes, max_steps=MAX_STEPS,
+                                 max_bytes=MAX_DATA_BYTES)  # fmt: skip
+    except (NotARegularFile, DataFileError) as exc:
+        raise DatasetError(f"{fail}: {data} {exc}" if isinstance(exc, DataFileError)
+                           else f"{fail}: {exc}") from None  # fmt: skip
+    except Exception as exc:  # h5py and numpy raise many kinds on a damaged file
+        raise DatasetError(f"{fail}: {data} cannot be read ({type(exc).__name__}: "
+                           f"{str(exc)[:200]})") from None  # fmt: skip
+    return lab, [_demonstration(lab, ep, f"{fail}: episode {ep.index}") for ep in read]
 
 
 def load_dataset_demonstrations(dataset_id: str, lab: Lab, *,
                                 root: str | Path | None = None) -> list[Demonstration]:  # fmt: skip
-    """The episodes of a Minari dataset of FEILab-v0 on `lab`'s map, as demonstrations.
-    Any problem is a :class:`DatasetError` naming the dataset."""
-    fail = f"minari:{dataset_id}"
-    check_id(dataset_id)
-    with minari_root(root):
-        path = dataset_path(dataset_id)
-        meta = _metadata(dataset_id, path)
-        spec = _env_spec(meta, fail)
-        for key in ("observation_space", "action_space"):
-            if not isinstance(meta.get(key), str):
-                raise DatasetError(f"{fail}: metadata.json lacks its {key}")
-        room = _dataset_map(meta, spec, fail)
-        if not same_room(room, lab.map):
-            raise DatasetError(f"{fail}: recorded on another map ({room.name}), not on this "
-                               f"lab's ({lab.map.name}); give that map with --map")  # fmt: skip
-        if not isinstance(meta.get("total_episodes"), int) or not (
-            0 < meta["total_episodes"] <= MAX_EPISODES
-        ):
-            raise DatasetError(f"{fail}: holds no episodes, or more than {MAX_EPISODES:,}")
-        if not isinstance(meta.get("total_steps"), int) or meta["total_steps"] > MAX_STEPS:
-            raise DatasetError(f"{fail}: holds more than {MAX_STEPS:,} steps")
-        _check_data_files(path / "data", fail)
-        try:
-            import minari
-
-            dataset = minari.load_dataset(dataset_id)
-            space = dataset.observation_space
-            actions = dataset.action_space
-            episodes = list(dataset.iterate_episodes())
-            sources = [m.get("source") for m in dataset.storage.get_episode_metadata(
-                dataset.episode_indices)]  # fmt: skip
-        except DatasetError:
-            raise
-        except Exception as exc:  # h5py, Minari and numpy raise many kinds on a bad file
-            raise DatasetError(f"{fail}: cannot be read ({type(exc).__name__}: "
-                               f"{str(exc)[:200]})") from None  # fmt: skip
-    n_states = getattr(space, "n", None)
-    if type(space).__name__ != "Discrete" or n_states != lab.n_states:
-        raise DatasetError(f"{fail}: its observations are not this lab's {lab.n_states:,} "
-                           "states")  # fmt: skip
-    if type(actions).__name__ != "Discrete" or getattr(actions, "n", None) != 3:
-        raise DatasetError(f"{fail}: its actions are not the lab's three")
-    return [_demonstration(lab, ep, src, f"{fail}: episode {ep.id}")
-            for ep, src in zip(episodes, sources, strict=True)]  # fmt: skip
+    """The episodes of a Minari dataset of FEILab-v0 on `lab`'s map, as demonstrations
+    (see :func:`load_dataset`)."""
+    return load_dataset(dataset_id, lab, root=root)[1]
 
 
-def _demonstration(lab: Lab, episode, source, fail: str) -> Demonstration:
+def _demonstration(lab: Lab, episode: Episode, fail: str) -> Demonstration:
     obs = np.asarray(episode.observations)
     actions = np.asarray(episode.actions)
     n = len(actions)
@@ -366,8 +405,7 @@ def _demonstration(lab: Lab, episode, source, fail: str) -> Demonstration:
         raise DatasetError(f"{fail} has a state outside this lab's {lab.n_states:,}")
     if ((actions < 0) | (actions > 2)).any():
         raise DatasetError(f"{fail} has an action other than 0, 1, 2")
-    infos = episode.infos if isinstance(episode.infos, dict) else {}
-    pose = np.asarray(infos.get("pose", np.zeros(0)))
+    pose = np.asarray(episode.pose)
     if pose.shape != (n + 1, 3) or pose.dtype.kind != "f" or not np.isfinite(pose).all():
         raise DatasetError(f"{fail} has no pose (x, y, θ) for each observation in its infos")
     pose = pose.astype(np.float64)
@@ -386,5 +424,6 @@ def _demonstration(lab: Lab, episode, source, fail: str) -> Demonstration:
     if not np.array_equal(states, obs):
         t = int(np.flatnonzero(states != obs)[0])
         raise DatasetError(f"{fail}: observation {t} is not the state of its pose")
+    source = episode.source
     name = source if isinstance(source, str) and source in _SOURCES else "minari"  # a known word
     return Demonstration(obs[:-1].astype(np.int64), actions.astype(np.int64), poses, name)

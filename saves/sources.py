@@ -57,8 +57,7 @@ def session_from(spec: str, experiment: Experiment) -> Session:
 
     if not spec.startswith(MINARI):
         return load_session(spec)
-    from .minari import dataset_lab, load_dataset_demonstrations
+    from .minari import load_dataset
 
-    dataset_id = spec[len(MINARI):]
-    lab = dataset_lab(dataset_id)
-    return Session(lab, experiment, load_dataset_demonstrations(dataset_id, lab))
+    lab, demonstrations = load_dataset(spec[len(MINARI):])  # one reading: the map and all
+    return Session(lab, experiment, demonstrations)

@@ -32,7 +32,7 @@ def add(commands) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from hfdlab.saves.minari import DatasetError, check_id, export_dataset
+    from hfdlab.saves.minari import DatasetError, check_id, export_dataset, resolved_root
     from hfdlab.saves.session import app_version, load_session
 
     from ..safe_text import safe_text
@@ -41,12 +41,18 @@ def run(args: argparse.Namespace) -> int:
         check_id(args.minari)
     except DatasetError as exc:
         raise UsageError(f"hfdlab export: --minari {exc}") from None
+    flag = "" if args.path is None else "--path "
+    try:
+        # Once, here: the folder checked is the folder Minari is given to write in.
+        root = resolved_root(args.path)
+    except DatasetError as exc:
+        raise UsageError(f"hfdlab export: {flag}{exc}") from None
     if args.path is not None:
-        root = Path(args.path).expanduser()
+        shown = args.path if len(args.path) <= 200 else args.path[:200] + "…"
         if root.exists() and not root.is_dir():
-            raise UsageError(f"hfdlab export: --path {args.path}: not a folder")
+            raise UsageError(f"hfdlab export: --path {shown}: not a folder")
         if not root.exists() and not root.parent.is_dir():
-            raise UsageError(f"hfdlab export: --path {args.path}: no such folder {root.parent}")
+            raise UsageError(f"hfdlab export: --path {shown}: no such folder {root.parent}")
     session = load_session(args.file)
     demos = [d for d in session.demonstrations
              if args.source == "all" or d.source == args.source]  # fmt: skip
@@ -54,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
         which = "" if args.source == "all" else f"{args.source} "
         raise UsageError(f"hfdlab export: {args.file} holds no {which}demonstrations")
     try:
-        path = export_dataset(session.lab, demos, args.minari, root=args.path,
+        path = export_dataset(session.lab, demos, args.minari, root=root,
                               seed=session.experiment.seed, origin=Path(args.file).name,
                               app_version=app_version(), sets=session.sets)  # fmt: skip
     except DatasetError as exc:

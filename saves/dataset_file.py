@@ -1,0 +1,192 @@
+"""The episodes of a Minari HDF5 data file (``data/main_data.hdf5``), read with h5py
+by hfdlab itself, never by Minari: Minari would build the environment a dataset names
+(importing its module), and HDF5 follows what a file names (external links, raw
+storage in other files, virtual datasets) when data is read.
+
+So the file is first surveyed from its metadata alone, and refused, before one byte of
+data is read, when it names anything outside itself (an external, soft or user link,
+external storage, a virtual dataset), when any dataset passes the limits by its shape
+(rows, bytes, chunk size; all datasets together), or when a dataset is filtered: a
+compressed chunk is inflated by HDF5 whole, whatever size its dataset says (a chunk
+of 1 KiB can inflate to gigabytes), and Minari writes none. Only then are the
+observations, actions and poses read, from the very file object that was checked.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from typing import BinaryIO
+
+import numpy as np
+
+MAX_DEPTH = 6  # root / episode_N / infos / key (Minari nests a dict of infos deeper)
+MAX_OBJECTS_PER_EPISODE = 64  # Minari writes 11 for a lab episode
+MAX_CHUNK_BYTES = 16 * 2**20  # h5py's own chunks are at most 1 MiB
+_EPISODE = re.compile(r"episode_(0|[1-9][0-9]{0,8})")
+
+
+class DataFileError(ValueError):
+    """The data file cannot be used: the message names the object (a path inside the
+    file) and the problem, without the file's name (the caller adds it)."""
+
+
+@dataclass
+class Episode:
+    """One episode's arrays, as read (to be checked against the lab by the caller)."""
+
+    index: int
+    observations: np.ndarray
+    actions: np.ndarray
+    pose: np.ndarray
+    source: object
+
+
+def read_episodes(raw: BinaryIO, *, episodes: int, max_steps: int,
+                  max_bytes: int) -> list[Episode]:  # fmt: skip
+    """The `episodes` episodes (``episode_0`` …) of the HDF5 file open as `raw`, after
+    the survey (see the module): at most `max_steps` actions in all and `max_bytes` of
+    data in all its datasets. Raises :class:`DataFileError`; h5py's own errors on a
+    damaged file are left to the caller."""
+    import h5py
+
+    with h5py.File(raw, "r") as f:
+        _survey(f, episodes, max_steps, max_bytes)
+        out = []
+        for index in range(episodes):
+            group = f[f"episode_{index}"]
+            out.append(Episode(index, group["observations"][()], group["actions"][()],
+                               group["infos"]["pose"][()], _source(group)))  # fmt: skip
+        return out
+
+
+def _survey(f, episodes: int, max_steps: int, max_bytes: int) -> None:
+    """Refuse what the module says is refused, reading no data."""
+    import h5py
+
+    names = _members(f, "", episodes * MAX_OBJECTS_PER_EPISODE)
+    wanted = {f"episode_{i}" for i in range(episodes)}
+    for name in names:
+        if not _EPISODE.fullmatch(name) or name not in wanted:
+            raise DataFileError(f"holds {name!r}, which is not one of its {episodes:,} "
+                                "episodes (episode_0 …)")  # fmt: skip
+    if len(names) != episodes:
+        raise DataFileError(f"holds {len(names):,} episodes where metadata.json says "
+                            f"{episodes:,}")  # fmt: skip
+    budget = [episodes * MAX_OBJECTS_PER_EPISODE, max_bytes]
+    steps = 0
+    for index in range(episodes):
+        name = f"episode_{index}"
+        group = f[name]
+        if not isinstance(group, h5py.Group):
+            raise DataFileError(f"{name} is not a group")
+        _walk(group, name, 1, budget, max_steps)
+        rows = {}
+        for key in ("observations", "actions", "infos/pose"):
+            item = group.get(key)
+            if not isinstance(item, h5py.Dataset) or item.shape is None or not item.shape:
+                raise DataFileError(f"{name} has no {key} array")
+            rows[key] = item.shape
+        n = rows["actions"][0]
+        if len(rows["actions"]) != 1 or rows["observations"] != (n + 1,) \
+                or rows["infos/pose"] != (n + 1, 3):  # fmt: skip
+            raise DataFileError(f"{name} has {rows['observations']} observations and "
+                                f"{rows['infos/pose']} poses for {rows['actions']} actions")
+        steps += n
+        if steps > max_steps:
+            raise DataFileError(f"holds more than {max_steps:,} steps (by the shapes of "
+                                f"its actions, up to {name})")  # fmt: skip
+
+
+def _members(group, path: str, most: int) -> list[str]:
+    """The names in `group` that are hard links (the object is in this file); any other
+    link is refused, and so is a group of more than `most` members (counted before they
+    are listed)."""
+    import h5py
+
+    count = group.id.get_num_objs()
+    if count > most:
+        raise DataFileError(f"{path or 'its root'} holds {count:,} members, more than a "
+                            "dataset's episodes need")  # fmt: skip
+    names = []
+    for name in group:
+        link = group.get(name, getlink=True)
+        where = f"{path}/{name}" if path else name
+        if isinstance(link, h5py.ExternalLink):
+            raise DataFileError(f"{where} is an external link (to {link.filename!r}); a "
+                                "dataset's data must be in its own file")  # fmt: skip
+        if isinstance(link, h5py.SoftLink):
+            raise DataFileError(f"{where} is a soft link (to {link.path!r}); links in a "
+                                "dataset are not followed")  # fmt: skip
+        if not isinstance(link, h5py.HardLink):
+            raise DataFileError(f"{where} is a user-defined link; links in a dataset are "
+                                "not followed")  # fmt: skip
+        names.append(name)
+    return names
+
+
+def _walk(group, path: str, depth: int, budget: list[int], max_steps: int) -> None:
+    """Check every object below `group` (see :func:`_check_dataset`), within the budget
+    of objects and bytes (``budget``: [objects, bytes] left, spent in place)."""
+    import h5py
+
+    if depth > MAX_DEPTH:
+        raise DataFileError(f"{path} is nested more than {MAX_DEPTH} deep")
+    for name in _members(group, path, budget[0]):
+        budget[0] -= 1
+        if budget[0] < 0:
+            raise DataFileError("holds more groups and arrays than its episodes need")
+        item = group[name]
+        where = f"{path}/{name}"
+        if isinstance(item, h5py.Group):
+            _walk(item, where, depth + 1, budget, max_steps)
+        elif isinstance(item, h5py.Dataset):
+            budget[1] -= _check_dataset(item, where, max_steps)
+            if budget[1] < 0:
+                raise DataFileError("its arrays together hold more than a dataset of "
+                                    f"{max_steps:,} steps may")  # fmt: skip
+
+
+def _check_dataset(item, where: str, max_steps: int) -> int:
+    """Refuse an array stored outside the file, of too many rows or bytes, with too
+    large chunks, or filtered; else its size in bytes (as read, uncompressed)."""
+    import h5py
+
+    plist = item.id.get_create_plist()
+    if plist.get_layout() == h5py.h5d.VIRTUAL:
+        raise DataFileError(f"{where} is a virtual dataset (its data lies in other files)")
+    if plist.get_external_count() > 0:
+        name = plist.get_external(0)[0].decode("utf-8", "replace")
+        raise DataFileError(f"{where} stores its data in another file ({name!r}); a "
+                            "dataset's data must be in its own file")  # fmt: skip
+    shape = item.shape or ()
+    itemsize = item.dtype.itemsize
+    if shape and shape[0] > max_steps + 1:
+        raise DataFileError(f"{where} has {shape[0]:,} rows, more than the {max_steps:,} "
+                            "steps a dataset may hold")  # fmt: skip
+    size = int(np.prod(shape, dtype=object)) * itemsize
+    if item.chunks is not None and int(np.prod(item.chunks, dtype=object)) * itemsize \
+            > MAX_CHUNK_BYTES:  # fmt: skip
+        raise DataFileError(f"{where} is stored in chunks larger than "
+                            f"{MAX_CHUNK_BYTES // 2**20} MiB")  # fmt: skip
+    filters = [plist.get_filter(i)[3].decode("ascii", "replace") or "unnamed"
+               for i in range(plist.get_nfilters())]  # fmt: skip
+    if filters:
+        raise DataFileError(f"{where} is filtered ({', '.join(filters)}): hfdlab reads "
+                            "uncompressed datasets only, as Minari writes them (a "
+                            "compressed chunk can inflate far past its size)")  # fmt: skip
+    return size
+
+
+def _source(group) -> object:
+    """An episode's ``source`` attribute when it is a short string, else None."""
+    import h5py
+
+    if "source" not in group.attrs:
+        return None
+    attr = h5py.h5a.open(group.id, b"source")
+    if attr.shape != () or h5py.check_string_dtype(attr.dtype) is None \
+            or attr.get_storage_size() > 1024:  # fmt: skip
+        return None
+    value = group.attrs["source"]
+    return value.decode("utf-8", "replace") if isinstance(value, bytes) else value
