@@ -121,8 +121,9 @@ def test_reading_a_dataset_never_imports_minari_or_builds_an_environment(good):
     # Minari (and gym.make, which it calls for a dataset without spaces) import the
     # module a dataset names; hfdlab reads the files itself.
     probe = ("import sys\n"
-             "from hfdlab.saves.minari import load_dataset\n"
-             "lab, demos = load_dataset('lab/good-v0')\n"
+             "from hfdlab.saves.minari import load_dataset_demonstrations\n"
+             "from hfdlab.sim.lab import Lab\n"
+             "demos = load_dataset_demonstrations('lab/good-v0', Lab.load())\n"
              "print(len(demos), sorted(m for m in ('minari', 'gymnasium') if m in sys.modules))\n")
     done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                           timeout=120, env={**os.environ})  # fmt: skip
@@ -208,7 +209,8 @@ def test_a_compressed_episode_of_30_million_steps_is_refused_by_its_shape(good):
         group = f.create_group("episode_0")
         group.attrs["source"] = "teacher"
         for key, shape, dtype in (("observations", (n + 1,), "i8"), ("actions", (n,), "i8"),
-                                  ("rewards", (n,), "f8"), ("infos/pose", (n + 1, 3), "f8")):
+                                  ("rewards", (n,), "f8"), ("terminations", (n,), "?"),
+                                  ("truncations", (n,), "?"), ("infos/pose", (n + 1, 3), "f8")):
             group.create_dataset(key, shape=shape, dtype=dtype, compression="gzip",
                                  chunks=True, fillvalue=0)  # fmt: skip
 
