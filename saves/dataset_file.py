@@ -82,10 +82,14 @@ def _survey(f, episodes: int, max_steps: int, max_bytes: int) -> None:
             raise DataFileError(f"{name} is not a group")
         _walk(group, name, 1, budget, max_steps)
         rows = {}
-        for key in ("observations", "actions", "infos/pose"):
+        for key, kinds, what in (("observations", "iu", "whole numbers"),
+                                 ("actions", "iu", "whole numbers"),
+                                 ("infos/pose", "f", "real numbers")):  # fmt: skip
             item = group.get(key)
             if not isinstance(item, h5py.Dataset) or item.shape is None or not item.shape:
                 raise DataFileError(f"{name} has no {key} array")
+            if item.dtype.kind not in kinds:  # a variable-length type would read its heap
+                raise DataFileError(f"{name}/{key} holds {item.dtype}, not {what}")
             rows[key] = item.shape
         n = rows["actions"][0]
         if len(rows["actions"]) != 1 or rows["observations"] != (n + 1,) \
