@@ -51,7 +51,7 @@ def read_episodes(raw: BinaryIO, *, episodes: int, max_steps: int,
     import h5py
 
     with h5py.File(raw, "r") as f:
-        _survey(f, episodes, max_steps, max_bytes)
+        _survey(h5py.h5g.open(f.id, b"/"), episodes, max_steps, max_bytes)
         out = []
         for index in range(episodes):
             group = f[f"episode_{index}"]
@@ -60,11 +60,21 @@ def read_episodes(raw: BinaryIO, *, episodes: int, max_steps: int,
         return out
 
 
-def _survey(f, episodes: int, max_steps: int, max_bytes: int) -> None:
-    """Refuse what the module says is refused, reading no data."""
-    import h5py
+class _Survey:
+    """What is left of the budget of objects and bytes while the file is walked, and
+    the arrays found (their path in the file: shape and type)."""
 
-    names = _members(f, "", episodes * MAX_OBJECTS_PER_EPISODE)
+    def __init__(self, objects: int, data_bytes: int, max_steps: int):
+        self.objects, self.bytes, self.max_steps = objects, data_bytes, max_steps
+        self.arrays: dict[str, tuple[tuple[int, ...], np.dtype]] = {}
+
+
+def _survey(root, episodes: int, max_steps: int, max_bytes: int) -> None:
+    """Refuse what the module says is refused, reading no data (h5py's low-level
+    interface: the file's metadata only, and quickly for a thousand episodes)."""
+    from h5py import h5g, h5o
+
+    names = _members(root, "", episodes * MAX_OBJECTS_PER_EPISODE)
     wanted = {f"episode_{i}" for i in range(episodes)}
     for name in names:
         if not _EPISODE.fullmatch(name) or name not in wanted:
@@ -73,24 +83,24 @@ def _survey(f, episodes: int, max_steps: int, max_bytes: int) -> None:
     if len(names) != episodes:
         raise DataFileError(f"holds {len(names):,} episodes where metadata.json says "
                             f"{episodes:,}")  # fmt: skip
-    budget = [episodes * MAX_OBJECTS_PER_EPISODE, max_bytes]
+    survey = _Survey(episodes * MAX_OBJECTS_PER_EPISODE, max_bytes, max_steps)
     steps = 0
     for index in range(episodes):
         name = f"episode_{index}"
-        group = f[name]
-        if not isinstance(group, h5py.Group):
+        group = h5o.open(root, name.encode())
+        if not isinstance(group, h5g.GroupID):
             raise DataFileError(f"{name} is not a group")
-        _walk(group, name, 1, budget, max_steps)
+        _walk(group, name, 1, survey)
         rows = {}
         for key, kinds, what in (("observations", "iu", "whole numbers"),
                                  ("actions", "iu", "whole numbers"),
                                  ("infos/pose", "f", "real numbers")):  # fmt: skip
-            item = group.get(key)
-            if not isinstance(item, h5py.Dataset) or item.shape is None or not item.shape:
+            shape, dtype = survey.arrays.get(f"{name}/{key}", (None, None))
+            if not shape:
                 raise DataFileError(f"{name} has no {key} array")
-            if item.dtype.kind not in kinds:  # a variable-length type would read its heap
-                raise DataFileError(f"{name}/{key} holds {item.dtype}, not {what}")
-            rows[key] = item.shape
+            if dtype.kind not in kinds:  # a variable-length type would read its heap
+                raise DataFileError(f"{name}/{key} holds {dtype}, not {what}")
+            rows[key] = shape
         n = rows["actions"][0]
         if len(rows["actions"]) != 1 or rows["observations"] != (n + 1,) \
                 or rows["infos/pose"] != (n + 1, 3):  # fmt: skip
@@ -103,73 +113,76 @@ def _survey(f, episodes: int, max_steps: int, max_bytes: int) -> None:
 
 
 def _members(group, path: str, most: int) -> list[str]:
-    """The names in `group` that are hard links (the object is in this file); any other
-    link is refused, and so is a group of more than `most` members (counted before they
-    are listed)."""
-    import h5py
+    """The names in `group` (a GroupID) that are hard links (the object is in this
+    file); any other link is refused, and so is a group of more than `most` members
+    (counted before they are listed)."""
+    from h5py import h5l
 
-    count = group.id.get_num_objs()
+    count = group.get_num_objs()
     if count > most:
         raise DataFileError(f"{path or 'its root'} holds {count:,} members, more than a "
                             "dataset's episodes need")  # fmt: skip
     names = []
-    for name in group:
-        link = group.get(name, getlink=True)
+    for raw in group:
+        name = raw.decode("utf-8", "replace")
         where = f"{path}/{name}" if path else name
-        if isinstance(link, h5py.ExternalLink):
-            raise DataFileError(f"{where} is an external link (to {link.filename!r}); a "
+        kind = group.links.get_info(raw).type
+        if kind == h5l.TYPE_EXTERNAL:
+            target = group.links.get_val(raw)[0].decode("utf-8", "replace")
+            raise DataFileError(f"{where} is an external link (to {target!r}); a "
                                 "dataset's data must be in its own file")  # fmt: skip
-        if isinstance(link, h5py.SoftLink):
-            raise DataFileError(f"{where} is a soft link (to {link.path!r}); links in a "
+        if kind == h5l.TYPE_SOFT:
+            target = group.links.get_val(raw).decode("utf-8", "replace")
+            raise DataFileError(f"{where} is a soft link (to {target!r}); links in a "
                                 "dataset are not followed")  # fmt: skip
-        if not isinstance(link, h5py.HardLink):
+        if kind != h5l.TYPE_HARD:
             raise DataFileError(f"{where} is a user-defined link; links in a dataset are "
                                 "not followed")  # fmt: skip
         names.append(name)
     return names
 
 
-def _walk(group, path: str, depth: int, budget: list[int], max_steps: int) -> None:
-    """Check every object below `group` (see :func:`_check_dataset`), within the budget
-    of objects and bytes (``budget``: [objects, bytes] left, spent in place)."""
-    import h5py
+def _walk(group, path: str, depth: int, survey: _Survey) -> None:
+    """Check every object below `group` (see :func:`_check_dataset`), within the
+    survey's budget of objects and bytes."""
+    from h5py import h5d, h5g, h5o
 
     if depth > MAX_DEPTH:
         raise DataFileError(f"{path} is nested more than {MAX_DEPTH} deep")
-    for name in _members(group, path, budget[0]):
-        budget[0] -= 1
-        if budget[0] < 0:
+    for name in _members(group, path, survey.objects):
+        survey.objects -= 1
+        if survey.objects < 0:
             raise DataFileError("holds more groups and arrays than its episodes need")
-        item = group[name]
+        item = h5o.open(group, name.encode())
         where = f"{path}/{name}"
-        if isinstance(item, h5py.Group):
-            _walk(item, where, depth + 1, budget, max_steps)
-        elif isinstance(item, h5py.Dataset):
-            budget[1] -= _check_dataset(item, where, max_steps)
-            if budget[1] < 0:
+        if isinstance(item, h5g.GroupID):
+            _walk(item, where, depth + 1, survey)
+        elif isinstance(item, h5d.DatasetID):
+            survey.bytes -= _check_dataset(item, where, survey)
+            if survey.bytes < 0:
                 raise DataFileError("its arrays together hold more than a dataset of "
-                                    f"{max_steps:,} steps may")  # fmt: skip
+                                    f"{survey.max_steps:,} steps may")  # fmt: skip
 
 
-def _check_dataset(item, where: str, max_steps: int) -> int:
-    """Refuse an array stored outside the file, of too many rows or bytes, with too
-    large chunks, or filtered; else its size in bytes (as read, uncompressed)."""
-    import h5py
+def _check_dataset(item, where: str, survey: _Survey) -> int:
+    """Refuse an array (a DatasetID) stored outside the file, of too many rows or
+    bytes, with too large chunks, or filtered; else its size in bytes (as read,
+    uncompressed)."""
+    from h5py import h5d
 
-    plist = item.id.get_create_plist()
-    if plist.get_layout() == h5py.h5d.VIRTUAL:
+    plist = item.get_create_plist()
+    layout = plist.get_layout()
+    if layout == h5d.VIRTUAL:
         raise DataFileError(f"{where} is a virtual dataset (its data lies in other files)")
     if plist.get_external_count() > 0:
         name = plist.get_external(0)[0].decode("utf-8", "replace")
         raise DataFileError(f"{where} stores its data in another file ({name!r}); a "
                             "dataset's data must be in its own file")  # fmt: skip
-    shape = item.shape or ()
-    itemsize = item.dtype.itemsize
-    if shape and shape[0] > max_steps + 1:
-        raise DataFileError(f"{where} has {shape[0]:,} rows, more than the {max_steps:,} "
-                            "steps a dataset may hold")  # fmt: skip
-    size = int(np.prod(shape, dtype=object)) * itemsize
-    if item.chunks is not None and int(np.prod(item.chunks, dtype=object)) * itemsize \
+    shape, dtype = tuple(item.shape or ()), item.dtype
+    if shape and shape[0] > survey.max_steps + 1:
+        raise DataFileError(f"{where} has {shape[0]:,} rows, more than the "
+                            f"{survey.max_steps:,} steps a dataset may hold")  # fmt: skip
+    if layout == h5d.CHUNKED and _product(plist.get_chunk()) * dtype.itemsize \
             > MAX_CHUNK_BYTES:  # fmt: skip
         raise DataFileError(f"{where} is stored in chunks larger than "
                             f"{MAX_CHUNK_BYTES // 2**20} MiB")  # fmt: skip
@@ -179,7 +192,15 @@ def _check_dataset(item, where: str, max_steps: int) -> int:
         raise DataFileError(f"{where} is filtered ({', '.join(filters)}): hfdlab reads "
                             "uncompressed datasets only, as Minari writes them (a "
                             "compressed chunk can inflate far past its size)")  # fmt: skip
-    return size
+    survey.arrays[where] = (shape, dtype)
+    return _product(shape) * dtype.itemsize
+
+
+def _product(values) -> int:
+    out = 1
+    for v in values:
+        out *= int(v)
+    return out
 
 
 def _source(group) -> object:
