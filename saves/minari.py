@@ -94,7 +94,8 @@ def resolved_root(root: str | Path | None = None) -> Path:
     if root is None and value and value.startswith("~"):
         raise DatasetError(f"${ROOT_VARIABLE} is {_printable(value)!r}: Minari does not expand "
                            f"a leading ~ (it would use a folder named ~ in {Path.cwd()}); "
-                           "give the folder without ~, e.g. $HOME/...")  # fmt: skip
+                           "give the folder without ~, e.g. "
+                           f"{_printable(os.path.expanduser(value))}")  # fmt: skip
     # An empty variable is as none: Minari cannot make a root of "" either.
     where = Path(value or DEFAULT_ROOT).expanduser()
     try:
