@@ -10,6 +10,7 @@ import sys
 import zlib
 
 import h5py
+import numpy as np
 import pytest
 
 from hfdlab.core.demonstrations import teacher_demonstration
@@ -285,3 +286,26 @@ def test_names_longer_than_the_system_allows_are_one_line(capsys, tmp_path, good
         assert code == 2 and "--path" in err and "File name too long" in err, err
         assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
     refused(capsys, "minari:" + "a" * 300 + "/x-v0", "longer than 200 characters")
+
+
+def test_a_damaged_data_file_is_one_line_whatever_its_damage(good, lab):
+    # Seeded bytes changed anywhere in the file: the survey and h5py's own errors
+    # must all end as one DatasetError (or a dataset that still checks out).
+    from hfdlab.saves.minari import DatasetError, load_dataset_demonstrations
+
+    rng = np.random.default_rng(27)
+    original = (good / DATA).read_bytes()
+    target = variant(good, "damaged")
+    outcomes = set()
+    for _ in range(40):
+        damaged = bytearray(original)
+        for at in rng.integers(0, len(damaged), size=int(rng.integers(1, 20))):
+            damaged[at] = int(rng.integers(0, 256))
+        (target / DATA).write_bytes(bytes(damaged))
+        try:
+            load_dataset_demonstrations("lab/damaged-v0", lab)
+            outcomes.add("read")
+        except DatasetError as exc:
+            assert "\n" not in str(exc) and str(exc).startswith("minari:lab/damaged-v0: ")
+            outcomes.add("refused")
+    assert "refused" in outcomes
