@@ -6,15 +6,18 @@ storage in other files, virtual datasets) when data is read.
 So the file is first surveyed from its metadata alone, and refused, before one byte of
 data is read, when it names anything outside itself (an external, soft or user link,
 external storage, a virtual dataset), when any dataset passes the limits by its shape
-(rows, bytes, chunk size; all datasets together), or when a dataset is filtered: a
-compressed chunk is inflated by HDF5 whole, whatever size its dataset says (a chunk
-of 1 KiB can inflate to gigabytes), and Minari writes none. Only then are the
-observations, actions and poses read, from the very file object that was checked.
+(rows, bytes, chunk size; all datasets together), or when a dataset is filtered by
+anything but gzip and shuffle. Only then are the observations, actions and poses read,
+from the very file object that was checked; a compressed one is inflated by hfdlab,
+chunk by chunk and never past the chunk's size, because HDF5's own filter inflates a
+chunk whole, whatever size its dataset says (a chunk of 1 KiB can inflate to
+gigabytes).
 """
 
 from __future__ import annotations
 
 import re
+import zlib
 from dataclasses import dataclass
 from typing import BinaryIO
 
@@ -23,6 +26,9 @@ import numpy as np
 MAX_DEPTH = 6  # root / episode_N / infos / key (Minari nests a dict of infos deeper)
 MAX_OBJECTS_PER_EPISODE = 64  # Minari writes 11 for a lab episode
 MAX_CHUNK_BYTES = 16 * 2**20  # h5py's own chunks are at most 1 MiB
+MAX_COMPRESSED_CHUNKS = 100_000  # per array: each is inflated by a Python loop
+_DEFLATE, _SHUFFLE = 1, 2  # HDF5's filter ids for gzip and shuffle
+_INFLATED = (_DEFLATE, _SHUFFLE)  # the filters hfdlab undoes itself
 _EPISODE = re.compile(r"episode_(0|[1-9][0-9]{0,8})")
 
 
@@ -51,13 +57,52 @@ def read_episodes(raw: BinaryIO, *, episodes: int, max_steps: int,
     import h5py
 
     with h5py.File(raw, "r") as f:
-        _survey(h5py.h5g.open(f.id, b"/"), episodes, max_steps, max_bytes)
-        out = []
-        for index in range(episodes):
-            group = f[f"episode_{index}"]
-            out.append(Episode(index, group["observations"][()], group["actions"][()],
-                               group["infos"]["pose"][()], _source(group)))  # fmt: skip
-        return out
+        arrays = _survey(h5py.h5g.open(f.id, b"/"), episodes, max_steps, max_bytes)
+
+        def read(path: str) -> np.ndarray:
+            shape, dtype, codes = arrays[path]
+            return _inflate(f[path].id, path, shape, dtype, codes) if codes else f[path][()]
+
+        return [Episode(i, read(f"episode_{i}/observations"), read(f"episode_{i}/actions"),
+                        read(f"episode_{i}/infos/pose"), _source(f[f"episode_{i}"]))
+                for i in range(episodes)]  # fmt: skip
+
+
+def _inflate(dataset, where: str, shape: tuple, dtype: np.dtype, codes: tuple) -> np.ndarray:
+    """A gzip-compressed (and perhaps shuffled) array, inflated by hfdlab chunk by chunk
+    and never past its chunk's size: HDF5's own filter inflates a chunk whole, whatever
+    size its array says (1 KiB of array can hold gigabytes of stream)."""
+    plist = dataset.get_create_plist()
+    chunk = plist.get_chunk()
+    size = _product(chunk) * dtype.itemsize
+    fill = np.zeros(1, dtype)
+    plist.get_fill_value(fill)
+    out = np.full(shape, fill[0], dtype)
+    for i in range(dataset.get_num_chunks()):
+        info = dataset.get_chunk_info(i)
+        if info.size > size + size // 100 + 1024:  # zlib's worst case is smaller
+            raise DataFileError(f"{where} stores a chunk larger than its data can be")
+        mask, data = dataset.read_direct_chunk(info.chunk_offset)
+        for index in reversed(range(len(codes))):
+            if mask & (1 << index):
+                continue  # the writer skipped this filter for this chunk
+            if codes[index] == _DEFLATE:
+                stream = zlib.decompressobj()
+                data = stream.decompress(data, size + 1)
+                if len(data) > size or not stream.eof:
+                    raise DataFileError(f"{where} holds a compressed chunk that does not "
+                                        "inflate to its size (a compression bomb, or damage)")
+            else:  # shuffle: byte k of every value together, for each k
+                n = len(data) // dtype.itemsize
+                lanes = np.frombuffer(data, np.uint8, n * dtype.itemsize)
+                data = lanes.reshape(dtype.itemsize, n).T.tobytes() + data[n * dtype.itemsize:]
+        if len(data) != size:
+            raise DataFileError(f"{where} holds a chunk of {len(data):,} bytes, not {size:,}")
+        block = np.frombuffer(data, dtype).reshape(chunk)
+        region = tuple(slice(a, min(a + c, s))
+                       for a, c, s in zip(info.chunk_offset, chunk, shape, strict=True))
+        out[region] = block[tuple(slice(0, r.stop - r.start) for r in region)]
+    return out
 
 
 class _Survey:
@@ -66,12 +111,13 @@ class _Survey:
 
     def __init__(self, objects: int, data_bytes: int, max_steps: int):
         self.objects, self.bytes, self.max_steps = objects, data_bytes, max_steps
-        self.arrays: dict[str, tuple[tuple[int, ...], np.dtype]] = {}
+        self.arrays: dict[str, tuple[tuple[int, ...], np.dtype, tuple[int, ...]]] = {}
 
 
-def _survey(root, episodes: int, max_steps: int, max_bytes: int) -> None:
+def _survey(root, episodes: int, max_steps: int, max_bytes: int) -> dict:
     """Refuse what the module says is refused, reading no data (h5py's low-level
-    interface: the file's metadata only, and quickly for a thousand episodes)."""
+    interface: the file's metadata only, and quickly for a thousand episodes); return
+    every array's path, shape, type and filters."""
     from h5py import h5g, h5o
 
     names = _members(root, "", episodes * MAX_OBJECTS_PER_EPISODE)
@@ -95,7 +141,7 @@ def _survey(root, episodes: int, max_steps: int, max_bytes: int) -> None:
         for key, kinds, what in (("observations", "iu", "whole numbers"),
                                  ("actions", "iu", "whole numbers"),
                                  ("infos/pose", "f", "real numbers")):  # fmt: skip
-            shape, dtype = survey.arrays.get(f"{name}/{key}", (None, None))
+            shape, dtype, _ = survey.arrays.get(f"{name}/{key}", (None, None, None))
             if not shape:
                 raise DataFileError(f"{name} has no {key} array")
             if dtype.kind not in kinds:  # a variable-length type would read its heap
@@ -110,6 +156,7 @@ def _survey(root, episodes: int, max_steps: int, max_bytes: int) -> None:
         if steps > max_steps:
             raise DataFileError(f"holds more than {max_steps:,} steps (by the shapes of "
                                 f"its actions, up to {name})")  # fmt: skip
+    return survey.arrays
 
 
 def _members(group, path: str, most: int) -> list[str]:
@@ -186,13 +233,17 @@ def _check_dataset(item, where: str, survey: _Survey) -> int:
             > MAX_CHUNK_BYTES:  # fmt: skip
         raise DataFileError(f"{where} is stored in chunks larger than "
                             f"{MAX_CHUNK_BYTES // 2**20} MiB")  # fmt: skip
-    filters = [plist.get_filter(i)[3].decode("ascii", "replace") or "unnamed"
-               for i in range(plist.get_nfilters())]  # fmt: skip
-    if filters:
-        raise DataFileError(f"{where} is filtered ({', '.join(filters)}): hfdlab reads "
-                            "uncompressed datasets only, as Minari writes them (a "
-                            "compressed chunk can inflate far past its size)")  # fmt: skip
-    survey.arrays[where] = (shape, dtype)
+    filters = [plist.get_filter(i) for i in range(plist.get_nfilters())]
+    codes = tuple(f[0] for f in filters)
+    if any(code not in _INFLATED for code in codes):
+        names = ", ".join(f[3].decode("ascii", "replace") or str(f[0]) for f in filters)
+        raise DataFileError(f"{where} is filtered ({names}): hfdlab reads arrays "
+                            "stored plain, or compressed with gzip (and shuffle)")  # fmt: skip
+    if codes and _product(-(-s // c) for s, c in zip(shape, plist.get_chunk(), strict=True)) \
+            > MAX_COMPRESSED_CHUNKS:  # fmt: skip
+        raise DataFileError(f"{where} is compressed in more than "
+                            f"{MAX_COMPRESSED_CHUNKS:,} chunks")  # fmt: skip
+    survey.arrays[where] = (shape, dtype, codes)
     return _product(shape) * dtype.itemsize
 
 

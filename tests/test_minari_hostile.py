@@ -227,18 +227,58 @@ def test_a_compressed_episode_of_30_million_steps_is_refused_by_its_shape(good):
 
 
 def test_a_chunk_that_inflates_past_its_size_is_never_inflated(capsys, good):
-    # HDF5 inflates a gzip chunk whole, whatever its dataset's size: 256 bytes of
-    # observations followed by 300 MB of zeros read back as the right observations.
-    def inflating(f):
-        obs = f["episode_0/observations"][()]
-        del f["episode_0/observations"]
-        d = f.create_dataset("episode_0/observations", shape=obs.shape, dtype=obs.dtype,
-                             chunks=obs.shape, compression="gzip")  # fmt: skip
-        d.id.write_direct_chunk((0,), zlib.compress(obs.tobytes() + bytes(300_000_000), 1))
+    # HDF5 inflates a gzip chunk whole, whatever its dataset's size: the observations
+    # followed by 300 MB (or, in a stream no longer than the chunk, 400 kB) of zeros
+    # read back as the right observations.
+    def inflating(padding):
+        def edit(f):
+            obs = f["episode_0/observations"][()]
+            del f["episode_0/observations"]
+            d = f.create_dataset("episode_0/observations", shape=obs.shape, dtype=obs.dtype,
+                                 chunks=obs.shape, compression="gzip")  # fmt: skip
+            stream = zlib.compress(obs.tobytes() + bytes(padding), 9)
+            assert (len(stream) <= obs.nbytes) == (padding < 10**6)
+            d.id.write_direct_chunk((0,), stream)
+        return edit
 
-    target = variant(good, "inflate", inflating)
+    target = variant(good, "inflate", inflating(300_000_000))
     assert (target / DATA).stat().st_size < 2 * 2**20
-    refused(capsys, "minari:lab/inflate-v0", "episode_0/observations is filtered (deflate)")
+    refused(capsys, "minari:lab/inflate-v0", "episode_0/observations stores a chunk larger "
+            "than its data can be")  # fmt: skip
+    variant(good, "short", inflating(400_000))
+    refused(capsys, "minari:lab/short-v0", "episode_0/observations holds a compressed "
+            "chunk that does not inflate to its size")  # fmt: skip
+
+
+def test_a_gzip_compressed_dataset_reads_as_the_plain_one(capsys, good, lab):
+    # Repacked with gzip and shuffle in chunks of 7 rows (the last one partial), as
+    # h5repack would: the same demonstrations. Other filters are one line.
+    from hfdlab.saves.minari import load_dataset_demonstrations
+
+    def repack(**options):
+        def edit(f):
+            def each(name, item):
+                if isinstance(item, h5py.Dataset):
+                    found.append(name)
+
+            found = []
+            f.visititems(each)
+            for name in found:
+                data = f[name][()]
+                del f[name]
+                f.create_dataset(name, data=data, chunks=(7, *data.shape[1:]), **options)
+        return edit
+
+    variant(good, "gzip", repack(compression="gzip", shuffle=True))
+    variant(good, "lzf", repack(compression="lzf"))
+    variant(good, "checksum", repack(fletcher32=True))
+    plain = load_dataset_demonstrations("lab/good-v0", lab)
+    packed = load_dataset_demonstrations("lab/gzip-v0", lab)
+    for a, b in zip(plain, packed, strict=True):
+        assert np.array_equal(a.states, b.states) and np.array_equal(a.actions, b.actions)
+        assert np.array_equal(a.poses, b.poses) and a.source == b.source
+    refused(capsys, "minari:lab/lzf-v0", "is filtered (lzf)")
+    refused(capsys, "minari:lab/checksum-v0", "is filtered (fletcher32)")
 
 
 # -- the received-folder rules: regular files only, no links, bounded ------------------
