@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, fields, replace
 from typing import TYPE_CHECKING
@@ -295,7 +296,9 @@ class Sweep:
 
     @classmethod
     def from_dict(cls, data: object, source: str) -> Sweep:
-        """The sweep a store's definition describes; SweepError if it is not one."""
+        """The sweep a store's definition describes; SweepError if it is not one. Every
+        value must have its own JSON type (a number where a number belongs): nothing is
+        converted, so nothing huge or odd is made of a string or a float."""
 
         def fail(problem: str) -> SweepError:
             return SweepError(f"{source}: {problem}")
@@ -303,38 +306,112 @@ class Sweep:
         if not isinstance(data, dict) or data.get("version") != FORMAT_VERSION:
             raise fail("not a sweep definition of this version of hfdlab")
         try:
-            exp_data = dict(data["experiment"])
-            params_data = dict(exp_data.pop("params"))
-            if set(params_data) - set(Params.names()):
-                raise fail(f"unknown parameters {sorted(set(params_data) - set(Params.names()))}")
-            types = {f.name: _PARAM_TYPES[f.name] for f in fields(Params)}
-            params = Params(**{k: types[k](v) for k, v in params_data.items()})
+            exp_data = dict(_field(data, "experiment", dict, fail))
+            params_data = dict(_field(exp_data, "params", dict, fail))
+            unknown = sorted(set(params_data) - set(Params.names()))
+            if unknown:
+                raise fail(f"unknown parameters {unknown}"[:300])
+            params = Params(**{k: _typed(v, _PARAM_TYPES[k], k, fail)
+                               for k, v in params_data.items()})  # fmt: skip
+            target = exp_data.get("target_coverage")
             exp = Experiment(
-                algorithms=tuple(str(a) for a in exp_data["algorithms"]),
-                episodes=int(exp_data["episodes"]), sessions=int(exp_data["sessions"]),
-                demos=int(exp_data["demos"]), seed=int(exp_data["seed"]),
-                engine=str(exp_data["engine"]), params=params,
-                target_coverage=(None if exp_data["target_coverage"] is None
-                                 else float(exp_data["target_coverage"])),
-                coverage_tolerance=float(exp_data["coverage_tolerance"]),
+                algorithms=tuple(_typed(a, str, "algorithms", fail)
+                                 for a in _field(exp_data, "algorithms", list, fail)),
+                episodes=_field(exp_data, "episodes", int, fail),
+                sessions=_field(exp_data, "sessions", int, fail),
+                demos=_field(exp_data, "demos", int, fail),
+                seed=_field(exp_data, "seed", int, fail),
+                engine=_field(exp_data, "engine", str, fail), params=params,
+                target_coverage=None if target is None else _typed(target, float,
+                                                                   "target_coverage", fail),
+                coverage_tolerance=_field(exp_data, "coverage_tolerance", float, fail),
             )  # fmt: skip
             if exp.engine not in ENGINES:
-                raise fail(f"unknown engine {exp.engine!r}")
-            designs = []
-            for axes in data["designs"]:
-                words = [f"{k}={','.join(map(str, values))}" for k, values in axes]
-                designs.append(parse_grid(words))
-            the_map = parse_map(str(data["map"]["toml"]), f"{source} (its map)")
-            sweep = cls(tuple(designs), exp, int(data["demo_sets"]), the_map, str(data["name"]))
+                raise fail(f"unknown engine {exp.engine[:40]!r}")
+            designs = tuple(_design(axes, fail) for axes in _field(data, "designs", list, fail))
+            the_map = parse_map(_field(_field(data, "map", dict, fail), "toml", str, fail),
+                                f"{source} (its map)")  # fmt: skip
+            sweep = cls(designs, exp, _field(data, "demo_sets", int, fail), the_map,
+                        _field(data, "name", str, fail)[:200])  # fmt: skip
         except SweepError as exc:
             raise fail(str(exc).removeprefix(f"{source}: ")) from None
         except (KeyError, TypeError, ValueError) as exc:
-            raise fail(f"a broken definition ({type(exc).__name__}: {exc})") from None
+            raise fail(f"a broken definition ({type(exc).__name__}: {str(exc)[:200]})") from None
         sweep.check()
         return sweep
 
     def same_as(self, other: Sweep) -> bool:
         return self.to_dict() == other.to_dict()
+
+
+_KIND_NAMES = {int: "a whole number", float: "a number", str: "a text", bool: "true or false",
+               list: "a list", dict: "an object"}  # fmt: skip
+MAX_DIGITS = 30  # of a whole number in a definition: seeds are below 2**63 (19 digits)
+
+
+def parse_definition(raw: bytes, source: str) -> Sweep:
+    """The sweep of a definition's bytes (``sweep.json``), parsed with bounded work:
+    no number of more than MAX_DIGITS digits, no NaN or infinity, no nesting deeper
+    than the parser's recursion allows; SweepError names the first problem."""
+
+    def constant(name: str):
+        raise SweepError(f"{source}: holds {name}, which is not a number a sweep takes")
+
+    def whole(text: str) -> int:
+        if len(text.lstrip("-")) > MAX_DIGITS:
+            raise SweepError(f"{source}: holds a whole number of {len(text.lstrip('-')):,} "
+                             f"digits (at most {MAX_DIGITS})")  # fmt: skip
+        return int(text)
+
+    def real(text: str) -> float:
+        value = float(text)
+        if not math.isfinite(value):
+            raise SweepError(f"{source}: holds the number {text[:40]}, beyond any float")
+        return value
+
+    try:
+        data = json.loads(raw, parse_constant=constant, parse_int=whole, parse_float=real)
+    except RecursionError:
+        raise SweepError(f"{source}: nested too deeply to be a sweep definition") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise SweepError(f"{source}: not JSON ({exc})") from None
+    return Sweep.from_dict(data, source)
+
+
+def _typed(value: object, kind: type, name: str, fail: Callable[[str], SweepError]):
+    """`value` if it is of `kind` (a whole number passes for a float), else SweepError."""
+    if kind is float and type(value) is int:
+        return float(value)
+    if type(value) is not kind:
+        shown = json.dumps(value)[:40] if isinstance(value, int | float | str | bool) else \
+            type(value).__name__
+        raise fail(f"{name} = {shown} is not {_KIND_NAMES[kind]}")
+    return value
+
+
+def _field(data: dict, key: str, kind: type, fail: Callable[[str], SweepError]):
+    if key not in data:
+        raise fail(f"no {key!r}")
+    return _typed(data[key], kind, key, fail)
+
+
+def _design(axes: object, fail: Callable[[str], SweepError]) -> Axes:
+    """A stored design, as parse_grid would read it, each value of its key's type."""
+    if not isinstance(axes, list) or not axes:
+        raise fail("a design is not a list of [key, values]")
+    out: list[tuple[str, tuple[Value, ...]]] = []
+    for axis in axes:
+        if not (isinstance(axis, list) and len(axis) == 2 and isinstance(axis[0], str)
+                and isinstance(axis[1], list) and axis[1]):  # fmt: skip
+            raise fail("a design is not a list of [key, values]")
+        key, values = axis
+        if key not in GRID_KEYS or any(k == key for k, _ in out):
+            raise fail(f"grid key {key[:40]!r} is unknown or given twice")
+        typed = tuple(_typed(v, GRID_KEYS[key], key, fail) for v in values)
+        if len(set(typed)) != len(typed):
+            raise fail(f"grid key {key!r} has a value twice")
+        out.append((key, typed))
+    return tuple(out)
 
 
 # -- running one cell (in a worker) ------------------------------------------------------

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .sweep import Point, Sweep, point_experiment
-from .sweep_store import Store
+from .sweep_store import Store, StoredCell
 
 if TYPE_CHECKING:
     from .experiment import Results
@@ -74,16 +74,19 @@ def _windows(sweep: Sweep) -> tuple[int, int]:
 
 
 class PointRecords:
-    """The records of a store's points as Results, each cell read once."""
+    """The records of a store's points as Results, each cell read (and checked) once."""
 
     def __init__(self, store: Store):
         self.store = store
-        self._cells: dict[str, np.ndarray] = {}
+        self._cells: dict[str, StoredCell] = {}
+
+    def cell(self, cell_id: str) -> StoredCell:
+        if cell_id not in self._cells:
+            self._cells[cell_id] = self.store.cell(cell_id)
+        return self._cells[cell_id]
 
     def records(self, cell_id: str) -> np.ndarray:
-        if cell_id not in self._cells:
-            self._cells[cell_id] = self.store.records(cell_id)
-        return self._cells[cell_id]
+        return self.cell(cell_id).records
 
     def results(self, point: Point) -> Results:
         """The point's records as ``hfdlab train --demo-sets N`` at its values gives
@@ -99,7 +102,7 @@ class PointRecords:
                             for a in exp.algorithms])  # fmt: skip
         done = np.full(records.shape[:2], exp.episodes, dtype=np.int64)
         main = subject(sweep)
-        sets = [DemoSet([], c.demo_set, None, self.store.coverage(c.id)) for c in cells[main]]
+        sets = [DemoSet([], c.demo_set, None, self.cell(c.id).coverage) for c in cells[main]]
         return Results(exp, records, done, {}, sets)
 
 

@@ -10,8 +10,11 @@ A symbolic link is followed: what counts is the file it names.
 
 from __future__ import annotations
 
+import contextlib
+import errno
 import os
 import stat
+from collections.abc import Callable
 from pathlib import Path
 from typing import BinaryIO
 
@@ -226,3 +229,219 @@ def check_tree(root: str | Path, *, max_entries: int = 100_000) -> None:
                 problem = kind_problem(info.st_mode)
                 if problem:
                     raise NotARegularFile(f"{shown} {problem}")
+
+
+# --- Writing inside a received folder (a sweep store) ---
+#
+# The same rule for writing and deleting: every component below the folder is reached
+# with O_NOFOLLOW from the one above it, and the last step (create, rename, unlink)
+# is made relative to that folder's descriptor, so nothing lands or vanishes outside.
+
+
+def _parent_within(root: str | Path, parts: list[str], create: bool) -> int:
+    return open_dir_within(root, Path(*parts[:-1]), create=create) if len(parts) > 1 \
+        else open_dir_within(root)
+
+
+def list_within(root: str | Path, relative: str | Path = ".", *,
+                max_entries: int = 1_000_000) -> dict[str, int]:
+    """The entries of the folder `root`/`relative` (reached as :func:`open_dir_within`
+    does), each with the file type bits of its own ``st_mode`` (a link is a link, not
+    what it names); :class:`NotARegularFile` past `max_entries` entries."""
+    fd = open_dir_within(root, relative)
+    try:
+        out: dict[str, int] = {}
+        with os.scandir(fd) as entries:
+            for entry in entries:
+                if len(out) >= max_entries:
+                    raise NotARegularFile(f"{Path(relative)} holds more than "
+                                          f"{max_entries:,} entries")
+                try:
+                    out[entry.name] = _type_bits(entry)
+                except FileNotFoundError:  # removed meanwhile
+                    continue
+        return out
+    finally:
+        os.close(fd)
+
+
+def _type_bits(entry: os.DirEntry) -> int:
+    # The directory's own record of the type answers without a stat for each entry.
+    if entry.is_symlink():
+        return stat.S_IFLNK
+    if entry.is_dir(follow_symlinks=False):
+        return stat.S_IFDIR
+    if entry.is_file(follow_symlinks=False):
+        return stat.S_IFREG
+    return stat.S_IFMT(entry.stat(follow_symlinks=False).st_mode)
+
+
+def write_within(root: str | Path, relative: str | Path,
+                 write: Callable[[BinaryIO], object], *, create: bool = False) -> None:
+    """Write `root`/`relative` whole or not at all: `write` fills a new file in the same
+    folder (unnamed until whole where Linux's O_TMPFILE allows, else a hidden
+    ``.NAME.XXXXXXXX.partial``), which is synced and renamed over the target. No link
+    below `root` is followed (:class:`OutsideTheFolder`); a link at the target itself
+    is replaced, never written through. With `create`, missing folders are made. On
+    any error (a full disk too) the target is as it was and no temporary file stays."""
+    parts = _parts(relative)
+    parent = _parent_within(root, parts, create)
+    name = parts[-1]
+    try:
+        fd, temp = _temp_within(parent, name)
+        try:
+            with os.fdopen(fd, "wb") as f:
+                write(f)
+                f.flush()
+                os.fsync(f.fileno())
+                if temp is None:
+                    temp = _name_temp_within(f.fileno(), parent, name)
+            os.rename(temp, name, src_dir_fd=parent, dst_dir_fd=parent)
+        except BaseException:
+            if temp is not None:
+                with contextlib.suppress(OSError):
+                    os.unlink(temp, dir_fd=parent)
+            raise
+        with contextlib.suppress(OSError):  # make the rename itself durable
+            os.fsync(parent)
+    finally:
+        os.close(parent)
+
+
+def unlink_within(root: str | Path, relative: str | Path) -> None:
+    """Remove the file (or link: never what it names) `root`/`relative`, reached
+    without following a link below `root`; nothing if it is not there."""
+    parts = _parts(relative)
+    try:
+        parent = _parent_within(root, parts, False)
+    except FileNotFoundError:
+        return
+    try:
+        os.unlink(parts[-1], dir_fd=parent)
+    except FileNotFoundError:
+        pass
+    finally:
+        os.close(parent)
+
+
+def rmdir_within(root: str | Path, relative: str | Path) -> None:
+    """Remove the empty folder `root`/`relative` (see :func:`unlink_within`)."""
+    parts = _parts(relative)
+    try:
+        parent = _parent_within(root, parts, False)
+    except FileNotFoundError:
+        return
+    try:
+        os.rmdir(parts[-1], dir_fd=parent)
+    except FileNotFoundError:
+        pass
+    finally:
+        os.close(parent)
+
+
+def _temp_within(parent: int, name: str) -> tuple[int, str | None]:
+    """A descriptor for writing a new file in the folder `parent` and its name (None
+    for an unnamed O_TMPFILE file, named by :func:`_name_temp_within` once whole)."""
+    if _TMPFILE:
+        try:
+            return os.open(".", _TMPFILE | os.O_WRONLY | os.O_CLOEXEC, 0o666,
+                           dir_fd=parent), None  # fmt: skip
+        except OSError as error:
+            if error.errno not in (errno.EOPNOTSUPP, errno.EISDIR, errno.EINVAL):
+                raise
+    for _ in range(100):
+        temp = _temp_name(parent, name)
+        try:
+            return os.open(temp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW
+                           | getattr(os, "O_CLOEXEC", 0), 0o666, dir_fd=parent), temp
+        except FileExistsError:
+            continue
+    raise FileExistsError(errno.EEXIST, "no free temporary name", name)
+
+
+def _name_temp_within(fd: int, parent: int, name: str) -> str:
+    # linkat(AT_SYMLINK_FOLLOW) of /proc/self/fd/N names an O_TMPFILE file; os.link
+    # takes that road only when given a directory descriptor.
+    proc = os.open("/proc/self/fd", os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+    try:
+        for _ in range(100):
+            temp = _temp_name(parent, name)
+            try:
+                os.link(str(fd), temp, src_dir_fd=proc, dst_dir_fd=parent,
+                        follow_symlinks=True)  # fmt: skip
+            except FileExistsError:
+                continue
+            return temp
+    finally:
+        os.close(proc)
+    raise FileExistsError(errno.EEXIST, "no free temporary name", name)
+
+
+def _temp_name(parent: int, name: str) -> str:
+    """``.NAME.XXXXXXXX.partial``, NAME cut to keep the whole within the folder's limit."""
+    try:
+        limit = os.fpathconf(parent, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    room = max(1, limit - len("..") - 8 - len(TEMP_SUFFIX))
+    return "." + os.fsdecode(os.fsencode(name)[:room]) + "." + os.urandom(4).hex() + TEMP_SUFFIX
+
+
+TEMP_SUFFIX = ".partial"  # of the temporary files write_within may leave after a kill
+# O_TMPFILE needs /proc/self/fd to give the finished file its name.
+_TMPFILE = getattr(os, "O_TMPFILE", 0) if os.path.isdir("/proc/self/fd") else 0
+
+
+class FolderInUse(OSError):
+    """Another process holds the lock of a folder: `holder` is what it wrote in the
+    lock file (its pid), or "" when it wrote nothing yet."""
+
+    def __init__(self, holder: str):
+        super().__init__(errno.EWOULDBLOCK, "in use")
+        self.holder = holder
+
+
+def lock_within(root: str | Path, relative: str | Path) -> int:
+    """Take an exclusive ``flock`` on the lock file `root`/`relative` (created if
+    missing, a regular file reached without following a link) and write this
+    process's pid in it; the descriptor holds the lock until :func:`unlock`. Another
+    holder is :class:`FolderInUse`, at once (never waiting)."""
+    import fcntl
+
+    parts = _parts(relative)
+    parent = _parent_within(root, parts, False)
+    try:
+        try:
+            fd = os.open(parts[-1], os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK
+                         | getattr(os, "O_CLOEXEC", 0), 0o666, dir_fd=parent)
+        except OSError as error:
+            info = _lstat(parent, parts[-1])
+            if info is not None and stat.S_ISLNK(info.st_mode):
+                raise OutsideTheFolder(f"{Path(relative)} is a symbolic link; links in it "
+                                       "are not followed") from error
+            raise
+    finally:
+        os.close(parent)
+    try:
+        problem = kind_problem(os.fstat(fd).st_mode)
+        if problem:
+            raise NotARegularFile(f"{Path(relative)} {problem}")
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            raise FolderInUse(os.pread(fd, 64, 0).decode("ascii", "replace").strip()) from None
+        with contextlib.suppress(OSError):  # the pid is a courtesy: a full disk may refuse it
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        return fd
+    except BaseException:
+        os.close(fd)
+        raise
+
+
+def unlock(fd: int) -> None:
+    """Release a lock of :func:`lock_within`, the lock file left empty (not removed:
+    a process that opened it meanwhile must lock the same file as the next one)."""
+    with contextlib.suppress(OSError):
+        os.ftruncate(fd, 0)
+    os.close(fd)

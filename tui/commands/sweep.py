@@ -122,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
             store = Store.read(args.report)
         except SweepError as exc:
             raise UsageError(f"hfdlab sweep --report: {exc}") from None
-        _print_report(store, args)
+        _print_report(store, args, "hfdlab sweep --report")
         return 0
     if args.workers is not None and (args.scheduler or not 1 <= args.workers <= 1024):
         raise UsageError("hfdlab sweep: --workers N is for the local pool, 1 to 1,024")
@@ -132,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
     except SweepError as exc:
         raise UsageError(f"hfdlab sweep: --store {exc}") from None
     executor = _executor(args)
-    with executor:
+    with executor, store:
         return _run(store, executor, args)
 
 
@@ -159,7 +159,10 @@ def _run(store, executor, args: argparse.Namespace) -> int:
     from ..sweep_view import describe_cells, progress_bar
 
     sweep = store.sweep
-    store.prepare()
+    try:
+        store.prepare()  # the lock: one sweep writes a store at a time
+    except SweepError as exc:
+        raise UsageError(f"hfdlab sweep: --store {exc}") from None
     done = store.done()
     todo = [c for c in sweep.cells() if c.id not in done]
     # Of a cell that was under way, only the sessions that had not finished.
@@ -182,13 +185,13 @@ def _run(store, executor, args: argparse.Namespace) -> int:
         start = time.perf_counter()
         if args.quiet:
             for result in executor.run(todo, sweep.map, sessions, store.write_session):
-                store.write(by_id[result.cell_id], result)
+                store.write(by_id[result.cell_id], result, sessions.get(result.cell_id))
                 stored += 1
         else:
             with progress_bar(console) as bar:
                 task = bar.add_task("sweep", total=len(sweep.cells()), completed=len(done))
                 for result in executor.run(todo, sweep.map, sessions, store.write_session):
-                    store.write(by_id[result.cell_id], result)
+                    store.write(by_id[result.cell_id], result, sessions.get(result.cell_id))
                     stored += 1
                     bar.advance(task)
     except KeyboardInterrupt:
@@ -202,15 +205,19 @@ def _run(store, executor, args: argparse.Namespace) -> int:
     if todo:
         console.print(Text(f"{stored} cells in {elapsed:.1f} s "
                            f"({stored / elapsed * 60:,.0f} cells/min)"))  # fmt: skip
-    _print_report(store, args)
+    _print_report(store, args, "hfdlab sweep")
     return 0
 
 
-def _print_report(store, args: argparse.Namespace) -> None:
+def _print_report(store, args: argparse.Namespace, who: str) -> None:
+    from hfdlab.core.sweep import SweepError
     from hfdlab.core.sweep_report import PointRecords, report, sensitivity
 
     from ..sweep_view import print_report
 
     reader = PointRecords(store)
-    print_report(console, report(store, reader), plots=not args.no_plots,
-                 sensitivity=sensitivity(store, reader))
+    try:  # each cell is read (and checked) as the report needs it
+        found, changes = report(store, reader), sensitivity(store, reader)
+    except SweepError as exc:
+        raise UsageError(f"{who}: {exc}") from None
+    print_report(console, found, plots=not args.no_plots, sensitivity=changes)
