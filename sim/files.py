@@ -237,6 +237,10 @@ def check_tree(root: str | Path, *, max_entries: int = 100_000) -> None:
 # with O_NOFOLLOW from the one above it, and the last step (create, rename, unlink)
 # is made relative to that folder's descriptor, so nothing lands or vanishes outside.
 
+TEMP_SUFFIX = ".partial"  # of the temporary files write_within may leave after a kill
+# O_TMPFILE needs /proc/self/fd to give the finished file its name.
+_TMPFILE = getattr(os, "O_TMPFILE", 0) if os.path.isdir("/proc/self/fd") else 0
+
 
 def _parent_within(root: str | Path, parts: list[str], create: bool) -> int:
     return open_dir_within(root, Path(*parts[:-1]), create=create) if len(parts) > 1 \
@@ -385,11 +389,6 @@ def _temp_name(parent: int, name: str) -> str:
         limit = 255
     room = max(1, limit - len("..") - 8 - len(TEMP_SUFFIX))
     return "." + os.fsdecode(os.fsencode(name)[:room]) + "." + os.urandom(4).hex() + TEMP_SUFFIX
-
-
-TEMP_SUFFIX = ".partial"  # of the temporary files write_within may leave after a kill
-# O_TMPFILE needs /proc/self/fd to give the finished file its name.
-_TMPFILE = getattr(os, "O_TMPFILE", 0) if os.path.isdir("/proc/self/fd") else 0
 
 
 class FolderInUse(OSError):

@@ -216,19 +216,19 @@ def test_local_pool_and_dask_give_identical_stores_even_when_a_dask_worker_dies(
         stores["dask"] = _fill(tmp_path / "dask", sweep, dask,
                                after_first=lambda: os.kill(victim, signal.SIGKILL))
         assert victim not in dask.pids()  # it died; its nanny started another
-    assert len(stores["local"]) == 1 + len(sweep.cells())
+    assert len(stores["local"]) == 2 + len(sweep.cells())  # sweep.json, sweep.lock, the cells
     assert stores["local"] == stores["dask"]  # the same files, byte for byte
 
 
 def _fill(folder: Path, sweep: Sweep, executor, after_first=None) -> dict[str, bytes]:
-    store = Store.open(folder, sweep, resume=False)
-    store.prepare()
-    cells = {c.id: c for c in sweep.cells()}
-    for n, result in enumerate(executor.run(list(cells.values()), sweep.map)):
-        assert not store.path(result.cell_id).exists()  # each cell once
-        store.write(cells[result.cell_id], result)
-        if n == 0 and after_first is not None:
-            after_first()
+    with Store.open(folder, sweep, resume=False) as store:
+        store.prepare()
+        cells = {c.id: c for c in sweep.cells()}
+        for n, result in enumerate(executor.run(list(cells.values()), sweep.map)):
+            assert not store.path(result.cell_id).exists()  # each cell once
+            store.write(cells[result.cell_id], result)
+            if n == 0 and after_first is not None:
+                after_first()
     return snapshot(folder)
 
 

@@ -169,6 +169,16 @@ def heat_map(rep: Report, late: bool) -> Table | None:
     return table
 
 
+def _plottable(points: list[PointSummary]) -> bool:
+    """Whether every mean and ratio a figure draws is finite and positive (a log axis):
+    the store's records are checked on reading, so this only keeps plotext from ever
+    meeting a NaN that some other route let through. (An interval's ends are NaN for
+    a single run: they are then not drawn.)"""
+    values = [e.value for p in points for e in (p.early, p.late)]
+    values += [r for p in points for pair in p.ratios.values() for r in pair]
+    return bool(values) and all(np.isfinite(v) and v > 0 for v in values)
+
+
 def lines(rep: Report, width: int) -> str | None:
     """Over the one axis of a grid: the early and late IQM (and CI) per value, log y,
     with the baselines'."""
@@ -177,6 +187,8 @@ def lines(rep: Report, width: int) -> str | None:
     sweep = rep.sweep
     varied, _ = _axes(sweep)
     if len(varied) != 1 or len(rep.points) < 2:
+        return None
+    if not _plottable(rep.points):
         return None
     key = varied[0][0]
     values = [dict(p.point)[key] for p in rep.points]
@@ -193,8 +205,9 @@ def lines(rep: Report, width: int) -> str | None:
         plt.title(f"steps per episode over {window} against {key} (IQM, 95 % CI; log)")
         est = [p.late if late else p.early for p in rep.points]
         plt.plot(xs, [e.value for e in est], label=who, color="green", marker="hd")
-        plt.plot(xs, [e.low for e in est], color="green", marker="dot")
-        plt.plot(xs, [e.high for e in est], color="green", marker="dot")
+        if all(np.isfinite(e.low) and np.isfinite(e.high) and e.low > 0 for e in est):
+            plt.plot(xs, [e.low for e in est], color="green", marker="dot")
+            plt.plot(xs, [e.high for e in est], color="green", marker="dot")
         for n, b in enumerate(rep.points[0].ratios):
             ys = [e.value / p.ratios[b][1 if late else 0] for e, p in zip(est, rep.points,
                                                                              strict=True)]
@@ -212,7 +225,7 @@ def bars(rep: Report, width: int) -> str | None:
     import plotext as plt
 
     sweep = rep.sweep
-    if len(sweep.designs) == 1 or not rep.points:
+    if len(sweep.designs) == 1 or not rep.points or not _plottable(rep.points):
         return None
     labels = [_changes(sweep, p.point) for p in rep.points]
     plt.clear_figure()
