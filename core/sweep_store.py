@@ -51,6 +51,7 @@ from hfdlab.sim.files import (
     list_within,
     lock_within,
     open_dir_within,
+    open_within,
     read_within,
     rmdir_within,
     unlink_within,
@@ -167,6 +168,7 @@ class Store:
         self.new = False
         self._lock: int | None = None
         self._planned = {c.id: c for c in sweep.cells()}
+        self._sound: dict[str, tuple] = {}  # cell -> the signature of the file checked
 
     # -- opening ----------------------------------------------------------------------
 
@@ -278,13 +280,19 @@ class Store:
                 if name.endswith(".parquet") and not name.startswith(".")}  # fmt: skip
 
     def _stored(self, cell_id: str) -> bool:
+        return self._signature(cell_id) is not None
+
+    def _signature(self, cell_id: str) -> tuple | None:
+        """The inode, size and time of a cell's file (its own: a link is not followed),
+        or None if there is none."""
         with _refusals(self.folder, CELLS):
             try:
                 fd = open_dir_within(self.folder, CELLS)
             except FileNotFoundError:
-                return False
+                return None
         try:
-            return _lstat(fd, f"{cell_id}.parquet") is not None
+            info = _lstat(fd, f"{cell_id}.parquet")
+            return None if info is None else _signature_of(info)
         finally:
             os.close(fd)
 
@@ -293,13 +301,16 @@ class Store:
         partial session not a sound session of a cell of it."""
         with _refusals(self.folder):
             for cell_id in sorted(self.done()):
-                self.cell(cell_id)
+                # Checked once: a file this store checked and nothing has replaced since
+                # (the same inode, size and time) is the same file.
+                if cell_id not in self._sound or self._sound[cell_id] != self._signature(cell_id):
+                    self.cell(cell_id)
             for cell_id in self._partial_cells():
                 self.sessions_of(cell_id)
 
     def cell(self, cell_id: str) -> StoredCell:
         """A stored cell, read and checked (StoreError names what is wrong)."""
-        table = self._checked_table(cell_id)
+        table, signature = self._checked_table(cell_id)
         e = self.sweep.experiment
         records = np.stack([table.column(name).to_numpy().astype(np.float64)
                             for name in RECORD_FIELDS], axis=-1)  # fmt: skip
@@ -307,12 +318,14 @@ class Store:
         if problem:
             raise StoreError(f"{_shown(self.folder)}/{CELLS}/{cell_id}.parquet: {problem}")
         coverage = table.column("coverage")[0].as_py()
+        self._sound[cell_id] = signature
         return StoredCell(records.reshape(e.sessions, e.episodes, len(RECORD_FIELDS)),
                           None if coverage is None else float(coverage))  # fmt: skip
 
-    def _checked_table(self, cell_id: str) -> pa.Table:
+    def _checked_table(self, cell_id: str) -> tuple[pa.Table, tuple]:
         """A stored cell's rows, read from a bounded regular file inside the store (never
-        a path handed to pyarrow), their layout checked against the sweep's."""
+        a path handed to pyarrow), their layout checked against the sweep's; and the
+        file's signature (see :meth:`_signature`)."""
         relative = f"{CELLS}/{cell_id}.parquet"
         shown = f"{_shown(self.folder)}/{relative}"
         cell = self._planned.get(cell_id)
@@ -321,8 +334,11 @@ class Store:
         e = self.sweep.experiment
         rows = e.sessions * e.episodes
         limit = _cell_bytes(self.sweep, rows)
-        with _refusals(self.folder):
-            data = read_within(self.folder, relative, limit)
+        with _refusals(self.folder), open_within(self.folder, relative, limit) as f:
+            signature = _signature_of(os.fstat(f.fileno()))
+            data = f.read(limit + 1)
+        if len(data) > limit:
+            raise StoreError(f"{shown}: grew while it was read")
         try:
             file = pq.ParquetFile(pa.BufferReader(data))
             meta, file_schema = file.metadata, file.schema_arrow
@@ -341,7 +357,7 @@ class Store:
         problem = _table_problem(self.sweep, cell, table)
         if problem:
             raise StoreError(f"{shown}: {problem}")
-        return table
+        return table, signature
 
     def write(self, cell: Cell, result: CellResult, ran: tuple[int, ...] | None = None) -> None:
         """Store a finished cell atomically, then forget its partial sessions. `ran`:
@@ -436,7 +452,7 @@ class Store:
     def table(self) -> pa.Table:
         """Every stored row, cells in the sweep's order (each checked as it is read)."""
         done = self.done()
-        parts = [self._checked_table(c.id) for c in self.sweep.cells() if c.id in done]
+        parts = [self._checked_table(c.id)[0] for c in self.sweep.cells() if c.id in done]
         if not parts:
             return schema(self.sweep).empty_table()
         return pa.concat_tables([p.replace_schema_metadata(None) for p in parts])
@@ -493,6 +509,10 @@ def _kind(folder: Path) -> str:
     if names - {LOCK}:
         raise StoreError(f"{_shown(folder)}: not a sweep store (no {DEFINITION}) and not empty")
     return "empty"
+
+
+def _signature_of(info: os.stat_result) -> tuple:
+    return info.st_ino, info.st_size, info.st_mtime_ns, stat.S_IFMT(info.st_mode)
 
 
 def _lstat(dir_fd: int, name: str) -> os.stat_result | None:
