@@ -414,8 +414,8 @@ class Store:
                 continue
             shown = f"{_shown(self.folder)}/{relative}/{name}"
             session = name.removeprefix("s").removesuffix(".npy")
-            if (cell is None or not name.endswith(".npy") or not session.isdigit()
-                    or len(session) > 7 or not 0 <= int(session) < e.sessions):  # fmt: skip
+            if (cell is None or not session.isdigit() or len(session) > 7
+                    or name != f"s{int(session)}.npy" or not int(session) < e.sessions):
                 raise StoreError(f"{shown}: not a session of this sweep")
             with _refusals(self.folder):
                 data = read_within(self.folder, f"{relative}/{name}",
