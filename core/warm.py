@@ -15,7 +15,7 @@ from pathlib import Path
 
 from hfdlab.sim import kernel_cache
 
-USUAL_SECONDS = 20  # a cold compile on two idle cores (benchmarks/startup.py measures it)
+USUAL = "under a minute"  # a cold compile: about 46 s of one core (measured: `time python -m hfdlab.core.warm`)
 MARKER = ".warm"
 
 
@@ -52,7 +52,7 @@ def compile_everything() -> None:
 def main() -> int:
     if is_warm():
         return 0
-    print(f"compiling the fast engine, once: usually ~{USUAL_SECONDS} s …", file=sys.stderr,
+    print(f"compiling the fast engine, once: usually {USUAL} …", file=sys.stderr,
           flush=True)
     started = time.perf_counter()
     compile_everything()

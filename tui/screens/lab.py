@@ -768,7 +768,7 @@ def _preparing() -> str:
     if warm.is_warm():
         return "preparing the lab: loading the fast engine…"
     return (f"preparing the lab: compiling the fast engine, once on this machine "
-            f"(usually ~{warm.USUAL_SECONDS} s; later starts take about a second)…")
+            f"(usually {warm.USUAL}; later starts take about a second)…")
 
 
 def _fmt(v: float) -> str:
