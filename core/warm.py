@@ -15,7 +15,8 @@ from pathlib import Path
 
 from hfdlab.sim import kernel_cache
 
-USUAL = "under a minute"  # a cold compile: about 46 s of one core (measured: `time python -m hfdlab.core.warm`)
+# a cold compile takes about 46 s of one core (`time python -m hfdlab.core.warm`)
+USUAL = "under a minute"
 MARKER = ".warm"
 
 
