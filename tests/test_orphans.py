@@ -163,9 +163,9 @@ SHORT_SWEEP = [str(HFDLAB), "sweep", "--grid", "tau=0.25,0.5", "--episodes", "30
 
 
 def _sessions_stored(folder: Path) -> bool:
-    store = folder / "st"
-    return store.is_dir() and any(p.is_file() and p.name != "sweep.json"
-                                  for p in store.rglob("*"))  # fmt: skip
+    store = folder / "st"  # a session lies in partial/ (or a whole cell in cells/)
+    return any(p.is_file() and p.suffix in (".npy", ".parquet")
+               for part in ("partial", "cells") for p in (store / part).rglob("*"))
 
 
 @pytest.mark.parametrize("moment", ["at once", "tracker", "worker starting", "mid-work"])
