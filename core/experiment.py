@@ -194,6 +194,7 @@ def run_experiment(
     sets: Sequence[DemoSet] | None = None,
     on_chunk: OnChunk | None = None,
     runs: Sequence[int] | None = None,
+    checkpoints: Sequence[int] | None = None,
 ) -> Results:
     """Run every (algorithm, run) of `exp`; a set `cancel` stops between chunks of
     episodes and the results say how far each got. `progress` gets the run g.
@@ -201,14 +202,17 @@ def run_experiment(
     greedy evaluation's checkpoints), so that a caller can show or store them at once.
     `runs` runs only those runs g (the others stay at 0 episodes done): a run's
     records do not depend on which others ran, so a sweep can run one demonstration
-    set's sessions (its runs) alone, or the sessions of a cell that were not stored."""
+    set's sessions (its runs) alone, or the sessions of a cell that were not stored.
+    `checkpoints` evaluates the greedy policy after those episodes instead of every
+    ``exp.eval_every`` (evaluation[:, :, c] is after checkpoints[c])."""
     exp.check()
     sets = demonstration_sets(lab, exp, demonstrations, sets)
     shared = {a: heuristic_for(lab, a, exp.params, []) for a in exp.algorithms if a != "hfdaql"}
     n_alg = len(exp.algorithms)
     records = np.zeros((n_alg, exp.runs, exp.episodes, len(RECORD_FIELDS)))
     done = np.zeros((n_alg, exp.runs), dtype=np.int64)
-    checkpoints = exp.checkpoints
+    checkpoints = exp.checkpoints if checkpoints is None else tuple(
+        sorted({int(c) for c in checkpoints if 1 <= c <= exp.episodes}))
     evaluation = (np.zeros((n_alg, exp.runs, len(checkpoints), exp.eval_episodes,
                             len(RECORD_FIELDS))) if checkpoints else None)  # fmt: skip
     paths: dict[tuple[int, int], np.ndarray] = {}

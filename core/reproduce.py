@@ -1,47 +1,81 @@
 """``hfdlab reproduce``: the paper's protocol over many demonstration sets, every claim
-of the paper beside our measurement with its 95 % confidence interval and a verdict,
-the measured effect of each open choice, and where we differ from the paper and why.
+of the paper beside our measurement with its 95 % confidence interval and a verdict
+under both readings of "initialise Q(s, a) arbitrarily" (Q₀ = 0, the default, and
+Q₀ = −10), the measured effect of each open choice, the greedy evaluation, where the
+late deficit comes from, how the default demonstration set ranks, the headline claims
+for a second seed, and where we differ from the paper and why.
 
-Every interval is a percentile bootstrap (see :mod:`.stats`): over the sessions of
-every demonstration set (stratified by set) unless a row says otherwise.
+The demonstration set is the unit that varies: every interval is a two-stage
+percentile bootstrap (sets, then sessions within each drawn set; see :mod:`.stats`)
+and every per-episode test runs on the set means, unless a row says otherwise. This
+module returns numbers; the words and the Markdown are the CLI's
+(``hfdlab.tui.commands.reproduce``).
 """
 
 from __future__ import annotations
 
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 
 from hfdlab.sim.lab import Lab
+from hfdlab.sim.rng import SplitMix64, derive_seed
 
 from . import stats
 from .demo_sets import DemoSet, make_set, stream_coverages
 from .demonstrations import goal_distances, teacher_policy
-from .experiment import Progress, Results, run_experiment
+from .experiment import STREAM_STARTS, Progress, Results, run_experiment
+from .heuristics import covered_cells
 from .params import ALGORITHMS, Experiment, Params
+from .policy import reward_reach
 from .study import demonstration_study
 
 PAPER_SETS = 20  # demonstration sets of the reproduction
 CHOICE_SETS = 5  # of them, the sets on which each open choice is measured
 STREAM_SETS = 200  # teacher sets measured, none skipped, for the coverage claim
 STUDY_SETS = 20  # sets per number of demonstrations in the study
+SECOND_SEED_SETS = 10  # sets of the second seed's headline claims
+READINGS = (0.0, -10.0)  # Q₀: the default, and about −1/(1 − γ) (no action looks better untried)
+CHECKPOINTS = (1, 10, 100, 500)  # the greedy evaluation, after this many episodes
 PAPER_SECONDS = {"q": 3.5 * 3600, "haql": 33 * 60, "hfdaql": 5 * 60}
 PAPER_TIMES = {"q": "3.5 h", "haql": "33 min", "hfdaql": "< 5 min"}
-VERDICTS = ("reproduced", "partly", "not reproduced")
+# The paper's two ratios of first-episode times: 3.5 h ÷ 33 min, and 33 min ÷ (< 5 min).
+PAPER_RATIOS = {("q", "haql"): PAPER_SECONDS["q"] / PAPER_SECONDS["haql"],
+                ("haql", "hfdaql"): PAPER_SECONDS["haql"] / PAPER_SECONDS["hfdaql"]}
+VERDICTS = ("reproduced", "partly", "not reproduced", "by construction")
+# Where the default set (the first at 64 %, what `hfdlab train`, the app and the lesson
+# use) ranks among the reproduction's 20 by HAQL ÷ HfDAQL, early and late (1: the most
+# favourable to HfDAQL), with the default map, parameters and seed. `hfdlab train`
+# quotes it; a test holds it to what reproduce measures.
+DEFAULT_SET_RANK = (1, 1)
+
+
+@dataclass(frozen=True)
+class Reading:
+    """One claim measured under one Q₀."""
+
+    ours: str  # our measurement in words, intervals in brackets
+    verdict: str  # one of VERDICTS
+    numbers: dict[str, Any] = field(default_factory=dict)  # what the words say
 
 
 @dataclass(frozen=True)
 class Claim:
-    """One claim of the paper beside our measurement."""
+    """One claim of the paper beside our measurement under each reading of Q₀."""
 
     claim: str  # the paper's words
     paper: str  # what the paper reports
-    ours: str  # our measurement, with its 95 % interval in brackets
-    verdict: str  # one of VERDICTS
+    readings: dict[float, Reading]  # by Q₀
+    rule: str = ""  # how the verdict is decided
     how: str = ""  # how we measured it
+
+    @property
+    def depends(self) -> bool:
+        """Whether the verdict depends on the reading of Q₀."""
+        return len({r.verdict for r in self.readings.values()}) > 1
 
 
 @dataclass(frozen=True)
@@ -55,6 +89,44 @@ class Choice:
     effect: str
 
 
+@dataclass(frozen=True)
+class TimeConversion:
+    """Robot time from steps: the one seconds-per-action every time claim is judged by."""
+
+    seconds_per_action: float  # fitted to the paper's two exact times (see _conversion)
+    ideal: float  # our own robot's seconds per action (0.3 m/s, 45°/s), first episodes
+    implied: dict[str, float]  # per algorithm: the s/action that would match the paper
+    median_steps: dict[str, stats.Interval]  # episode 1, per algorithm
+    ratios: dict[tuple[str, str], stats.Interval]  # of the median first-episode steps
+
+
+@dataclass(frozen=True)
+class Deficit:
+    """The late episodes split by whether the start cell is covered by H."""
+
+    q0: float
+    late: int  # episodes counted, the last ones
+    uncovered_share: float  # of the late episodes' starts, H = 0 in the start cell
+    free_uncovered: float  # of the free cells, mean over the sets
+    steps: dict[tuple[str, bool], float]  # (algorithm, covered): mean late steps
+    ratio: dict[bool, stats.Interval]  # covered → HfDAQL ÷ HAQL from such starts
+    overall: stats.Interval  # HfDAQL ÷ HAQL over all late episodes
+    reach: int  # actions from the goal within which V can be > 0 (policy.reward_reach)
+
+
+@dataclass(frozen=True)
+class SetRank:
+    """Where the default demonstration set (the first) ranks among the sets."""
+
+    sets: int
+    early: int  # rank by HAQL ÷ HfDAQL over the first episodes (1: best for HfDAQL)
+    late: int  # by the same ratio over the last episodes
+    early_ratio: float  # the default set's
+    late_ratio: float
+    early_range: tuple[float, float]  # the sets' least and most
+    late_range: tuple[float, float]
+
+
 @dataclass
 class Report:
     experiment: Experiment
@@ -62,8 +134,20 @@ class Report:
     claims: list[Claim]
     choices: list[Choice]
     differences: list[tuple[str, str]]
+    conversion: TimeConversion | None = None
+    deficits: dict[float, Deficit] = field(default_factory=dict)
+    greedy: dict[float, list[stats.GreedyRow]] = field(default_factory=dict)
+    checkpoints: tuple[int, ...] = ()
+    rank: SetRank | None = None
+    second_seed: list[Claim] = field(default_factory=list)
+    second_experiment: Experiment | None = None
+    resampling: str = ""  # how the intervals and tests were had, in words
     seconds: float = 0.0
     timings: dict[str, float] = field(default_factory=dict)
+
+    def claim(self, start: str) -> Claim:
+        """The claim whose words begin with `start`."""
+        return next(c for c in self.claims if c.claim.startswith(start))
 
 
 def _verdict(reproduced: bool, partly: bool) -> str:
@@ -82,10 +166,13 @@ def _per_set(results: Results) -> list[Results]:
             for d, s in enumerate(results.sets)]  # fmt: skip
 
 
-# -- the claims ---------------------------------------------------------------------------------
+# -- the claims, each measured under one reading ---------------------------------------------
+
+# (claim, paper, rule, how, Reading): one claim under one Q₀; `_merge` joins the readings.
+Measured = tuple[str, str, str, str, Reading]
 
 
-def _fewer_steps(results: Results, other: str, test: str) -> Claim:
+def _fewer_steps(results: Results, other: str, test: str) -> Measured:
     r = stats.ratio(results, other, measure="all")
     counts = stats.significant_counts(results, test)[other]
     n = counts.episodes
@@ -94,26 +181,35 @@ def _fewer_steps(results: Results, other: str, test: str) -> Claim:
             f"needs significantly fewer in {counts.better_fdr} of {n} episodes "
             f"({counts.better} raw), more in {counts.worse_fdr} ({counts.worse} raw)")
     majority = counts.better_fdr > n / 2
-    return Claim(
-        f"HfDAQL needs fewer steps to learn than {name} (Fig. 3)",
-        "HfDAQL's curve lies below", ours,
-        _verdict(r.low > 1 and majority and counts.worse_fdr == 0, r.low > 1),
-        f"ratio of the mean steps per episode over the runs; per-episode "
-        f"{stats.TESTS[test]}, Benjamini-Hochberg over the episodes",
+    return (
+        f"HfDAQL needs fewer steps to learn than {name} (Fig. 3)", "HfDAQL's curve lies below",
+        "reproduced: the ratio's interval lies above 1, HfDAQL is significantly better (BH) "
+        "in a majority of the episodes and significantly worse in none; partly: the interval "
+        "lies above 1; else not reproduced",
+        f"ratio of the mean steps per episode; per-episode {stats.TESTS[test]} over "
+        f"{_over(counts)}, Benjamini-Hochberg over the {n} episodes",
+        Reading(ours, _verdict(r.low > 1 and majority and counts.worse_fdr == 0, r.low > 1),
+                {"ratio": r, "better_fdr": counts.better_fdr, "worse_fdr": counts.worse_fdr,
+                 "better": counts.better, "worse": counts.worse, "episodes": n}),
     )  # fmt: skip
 
 
-def _striking_early(results: Results) -> Claim:
-    parts, levels = [], []
+def _over(tested) -> str:
+    return f"the {tested.unit}' means" if tested.unit == "sets" else f"the {tested.unit}"
+
+
+def _striking_early(results: Results) -> Measured:
+    parts, levels, numbers = [], [], {}
     early, late = stats.run_scores(results, "early"), stats.run_scores(results, "late")
     algs = results.experiment.algorithms
+    k = min(stats.EARLY_EPISODES, results.experiment.episodes)
+    late_n = min(stats.LATE_EPISODES, results.experiment.episodes)
     for other in (a for a in algs if a != "hfdaql"):
         x, y = algs.index(other), algs.index("hfdaql")
 
         def statistic(idx, x=x, y=y):
-            with np.errstate(invalid="ignore", divide="ignore"):
-                r_early = early[x, idx].mean(axis=-1) / early[y, idx].mean(axis=-1)
-                r_late = late[x, idx].mean(axis=-1) / late[y, idx].mean(axis=-1)
+            r_early = early[x, idx].mean(axis=-1) / early[y, idx].mean(axis=-1)
+            r_late = late[x, idx].mean(axis=-1) / late[y, idx].mean(axis=-1)
             return (r_early / r_late)[None]
 
         low, high = stats.bootstrap_interval(statistic, results.demo_set())
@@ -122,109 +218,259 @@ def _striking_early(results: Results) -> Claim:
         r_early = stats.ratio(results, other, measure="early")
         r_late = stats.ratio(results, other, measure="late")
         parts.append(f"{ALGORITHMS[other]}: {r_early.format('.1f', '×')} in episodes "
-                     f"1-{stats.EARLY_EPISODES}, {r_late.format('.1f', '×')} in the last "
-                     f"{stats.LATE_EPISODES}; early ÷ late {gain.format('.1f')}")
+                     f"1-{k}, {r_late.format('.2f', '×')} in the last "
+                     f"{late_n}; early ÷ late {gain.format('.1f')}")
         levels.append(2 if gain.low > 1 else 1 if gain.estimate > 1 else 0)
-    return Claim("The difference is more striking in the first episodes",
-                 "HfDAQL much more efficient early", "; ".join(parts),
-                 _verdict(bool(levels) and min(levels) == 2, any(levels)),
-                 "the ratio of the other's steps to HfDAQL's (the gap on Fig. 3's log scale), "
-                 "early against late")
+        numbers[other] = {"early": r_early, "late": r_late, "gain": gain}
+    return ("The difference is more striking in the first episodes",
+            "HfDAQL much more efficient early",
+            "reproduced: for every other algorithm the interval of (early ratio ÷ late "
+            "ratio) lies above 1; partly: its estimate does for one; else not reproduced",
+            f"the ratio of the other's steps to HfDAQL's (the gap on Fig. 3's log scale) in "
+            f"the first {k} episodes against the last {late_n}",
+            Reading("; ".join(parts), _verdict(bool(levels) and min(levels) == 2, any(levels)),
+                    numbers))  # fmt: skip
 
 
-def _figure_4(results: Results) -> Claim:
-    """The paper's Figure 4 as the paper drew it: Student's t over 10 sessions, so
-    judged set by set (each set's sessions), then over the sets."""
+def _figure_4(results: Results) -> Measured:
+    """The paper's Figure 4 as the paper drew it: Student's t over each set's sessions
+    in the first episodes, judged set by set with the paper's own criterion (a
+    majority of those episodes above the line), raw and with Benjamini–Hochberg over
+    that window only; then counted over the sets."""
     k = min(stats.EARLY_EPISODES, results.experiment.episodes)
     per_set = _per_set(results)
-    parts, levels = [], []
+    parts, levels, numbers = [], [], {}
     for other in (a for a in results.experiment.algorithms if a != "hfdaql"):
-        raw, fdr = [], []
+        raw = fdr = counted = 0
         for sub in per_set:
-            c = stats.significant_counts(sub, "student", first=k).get(other)
+            c = stats.significant_counts(sub, "student", first=k, unit="sessions",
+                                         fdr_over_first=True).get(other)  # fmt: skip
             if c is None:
                 continue
-            raw.append(c.better / c.episodes)
-            fdr.append(c.better_fdr / c.episodes)
-        if not raw:
+            counted += 1
+            raw += c.better > c.episodes / 2
+            fdr += c.better_fdr > c.episodes / 2
+        if not counted:
             continue
-        strata = np.zeros(len(raw))
-        raw_i = stats.interval(np.array(raw), strata, "mean")
-        fdr_i = stats.interval(np.array(fdr), strata, "mean")
-        majority = sum(v > 0.5 for v in fdr)
-        parts.append(f"{ALGORITHMS[other]}: {raw_i.format('.0%')} of episodes 1-{k} above the "
-                     f"line, {fdr_i.format('.0%')} after Benjamini-Hochberg; a majority after "
-                     f"BH in {majority} of {len(fdr)} sets")
-        levels.append(2 if fdr_i.low > 0.5 else 1 if raw_i.estimate > 0.5 else 0)
-    return Claim(
+        parts.append(f"{ALGORITHMS[other]}: a majority of episodes 1-{k} above the line in "
+                     f"{raw} of {counted} sets (raw, the paper's criterion), {fdr} of "
+                     f"{counted} after Benjamini-Hochberg over those {k} episodes")
+        levels.append(2 if fdr > counted / 2 else 1 if raw > counted / 2 else 0)
+        numbers[other] = {"raw_sets": raw, "fdr_sets": fdr, "sets": counted}
+    return (
         "In the first episodes the majority of the results are above the 5 % line (Fig. 4)",
-        "most t above the upper bound", "; ".join(parts),
-        _verdict(bool(levels) and min(levels) == 2, any(levels)),
-        f"the paper's Student's t over each set's {results.experiment.sessions} sessions; the "
-        f"share of episodes 1-{k} with t above the two-sided 5 % value, mean over the sets "
-        f"(bootstrap over the sets)",
+        "most t above the upper bound",
+        "reproduced: against every other algorithm a majority of the sets has a majority of "
+        "the first episodes above the line after BH; partly: a majority of the sets has one "
+        "raw against at least one algorithm; else not reproduced",
+        f"the paper's Student's t over each set's {results.experiment.sessions} sessions in "
+        f"episodes 1-{k} (the first episodes of every output), t above the two-sided 5 % "
+        f"value; BH over those {k} episodes; counted over the sets",
+        Reading("; ".join(parts), _verdict(bool(levels) and min(levels) == 2, any(levels)),
+                numbers),
     )  # fmt: skip
 
 
-def _first_times(results: Results) -> list[Claim]:
-    seconds = stats.run_scores(results, "first_seconds")
+def _median_steps(results: Results) -> dict[str, stats.Interval]:
+    steps = stats.run_scores(results, "first")
     strata = results.demo_set()
-    claims = []
-    for a, name in enumerate(results.experiment.algorithms):
-        v = seconds[a]
-        med = stats.interval(v, strata, "median")
-        lo, hi = np.percentile(v, [5, 95])
-        fmt = stats.format_duration
+    return {a: stats.interval(steps[n], strata, "median")
+            for n, a in enumerate(results.experiment.algorithms)}  # fmt: skip
+
+
+def _conversion(results: Results) -> TimeConversion | None:
+    """One seconds-per-action for all three time claims: fitted to the paper's two
+    exact times (Q-learning's 3.5 h and HAQL's 33 min), the geometric mean of the
+    seconds per action each implies, so that no claim passes under a conversion
+    that fails another; HfDAQL's "< 5 min" is a bound, and judged by it."""
+    algs = results.experiment.algorithms
+    if not all(a in algs for a in ("q", "haql", "hfdaql")):
+        return None
+    medians = _median_steps(results)
+    implied = {a: PAPER_SECONDS[a] / medians[a].estimate for a in algs}
+    fitted = float(np.sqrt(implied["q"] * implied["haql"]))
+    secs, steps = results.field("robot_seconds")[:, :, 0], results.field("steps")[:, :, 0]
+    ratios = {}
+    first = stats.run_scores(results, "first")
+    for x, y in PAPER_RATIOS:
+        a, b = first[algs.index(x)], first[algs.index(y)]
+
+        def ratio(idx, a=a, b=b):
+            return (np.median(a[idx], axis=-1) / np.median(b[idx], axis=-1))[None]
+
+        low, high = stats.bootstrap_interval(ratio, results.demo_set())
+        ratios[(x, y)] = stats.Interval(float(np.median(a) / np.median(b)), float(low[0]),
+                                        float(high[0]))  # fmt: skip
+    return TimeConversion(fitted, float(secs.sum() / max(steps.sum(), 1)), implied, medians,
+                          ratios)  # fmt: skip
+
+
+def _first_times(results: Results, conversion: TimeConversion | None) -> list[Measured]:
+    if conversion is None:
+        return []
+    first = stats.run_scores(results, "first")
+    fmt = stats.format_duration
+    per = conversion.seconds_per_action
+    out = []
+    medians = _median_steps(results)
+    for n, name in enumerate(results.experiment.algorithms):
+        med = medians[name]
+        lo, hi = np.percentile(first[n], [5, 95])
         paper = PAPER_SECONDS[name]
         if name == "hfdaql":
-            verdict = _verdict(med.high < paper, med.estimate < paper)
+            verdict = _verdict(med.high * per < paper, med.estimate * per < paper)
         else:
-            verdict = _verdict(med.low <= paper <= med.high, lo <= paper <= hi)
-        claims.append(Claim(
+            verdict = _verdict(med.low * per <= paper <= med.high * per,
+                               lo * per <= paper <= hi * per)  # fmt: skip
+        ours = (f"median {med.format(',.0f')} steps = {fmt(med.estimate * per)} "
+                f"[{fmt(med.low * per)}, {fmt(med.high * per)}] at {per:.2f} s an action; 90 % "
+                f"of first episodes {fmt(lo * per)}-{fmt(hi * per)}; the paper's time means "
+                f"{conversion.implied[name]:.2f} s an action")  # fmt: skip
+        out.append((
             f"{ALGORITHMS[name]} took {PAPER_TIMES[name]} in its first episode (Fig. 5)",
             PAPER_TIMES[name],
-            f"median {fmt(med.estimate)} [{fmt(med.low)}, {fmt(med.high)}]; 90 % of first "
-            f"episodes between {fmt(lo)} and {fmt(hi)}",
-            verdict, "robot time of episode 1, median over the runs",
+            "under the one conversion: reproduced when the paper's time lies in the interval "
+            "of the median (for HfDAQL's bound, when the whole interval is below 5 min); "
+            "partly when it lies within the middle 90 % of first episodes (HfDAQL: the "
+            "median below 5 min); else not reproduced",
+            "steps of episode 1, median over the runs, turned into time by the one "
+            "conversion (see below the table)",
+            Reading(ours, verdict, {"median_steps": med, "minutes": med.estimate * per / 60}),
         ))  # fmt: skip
-    steps = stats.run_scores(results, "first")
-    order = [np.median(steps[results.experiment.algorithms.index(a)]) for a in ("q", "haql",
-                                                                               "hfdaql")
-             if a in results.experiment.algorithms]  # fmt: skip
-    if len(order) == 3:
-        ok = order[0] > order[1] > order[2]
-        claims.append(Claim(
-            "Q-learning's first episode is the longest, HfDAQL's the shortest", "3.5 h > 33 min "
-            "> 5 min", f"median steps of episode 1: {order[0]:,.0f} > {order[1]:,.0f} > "
-            f"{order[2]:,.0f}" if ok else f"medians {order}", _verdict(ok, False),
-            "the order of the medians",
-        ))  # fmt: skip
-    return claims
+    ratios = conversion.ratios
+    q_haql, haql_hf = ratios[("q", "haql")], ratios[("haql", "hfdaql")]
+    ok = medians["q"].estimate > medians["haql"].estimate > medians["hfdaql"].estimate
+    out.append((
+        "Q-learning's first episode is the longest, HfDAQL's the shortest",
+        f"3.5 h > 33 min > 5 min (ratios {PAPER_RATIOS[('q', 'haql')]:.1f}× and ≥ "
+        f"{PAPER_RATIOS[('haql', 'hfdaql')]:.1f}×)",
+        "reproduced: the medians fall in that order and both ratios' intervals hold the "
+        "paper's (the second: reach it); partly: the order holds; else not reproduced",
+        "the medians of episode 1's steps and their ratios",
+        Reading(f"median steps {medians['q'].estimate:,.0f} > {medians['haql'].estimate:,.0f} > "
+                f"{medians['hfdaql'].estimate:,.0f}; Q-learning ÷ HAQL "
+                f"{q_haql.format('.1f', '×')}, HAQL ÷ HfDAQL {haql_hf.format('.1f', '×')}",
+                _verdict(ok and PAPER_RATIOS[("q", "haql")] in q_haql
+                         and haql_hf.high >= PAPER_RATIOS[("haql", "hfdaql")], ok),
+                {"q/haql": q_haql, "haql/hfdaql": haql_hf, "order": ok}),
+    ))  # fmt: skip
+    return out
 
 
-def _coverage(lab: Lab, exp: Experiment, coverages: np.ndarray) -> Claim:
+def _coverage(exp: Experiment, sets: list[DemoSet], coverages: np.ndarray) -> Measured:
     target, tol = 0.64, exp.coverage_tolerance
     mean = stats.interval(coverages, np.zeros(len(coverages)), "mean")
     within = float(np.mean(np.abs(coverages - target) <= tol + 1e-12))
-    return Claim(
+    chosen = [s.coverage for s in sets if s.coverage is not None]
+    ours = (f"the {len(chosen)} sets used: {min(chosen):.1%}-{max(chosen):.1%}, selected for "
+            f"it; a teacher set unselected covers {mean.format('.1%')} on average, "
+            f"{coverages.min():.0%}-{coverages.max():.0%} (sd {coverages.std(ddof=1):.0%}), "
+            f"{within:.0%} of them within 64 ± {tol:.0%}")  # fmt: skip
+    return (
         "5 suboptimal demonstrations cover 64 % of the free area", "64 %",
-        f"{mean.format('.1%')} on average, {coverages.min():.0%}-{coverages.max():.0%} "
-        f"(sd {coverages.std(ddof=1):.0%}); {within:.0%} of sets within 64 ± {tol:.0%}",
-        _verdict(target in mean, coverages.min() <= target <= coverages.max()),
-        f"the first {len(coverages)} sets of 5 of the teacher stream, none skipped; the "
-        f"spreading radius {exp.params.radius} was chosen when 20 sets gave this mean "
-        f"64 % (README)",
+        "by construction: the sets are selected within 64 ± 2 % and the spreading radius was "
+        "chosen to reach it; the natural coverage beside it is a measurement, not a verdict",
+        f"the first {len(coverages)} sets of 5 of the teacher stream, none skipped (natural); "
+        f"radius {exp.params.radius} (README)",
+        Reading(ours, VERDICTS[3], {"natural": mean, "within": within,
+                                    "selected": (min(chosen), max(chosen))}),
     )  # fmt: skip
 
 
-def _quality(verdict) -> Claim:
-    return Claim(
+def _quality(verdict) -> Measured:
+    return (
         "The influence of the demonstrations is more related to the quality (coverage) and "
-        "less to the quantity", "quality over quantity", verdict.words,
-        _verdict(verdict.outcome == "quality",
-                 verdict.outcome == "undecided" and verdict.quality.high < 0),
+        "less to the quantity", "quality over quantity",
+        "reproduced: |ρ quality| − |ρ quantity| has an interval above 0 and ρ quality's "
+        "lies below 0; partly: undecided with ρ quality below 0; else not reproduced",
         "hfdlab study: partial Spearman ρ of the early steps, cluster bootstrap over the sets",
+        Reading(verdict.words, _verdict(verdict.outcome == "quality",
+                                        verdict.outcome == "undecided"
+                                        and verdict.quality.high < 0),
+                {"quality": verdict.quality, "quantity": verdict.quantity,
+                 "difference": verdict.difference}),
     )  # fmt: skip
+
+
+def _merge(by_reading: dict[float, list[Measured]]) -> list[Claim]:
+    """One Claim per claim, its readings side by side (the claims come in the same
+    order under every reading)."""
+    first = next(iter(by_reading.values()))
+    out = []
+    for n, (claim, paper, rule, how, _) in enumerate(first):
+        out.append(Claim(claim, paper, {q0: m[n][4] for q0, m in by_reading.items()}, rule,
+                         how))  # fmt: skip
+    return out
+
+
+# -- the late deficit, the greedy policy, the default set's rank --------------------------------
+
+
+def start_cells(lab: Lab, exp: Experiment) -> np.ndarray:
+    """(runs, episodes) the cell (j·nx + i) each training episode of each run starts
+    from: the start stream replayed as the engines draw it (a cell, then a heading),
+    the same for every algorithm of a run and every Q₀."""
+    from hfdlab.sim.reference import ReferenceEngine
+
+    cells = np.asarray(ReferenceEngine(lab).start_cells)
+    out = np.zeros((exp.runs, exp.episodes), dtype=np.int64)
+    for g in range(exp.runs):
+        rng = SplitMix64(derive_seed(exp.seed, g, STREAM_STARTS))
+        for e in range(exp.episodes):
+            out[g, e] = cells[rng.below(len(cells))]
+            rng.below(16)  # the heading
+    return out
+
+
+def deficit(lab: Lab, results: Results, starts: np.ndarray) -> Deficit | None:
+    """HfDAQL ÷ HAQL over the last episodes, from starts H covers and from the others."""
+    exp = results.experiment
+    algs = exp.algorithms
+    if not ("haql" in algs and "hfdaql" in algs):
+        return None
+    n = min(stats.LATE_EPISODES, exp.episodes)
+    late = slice(exp.episodes - n, exp.episodes)
+    covered_sets = [covered_cells(lab, s.heuristic).reshape(-1) for s in results.sets]
+    covered = np.stack([covered_sets[g // exp.sessions][starts[g, late]]
+                        for g in range(exp.runs)])  # fmt: skip
+    steps = results.field("steps")[:, :, late]
+    means, ratio = {}, {}
+    for a in ("q", "haql", "hfdaql"):
+        if a not in algs:
+            continue
+        for cov in (True, False):
+            mask = covered == cov
+            means[(a, cov)] = float((steps[algs.index(a)] * mask).sum() / max(mask.sum(), 1))
+    strata = results.demo_set()
+    for cov in (True, False):
+        # Pooled over each resample's runs (a run may lack one kind of start).
+        mask = (covered == cov).astype(np.float64)
+        hf, ha = steps[algs.index("hfdaql")] * mask, steps[algs.index("haql")] * mask
+
+        def pooled(idx, hf=hf, ha=ha):
+            return (hf[idx].sum(axis=(-1, -2)) / ha[idx].sum(axis=(-1, -2)))[None]
+
+        low, high = stats.bootstrap_interval(pooled, strata)
+        ratio[cov] = stats.Interval(float(hf.sum() / ha.sum()), float(low[0]), float(high[0]))
+    free = float(np.mean([1 - s.coverage for s in results.sets if s.coverage is not None]))
+    return Deficit(exp.params.q0, n, float(1 - covered.mean()), free, means, ratio,
+                   stats.ratio(results, "hfdaql", "haql", "late"),
+                   reward_reach(exp.params.gamma))  # fmt: skip
+
+
+def set_rank(results: Results) -> SetRank | None:
+    """The first set's rank among the sets by HAQL ÷ HfDAQL, early and late."""
+    exp = results.experiment
+    if exp.demo_sets < 2 or not {"haql", "hfdaql"} <= set(exp.algorithms):
+        return None
+    h, f = exp.algorithms.index("haql"), exp.algorithms.index("hfdaql")
+    out = {}
+    for m in ("early", "late"):
+        scores = stats.run_scores(results, m).reshape(len(exp.algorithms), exp.demo_sets, -1)
+        r = scores[h].mean(axis=1) / scores[f].mean(axis=1)
+        out[m] = (int((r > r[0]).sum()) + 1, float(r[0]), (float(r.min()), float(r.max())))
+    return SetRank(exp.demo_sets, out["early"][0], out["late"][0], out["early"][1],
+                   out["late"][1], out["early"][2], out["late"][2])  # fmt: skip
 
 
 # -- the open choices ---------------------------------------------------------------------------
@@ -279,8 +525,10 @@ def _blocked_share(lab: Lab, sets: list[DemoSet]) -> float:
     return float(np.mean([not lab.free[j, i] for i, j, _ in pairs])) if pairs else 0.0
 
 
-def _choices(lab: Lab, base: Results, n_sets: int, test: str,
-             status: Callable[[str], None]) -> list[Choice]:  # fmt: skip
+def _choices(lab: Lab, base: Results, n_sets: int, test: str, status: Callable[[str], None],
+             lowered: Results | None = None) -> list[Choice]:  # fmt: skip
+    """Each open choice measured on the first `n_sets` sets; Q₀'s from `lowered` (the
+    whole protocol at the other reading of Q₀) when given."""
     exp, p = base.experiment, base.experiment.params
     n_sets = min(n_sets, exp.demo_sets)
     on = f"(the first {n_sets} sets, {n_sets * exp.sessions} sessions, variant ÷ default)"
@@ -288,10 +536,15 @@ def _choices(lab: Lab, base: Results, n_sets: int, test: str,
     choices = []
 
     status("measuring Q₀ = -10 …")
-    v = _variant(lab, base, replace(p, q0=-10.0), algs, n_sets)
+    other = READINGS[1] if p.q0 == READINGS[0] else READINGS[0]
+    if lowered is not None:
+        v = _subset(lowered, np.arange(n_sets * exp.sessions), lowered.sets[:n_sets])
+    else:
+        v = _variant(lab, base, replace(p, q0=other), algs, n_sets)
     choices.append(Choice("Q₀, the initial Q", f"{p.q0:g} (SPEC §5)",
-                          "\"Initialize Q(s, a) arbitrarily\"", "--q0 -10",
-                          f"Q₀ = -10 {on}: {_effects(base, v)}"))
+                          "\"Initialize Q(s, a) arbitrarily\"", f"--q0 {other:g}",
+                          f"Q₀ = {other:g} {on}: {_effects(base, v)}; every claim under both "
+                          f"readings is in the claims table"))  # fmt: skip
 
     if "haql" in algs:
         effects = []
@@ -382,125 +635,143 @@ def _choices(lab: Lab, base: Results, n_sets: int, test: str,
     return choices
 
 
-def _differences(lab: Lab, results: Results) -> list[tuple[str, str]]:
-    exp = results.experiment
-    algs = exp.algorithms
-    secs, steps = results.field("robot_seconds")[:, :, 0], results.field("steps")[:, :, 0]
-    per_action = float(secs.sum() / max(steps.sum(), 1))
-    times = {a: float(np.median(secs[n])) for n, a in enumerate(algs)}
-    ratios = ""
-    if "q" in times and "haql" in times:
-        ratios = (f" The ratios agree better than the minutes: Q-learning's first episode "
-                  f"took {PAPER_SECONDS['q'] / PAPER_SECONDS['haql']:.1f}× HAQL's in the paper "
-                  f"and {times['q'] / times['haql']:.1f}× (medians) here.")
-    gamma = exp.params.gamma
-    horizon = math.log(1 / 1000) / math.log(gamma)
-    late = stats.aggregates(results, "late", intervals=False)
-    late_text = ", ".join(f"{ALGORITHMS[a]} {late[a].iqm.estimate:,.0f}" for a in late)
-    demo_steps = [len(d) for d in results.demonstrations]
-    teacher = (f", against {np.mean(demo_steps):.0f} actions for a teacher's demonstration"
-               if demo_steps else "")
-    lead = ""
-    if "hfdaql" in late and "haql" in late:
-        r = stats.ratio(results, "hfdaql", "haql", "late")
-        lead = (f" H never fades, so it keeps steering HfDAQL: in the last "
-                f"{stats.LATE_EPISODES} episodes HfDAQL needs {r.format('.2f', '×')} HAQL's "
-                f"steps.")
-    return [
+def _differences(lab: Lab, results: Results, report: Report) -> list[tuple[str, str]]:
+    """Where we differ and why, from the report's numbers."""
+    conv = report.conversion
+    out = [
         ("An invented furniture layout",
          f"the paper shows its lab only in a figure; our desks and lockers are placed by hand "
          f"after it ({lab.map.name}: {int(lab.free.sum())} free cells, "
          f"{lab.free.mean():.1%} of the room). The free area, and so what 64 % means, the "
          f"paths and every step count depend on that layout."),
-        ("Ideal robot timing",
-         f"our robot time is the actions' own durations at 0.3 m/s and 45°/s, "
-         f"{per_action:.2f} s an action on average in the first episodes, with no controller "
-         f"latency, acceleration or simulator overhead. Player/Stage ran its Pioneer with all "
-         f"of those, so the paper's hours are longer per action than ours; compare steps, "
-         f"not minutes.{ratios}"),
-        ("γ = 0.9's horizon",
-         f"the goal's +1000 discounted by {gamma:g}ⁿ falls below one action's -1 after "
-         f"n ≈ {horizon:.0f} actions: farther away Q learns nothing of the goal, only the "
-         f"cost of moving, so after 500 episodes the late episodes stay long for all three "
-         f"(last {stats.LATE_EPISODES} episodes, IQM: {late_text}{teacher}).{lead}"),
-    ]
+    ]  # fmt: skip
+    if conv is not None:
+        implied = ", ".join(f"{ALGORITHMS[a]} {v:.2f} s" for a, v in conv.implied.items())
+        out.append((
+            "Robot time",
+            f"our robot time is the actions' own durations at 0.3 m/s and 45°/s, "
+            f"{conv.ideal:.2f} s an action in the first episodes, with no controller latency "
+            f"or simulator overhead, so we compare steps. The paper's three times mean "
+            f"different seconds per action ({implied}): no one conversion matches all three. "
+            f"The time claims are judged under one, {conv.seconds_per_action:.2f} s an action "
+            f"(the geometric mean of the two exact times' own); Q-learning ÷ HAQL is "
+            f"{conv.ratios[('q', 'haql')].format('.1f', '×')} here against "
+            f"{PAPER_RATIOS[('q', 'haql')]:.1f}× in the paper, HAQL ÷ HfDAQL "
+            f"{conv.ratios[('haql', 'hfdaql')].format('.1f', '×')} against ≥ "
+            f"{PAPER_RATIOS[('haql', 'hfdaql')]:.1f}×: HfDAQL's first episode is not as short "
+            f"beside HAQL's as the paper's."),
+        )  # fmt: skip
+    d = report.deficits.get(READINGS[0])
+    d10 = report.deficits.get(READINGS[1])
+    if d is not None:
+        text = (
+            f"with Q₀ = {d.q0:g} HfDAQL needs {d.overall.format('.2f', '×')} HAQL's steps in the "
+            f"last {d.late} episodes: {d.ratio[False].format('.2f', '×')} from the starts H "
+            f"does not cover ({d.uncovered_share:.0%} of the late starts; "
+            f"{d.free_uncovered:.0%} of the free cells), {d.ratio[True].format('.2f', '×')} from "
+            f"covered ones. Where H = 0 HfDAQL is plain Q-learning, and Q₀ = 0 is optimistic "
+            f"(every step costs −1, so an untried action looks best and the robot wanders), "
+            f"while HAQL's east/south-east bias acts in every cell. γ = "
+            f"{results.experiment.params.gamma:g} lets the goal's +1000 reach only {d.reach} "
+            f"actions back (V > 0 there: policy.reward_reach), so far from the goal only H or "
+            f"the bias steers.")  # fmt: skip
+        if d10 is not None:
+            text += (f" With Q₀ = {d10.q0:g} (about −1/(1 − γ): no untried action looks "
+                     f"better) HfDAQL needs {d10.overall.format('.2f', '×')} HAQL's late "
+                     f"steps (uncovered starts {d10.ratio[False].format('.2f', '×')}, covered "
+                     f"{d10.ratio[True].format('.2f', '×')}).")  # fmt: skip
+        out.append(("The late episodes", text))
+    return out
+
+
+def _claims(lab: Lab, results: Results, test: str, conversion: TimeConversion | None,
+            coverages: np.ndarray | None, study_verdict) -> list[Measured]:  # fmt: skip
+    """Every claim measured on one run of the protocol (one reading of Q₀)."""
+    exp = results.experiment
+    out = [_fewer_steps(results, a, test) for a in exp.algorithms if a != "hfdaql"]
+    if "hfdaql" in exp.algorithms:
+        out += [_striking_early(results), _figure_4(results)]
+    out += _first_times(results, conversion)
+    if coverages is not None:
+        out.append(_coverage(exp, results.sets, coverages))
+    if study_verdict is not None:
+        out.append(_quality(study_verdict))
+    return out
 
 
 def reproduce(lab: Lab, exp: Experiment | None = None, choice_sets: int = CHOICE_SETS,
               study_sets: int = STUDY_SETS, test: str = stats.DEFAULT_TEST,
               progress: Progress | None = None,
-              status: Callable[[str], None] | None = None) -> Report:  # fmt: skip
-    """Run everything and set every claim beside our measurement."""
+              status: Callable[[str], None] | None = None,
+              second_seed_sets: int = SECOND_SEED_SETS) -> Report:  # fmt: skip
+    """Run everything and set every claim beside our measurement, under Q₀ = 0 and
+    Q₀ = −10 (`exp`'s own Q₀ first, if it is neither)."""
     exp = exp or Experiment(demo_sets=PAPER_SETS)
     status = status or (lambda _: None)
     timings: dict[str, float] = {}
     start = time.perf_counter()
-    status(f"training: {exp.demo_sets} demonstration sets × {exp.sessions} sessions …")
-    results = run_experiment(lab, exp, progress=progress)
-    timings["protocol"] = time.perf_counter() - start
+    readings = tuple(dict.fromkeys((exp.params.q0, *READINGS)))[:2]
+    checkpoints = tuple(c for c in CHECKPOINTS if c <= exp.episodes)
+    runs: dict[float, Results] = {}
+    for q0 in readings:
+        mark = time.perf_counter()
+        status(f"training at Q₀ = {q0:g}: {exp.demo_sets} demonstration sets × "
+               f"{exp.sessions} sessions …")  # fmt: skip
+        e = replace(exp, params=replace(exp.params, q0=q0))
+        # The teacher's sets do not depend on Q₀: the second reading reuses the first's.
+        sets = next(iter(runs.values())).sets if runs else None
+        runs[q0] = run_experiment(lab, e, progress=progress, sets=sets, checkpoints=checkpoints)
+        timings[f"protocol Q₀ = {q0:g}"] = time.perf_counter() - mark
+    base = runs[readings[0]]
 
     mark = time.perf_counter()
-    claims = [_fewer_steps(results, a, test) for a in exp.algorithms if a != "hfdaql"]
-    if "hfdaql" in exp.algorithms:
-        claims.append(_striking_early(results))
-        claims.append(_figure_4(results))
-    claims += _first_times(results)
+    coverages = None
     if "hfdaql" in exp.algorithms:
         status("measuring the teacher stream's coverage …")
         coverages = stream_coverages(lab, exp.params, exp.seed, exp.demos, STREAM_SETS)
-        claims.append(_coverage(lab, exp, coverages))
+    verdicts = {q0: None for q0 in readings}
+    if "hfdaql" in exp.algorithms and study_sets:
+        for q0 in readings:
+            status(f"the demonstration study at Q₀ = {q0:g} …")
+            study = demonstration_study(lab, range(1, 11), study_sets, 5, stats.EARLY_EPISODES,
+                                        exp.seed, replace(exp.params, q0=q0))  # fmt: skip
+            verdicts[q0] = study.verdict()
+        timings["study"] = time.perf_counter() - mark
+    mark = time.perf_counter()
+    conversion = _conversion(base)
+    claims = _merge({q0: _claims(lab, r, test, conversion, coverages, verdicts[q0])
+                     for q0, r in runs.items()})  # fmt: skip
+    starts = start_cells(lab, exp) if "hfdaql" in exp.algorithms else None
+    deficits = {}
+    if starts is not None:
+        for q0, r in runs.items():
+            d = deficit(lab, r, starts)
+            if d is not None:
+                deficits[q0] = d
+    greedy = {q0: stats.greedy_summary(r, checkpoints=checkpoints) for q0, r in runs.items()}
     timings["claims"] = time.perf_counter() - mark
 
-    if "hfdaql" in exp.algorithms and study_sets:
+    second, second_exp = [], None
+    if second_seed_sets and "hfdaql" in exp.algorithms:
         mark = time.perf_counter()
-        status("the demonstration study …")
-        study = demonstration_study(lab, range(1, 11), study_sets, 5, stats.EARLY_EPISODES,
-                                    exp.seed, exp.params)  # fmt: skip
-        claims.append(_quality(study.verdict()))
-        timings["study"] = time.perf_counter() - mark
+        second_exp = replace(exp, seed=exp.seed + 1, demo_sets=min(second_seed_sets,
+                                                                   exp.demo_sets))
+        status(f"the headline claims for seed {second_exp.seed} …")
+        other = run_experiment(lab, second_exp, progress=progress)
+        second = _merge({exp.params.q0: [_fewer_steps(other, a, test) for a in
+                                         exp.algorithms if a != "hfdaql"]
+                         + [_striking_early(other)]})  # fmt: skip
+        timings["second seed"] = time.perf_counter() - mark
 
     mark = time.perf_counter()
-    choices = _choices(lab, results, choice_sets, test, status) if choice_sets else []
+    lowered = runs.get(READINGS[1]) if readings[0] == READINGS[0] else None
+    choices = (_choices(lab, base, choice_sets, test, status, lowered) if choice_sets
+               else [])  # fmt: skip
     timings["open choices"] = time.perf_counter() - mark
-    report = Report(exp, results.sets, claims, choices, _differences(lab, results))
+    report = Report(exp, base.sets, claims, choices, [], conversion, deficits, greedy,
+                    checkpoints, set_rank(base), second, second_exp,
+                    stats.resampling_note(base))  # fmt: skip
+    report.differences = _differences(lab, base, report)
     report.seconds = time.perf_counter() - start
     report.timings = timings
     return report
-
-
-def _cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
-
-
-def to_markdown(report: Report, command: str = "hfdlab reproduce") -> str:
-    """The report as Markdown: the claims table, the open choices, the differences."""
-    exp = report.experiment
-    covs = [s.coverage for s in report.sets if s.coverage is not None]
-    lines = [
-        "# The paper's claims, reproduced", "",
-        f"`{command}`: the paper's protocol ({', '.join(ALGORITHMS[a] for a in exp.algorithms)}; "
-        f"{exp.episodes} episodes, {exp.sessions} sessions, {exp.demos} teacher demonstrations) "
-        f"over {exp.demo_sets} demonstration sets (teacher stream of seed {exp.seed}, the first "
-        f"{exp.demo_sets} sets within 64 ± 2 % coverage"
-        + (f": {min(covs):.1%}-{max(covs):.1%}" if covs else "") + f"), "
-        f"{exp.runs} sessions in all, in {report.seconds:.0f} s on this machine "
-        f"({', '.join(f'{k} {v:.0f} s' for k, v in report.timings.items())}).", "",
-        "Intervals in brackets are 95 % percentile bootstrap intervals.", "",
-        "| claim of the paper | the paper | ours [95 % CI] | verdict |",
-        "|---|---|---|---|",
-    ]  # fmt: skip
-    for c in report.claims:
-        lines.append(f"| {_cell(c.claim)} | {_cell(c.paper)} | {_cell(c.ours)} | "
-                     f"**{c.verdict}** |")
-    lines += ["", "How each was measured:", ""]
-    lines += [f"- {_cell(c.claim)}: {c.how}." for c in report.claims if c.how]
-    if report.choices:
-        lines += ["", "## The open choices", "",
-                  "| choice | default | the paper's words | alternative | effect measured |",
-                  "|---|---|---|---|---|"]  # fmt: skip
-        for c in report.choices:
-            lines.append(f"| {_cell(c.choice)} | {_cell(c.default)} | {_cell(c.paper)} | "
-                         f"`{_cell(c.alternatives)}` | {_cell(c.effect)} |")
-    lines += ["", "## Where we differ from the paper, and why", ""]
-    lines += [f"- **{title}**: {text}" for title, text in report.differences]
-    return "\n".join(lines) + "\n"

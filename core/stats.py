@@ -12,10 +12,15 @@ Aggregates follow rliable (Agarwal et al., 2021): each run (a session of a
 demonstration set) gives one score, e.g. its mean steps over the first 10 episodes;
 the IQM is the 25 % trimmed mean of all runs' scores (``scipy.stats.trim_mean``),
 beside the mean, and their 95 % confidence intervals are percentile intervals of a
-stratified bootstrap (``scipy.stats.bootstrap``): the sessions of each demonstration
-set are resampled within their set, the sets being the strata (rliable's tasks).
-``resample="sets"`` resamples whole demonstration sets instead (a cluster bootstrap,
-rliable's ``task_bootstrap``): the interval then also covers which sets were drawn.
+bootstrap. With more than one demonstration set the set is the unit that varies
+(HfDAQL's results cluster strongly by set), so by default (``resample="sets"``) the
+bootstrap has two stages: it draws demonstration sets with replacement, then sessions
+with replacement within each drawn set (a two-stage cluster bootstrap), and the
+per-episode and early tests run on set means, paired across algorithms within a set.
+``resample="sessions"`` keeps the sets fixed: sessions are resampled within their set
+(a stratified bootstrap, ``scipy.stats.bootstrap``) and the tests run over the
+sessions; such an interval is conditional on the sets drawn, as is every interval of
+one set (see :func:`conditional`).
 """
 
 from __future__ import annotations
@@ -37,6 +42,7 @@ LATE_EPISODES = 50
 TESTS = {"paired": "paired t", "welch": "Welch's t", "student": "Student's t"}
 DEFAULT_TEST = "paired"
 RESAMPLING = ("sessions", "sets")
+DEFAULT_RESAMPLE = "sets"
 CONFIDENCE = 0.95
 RESAMPLES = 9_999  # scipy's default; a percentile interval needs thousands
 BOOTSTRAP_SEED = 20_110_401  # fixed: the same results give the same intervals
@@ -89,9 +95,50 @@ def _bh(p: np.ndarray) -> np.ndarray:
     return adjusted
 
 
+def units(results: Results, unit: str = DEFAULT_RESAMPLE) -> str:
+    """What the tests and intervals of `results` treat as independent: "sets" when
+    `unit` is "sets" and there is more than one demonstration set, else "sessions"."""
+    if unit not in RESAMPLING:
+        raise ValueError(f"unknown resampling {unit!r} (choose from {', '.join(RESAMPLING)})")
+    return "sets" if unit == "sets" and results.experiment.demo_sets > 1 else "sessions"
+
+
+def conditional(results: Results, resample: str = DEFAULT_RESAMPLE) -> bool:
+    """Whether the intervals are conditional on the demonstration sets drawn (one set,
+    or sessions resampled within fixed sets)."""
+    return units(results, resample) == "sessions" and "hfdaql" in results.experiment.algorithms
+
+
+def resampling_note(results: Results, resample: str = DEFAULT_RESAMPLE) -> str:
+    """How the intervals and tests of `results` were had, in words for an output."""
+    exp = results.experiment
+    if units(results, resample) == "sets":
+        return (f"the {exp.demo_sets} demonstration sets resampled, then the sessions within "
+                f"each drawn set (two-stage cluster bootstrap); tests on the {exp.demo_sets} "
+                f"set means")  # fmt: skip
+    if exp.demo_sets > 1:
+        return ("sessions resampled within their demonstration set: conditional on these "
+                f"{exp.demo_sets} sets; tests over the {exp.runs} sessions")
+    if "hfdaql" not in exp.algorithms:
+        return f"sessions resampled; tests over the {exp.runs} sessions"
+    return ("sessions resampled: conditional on this one demonstration set (another set "
+            f"would give other numbers); tests over its {exp.runs} sessions")
+
+
+def unit_scores(results: Results, values: np.ndarray, unit: str = DEFAULT_RESAMPLE) -> np.ndarray:
+    """`values` (..., runs, ...) with the runs axis at 1 averaged within each
+    demonstration set when the unit is the set (see :func:`units`)."""
+    if units(results, unit) == "sessions":
+        return values
+    exp = results.experiment
+    shape = values.shape
+    return values.reshape(shape[0], exp.demo_sets, exp.sessions, *shape[2:]).mean(axis=2)
+
+
 @dataclass(frozen=True)
 class EpisodeTests:
-    """Per-episode tests of one algorithm against HfDAQL over the runs."""
+    """Per-episode tests of one algorithm against HfDAQL over the units (sessions, or
+    demonstration sets' means)."""
 
     algorithm: str
     test: str
@@ -100,6 +147,8 @@ class EpisodeTests:
     p_fdr: np.ndarray  # Benjamini–Hochberg adjusted over the episodes
     critical: np.ndarray  # two-sided 5 % critical value of t at each episode's df
     df: np.ndarray  # degrees of freedom at each episode (Welch's change, the others' not)
+    unit: str = "sessions"  # what was tested: "sessions" or "sets" (their means)
+    n: int = 0  # how many units
 
 
 def _compared(results: Results) -> list[tuple[int, str]]:
@@ -109,41 +158,50 @@ def _compared(results: Results) -> list[tuple[int, str]]:
     return [(n, a) for n, a in enumerate(algs) if a != "hfdaql"]
 
 
-def episode_tests(results: Results, test: str = DEFAULT_TEST,
-                  alpha: float = SIGNIFICANCE) -> dict[str, EpisodeTests]:  # fmt: skip
-    """Each other algorithm against HfDAQL, episode by episode (the paper's Figure 4)."""
+def episode_tests(results: Results, test: str = DEFAULT_TEST, alpha: float = SIGNIFICANCE,
+                  unit: str = DEFAULT_RESAMPLE) -> dict[str, EpisodeTests]:  # fmt: skip
+    """Each other algorithm against HfDAQL, episode by episode (the paper's Figure 4),
+    over the sessions or, with more than one set and `unit` "sets", over the set means
+    (the paired test pairs an algorithm's set mean with HfDAQL's of the same set)."""
     _check_test(test)
-    steps = results.field("steps")
-    ref = steps[results.experiment.algorithms.index("hfdaql")] if _compared(results) else None
+    compared = _compared(results)
+    if not compared:
+        return {}
+    steps = unit_scores(results, results.field("steps"), unit)
+    kind = units(results, unit)
+    if steps.shape[1] < 2:
+        return {}
+    ref = steps[results.experiment.algorithms.index("hfdaql")]
     out = {}
-    for n, a in _compared(results):
+    for n, a in compared:
         r = ttest(steps[n], ref, test)
         t, p = np.asarray(r.statistic, float), np.asarray(r.pvalue, float)
         df = np.broadcast_to(np.asarray(r.df, float), t.shape)
         with np.errstate(invalid="ignore"):
             critical = np.where(np.isfinite(df), stats.t.ppf(1.0 - alpha / 2.0, df), np.nan)
-        out[a] = EpisodeTests(a, test, t, p, _bh(p), critical, df)
+        out[a] = EpisodeTests(a, test, t, p, _bh(p), critical, df, kind, steps.shape[1])
     return out
 
 
-def t_curves(results: Results, test: str = DEFAULT_TEST) -> dict[str, np.ndarray]:
+def t_curves(results: Results, test: str = DEFAULT_TEST,
+             unit: str = DEFAULT_RESAMPLE) -> dict[str, np.ndarray]:  # fmt: skip
     """Per-episode t of each other algorithm against HfDAQL (the paper's Figure 4)."""
-    return {a: e.t for a, e in episode_tests(results, test).items()}
+    return {a: e.t for a, e in episode_tests(results, test, unit=unit).items()}
 
 
-def critical_values(results: Results, test: str = DEFAULT_TEST,
-                    alpha: float = SIGNIFICANCE) -> dict[str, np.ndarray]:  # fmt: skip
+def critical_values(results: Results, test: str = DEFAULT_TEST, alpha: float = SIGNIFICANCE,
+                    unit: str = DEFAULT_RESAMPLE) -> dict[str, np.ndarray]:  # fmt: skip
     """The two-sided critical t of every episode (constant but for Welch's, whose
     degrees of freedom change from episode to episode)."""
-    return {a: e.critical for a, e in episode_tests(results, test, alpha).items()}
+    return {a: e.critical for a, e in episode_tests(results, test, alpha, unit).items()}
 
 
-def critical_line(results: Results, test: str = DEFAULT_TEST,
-                  alpha: float = SIGNIFICANCE) -> tuple[float, float] | None:  # fmt: skip
-    """(t*, df) of Figure 4's line: the two-sided critical value of `test` over the runs
+def critical_line(results: Results, test: str = DEFAULT_TEST, alpha: float = SIGNIFICANCE,
+                  unit: str = DEFAULT_RESAMPLE) -> tuple[float, float] | None:  # fmt: skip
+    """(t*, df) of Figure 4's line: the two-sided critical value of `test` over the units
     (for Welch's t, whose df change from episode to episode, at their median), or None
     when there is nothing to test."""
-    tests = episode_tests(results, test, alpha)
+    tests = episode_tests(results, test, alpha, unit)
     if not tests:
         return None
     df = next(iter(tests.values())).df
@@ -163,19 +221,27 @@ class SignificantCounts:
     better_fdr: int
     worse: int
     worse_fdr: int
+    unit: str = "sessions"  # what was tested (see EpisodeTests)
+    family: int = 0  # how many episodes Benjamini–Hochberg adjusted over
+    n: int = 0  # how many units were tested
 
 
 def significant_counts(results: Results, test: str = DEFAULT_TEST, alpha: float = SIGNIFICANCE,
-                       first: int | None = None) -> dict[str, SignificantCounts]:  # fmt: skip
-    """Counts over all episodes, or the `first` ones (BH still adjusts over all)."""
+                       first: int | None = None, unit: str = DEFAULT_RESAMPLE,
+                       fdr_over_first: bool = False) -> dict[str, SignificantCounts]:  # fmt: skip
+    """Counts over all episodes, or the `first` ones; Benjamini–Hochberg adjusts over
+    all episodes, or with `fdr_over_first` over the counted ones only (the claim's own
+    family of hypotheses)."""
     out = {}
-    for a, e in episode_tests(results, test, alpha).items():
+    for a, e in episode_tests(results, test, alpha, unit).items():
         n = len(e.t) if first is None else min(first, len(e.t))
-        t, p, q = e.t[:n], e.p[:n], e.p_fdr[:n]
+        t, p = e.t[:n], e.p[:n]
+        q = _bh(p) if fdr_over_first else e.p_fdr[:n]
         with np.errstate(invalid="ignore"):
             out[a] = SignificantCounts(
                 a, test, n, int(((p < alpha) & (t > 0)).sum()), int(((q < alpha) & (t > 0)).sum()),
                 int(((p < alpha) & (t < 0)).sum()), int(((q < alpha) & (t < 0)).sum()),
+                e.unit, n if fdr_over_first else len(e.t), e.n,
             )  # fmt: skip
     return out
 
@@ -227,39 +293,59 @@ def _groups(strata: np.ndarray) -> list[np.ndarray]:
     return [np.flatnonzero(strata == s) for s in np.unique(strata)]
 
 
+def _two_stage(statistic: Callable[[np.ndarray], np.ndarray], groups: list[np.ndarray],
+               confidence: float, resamples: int) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """The percentile interval of the two-stage cluster bootstrap: draw as many sets as
+    there are, with replacement, then within each drawn set as many of its sessions,
+    with replacement. Vectorised in batches; seeded. Sets of unequal size are drawn
+    with the largest one's count of sessions each (each set then weighs the same)."""
+    sizes = np.array([len(g) for g in groups])
+    table = np.zeros((len(groups), sizes.max()), dtype=np.int64)
+    for n, g in enumerate(groups):
+        table[n, : len(g)] = g
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    parts = []
+    for first in range(0, resamples, 1_000):
+        b = min(1_000, resamples - first)
+        chosen = rng.integers(0, len(groups), (b, len(groups)))  # (b, sets)
+        within = (rng.random((b, len(groups), table.shape[1])) *
+                  sizes[chosen][..., None]).astype(np.int64)  # fmt: skip
+        idx = table[chosen[..., None], within].reshape(b, -1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            parts.append(np.asarray(statistic(idx), dtype=np.float64).reshape(-1, b))
+    draws = np.concatenate(parts, axis=1)
+    tail = (1.0 - confidence) / 2.0 * 100.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # an all-NaN statistic stays NaN
+        low, high = np.percentile(draws, [tail, 100.0 - tail], axis=1)
+    return low, high
+
+
 def bootstrap_interval(statistic: Callable[[np.ndarray], np.ndarray], strata: np.ndarray,
-                       resample: str = "sessions", confidence: float = CONFIDENCE,
+                       resample: str = DEFAULT_RESAMPLE, confidence: float = CONFIDENCE,
                        resamples: int = RESAMPLES) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
-    """The percentile interval of `statistic` over the runs, resampled by the stratified
-    bootstrap (runs within their stratum) or by strata (whole strata). `statistic` takes
-    an integer array of run indices (..., n) and returns its statistics along the last
-    axis, shape (k, ...); `strata` gives each run's stratum (its demonstration set).
-    Returns (low, high), each of shape (k,); NaN where too few runs to resample."""
+    """The percentile interval of `statistic` over the runs: with `resample` "sets" and
+    more than one stratum (demonstration set), the two-stage cluster bootstrap (sets,
+    then sessions within each drawn set); else the stratified bootstrap (sessions
+    within their set, ``scipy.stats.bootstrap``), conditional on the sets. `statistic`
+    takes an integer array of run indices (..., n) and returns its statistics along the
+    last axis, shape (k, ...); `strata` gives each run's stratum (its demonstration
+    set). Returns (low, high), each of shape (k,); NaN where too few runs to resample."""
     if resample not in RESAMPLING:
         raise ValueError(f"unknown resampling {resample!r} (choose from {', '.join(RESAMPLING)})")
     groups = _groups(np.asarray(strata))
     k = np.atleast_1d(statistic(np.concatenate(groups)[None, :])).shape[0]
-    if resample == "sets":
-        if len(groups) < 2 or len({len(g) for g in groups}) != 1:
-            return np.full(k, np.nan), np.full(k, np.nan)
-        table = np.stack(groups)  # (sets, sessions) of run indices
+    if resample == "sets" and len(groups) > 1:
+        return _two_stage(statistic, groups, confidence, resamples)
+    if any(len(g) < 2 for g in groups):
+        return np.full(k, np.nan), np.full(k, np.nan)
 
-        def func(chosen, axis=-1):
-            picked = table[chosen]  # (..., sets, sessions)
-            return statistic(picked.reshape(*picked.shape[:-2], -1))
-
-        data: tuple = (np.arange(len(groups)),)
-    else:
-        if any(len(g) < 2 for g in groups):
-            return np.full(k, np.nan), np.full(k, np.nan)
-        data = tuple(groups)
-
-        def func(*chosen, axis=-1):
-            return statistic(np.concatenate(chosen, axis=-1))
+    def func(*chosen, axis=-1):
+        return statistic(np.concatenate(chosen, axis=-1))
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # a degenerate distribution gives a point interval
-        result = stats.bootstrap(data, func, n_resamples=resamples, vectorized=True,
+        result = stats.bootstrap(tuple(groups), func, n_resamples=resamples, vectorized=True,
                                  method="percentile", confidence_level=confidence,
                                  rng=np.random.default_rng(BOOTSTRAP_SEED),
                                  batch=1_000)  # fmt: skip
@@ -272,7 +358,7 @@ def _interval(estimate, low, high) -> Interval:
 
 
 def interval(values: np.ndarray, strata: np.ndarray, statistic: str = "iqm",
-             resample: str = "sessions") -> Interval:  # fmt: skip
+             resample: str = DEFAULT_RESAMPLE) -> Interval:  # fmt: skip
     """`statistic` ("iqm", "mean" or "median") of one score per run, with its interval."""
     values = np.asarray(values, dtype=np.float64)
     func = STATISTICS[statistic]
@@ -295,7 +381,7 @@ class Aggregate:
     most: float
 
 
-def aggregates(results: Results, measure: str = "early", resample: str = "sessions",
+def aggregates(results: Results, measure: str = "early", resample: str = DEFAULT_RESAMPLE,
                intervals: bool = True) -> dict[str, Aggregate]:  # fmt: skip
     """Every algorithm's aggregate of `measure` over the runs; without `intervals` the
     IQM and the mean come without confidence intervals (NaN)."""
@@ -321,7 +407,7 @@ def aggregates(results: Results, measure: str = "early", resample: str = "sessio
 
 
 def paired_ratio(x: np.ndarray, y: np.ndarray, strata: np.ndarray,
-                 resample: str = "sessions") -> Interval:  # fmt: skip
+                 resample: str = DEFAULT_RESAMPLE) -> Interval:  # fmt: skip
     """mean(x) ÷ mean(y) of paired scores (run by run), with the interval of the
     bootstrap that resamples the pairs together."""
 
@@ -335,7 +421,7 @@ def paired_ratio(x: np.ndarray, y: np.ndarray, strata: np.ndarray,
 
 
 def ratio(results: Results, other: str, reference: str = "hfdaql", measure: str = "all",
-          resample: str = "sessions") -> Interval:  # fmt: skip
+          resample: str = DEFAULT_RESAMPLE) -> Interval:  # fmt: skip
     """How many times `reference`'s steps `other` needs: the ratio of their mean scores
     over the same runs (see MEASURES), with its interval."""
     algs = results.experiment.algorithms
@@ -382,7 +468,9 @@ class EarlyTest:
     t: float
     p: float
     ratio: Interval  # the other's mean score ÷ HfDAQL's: how many times the steps
-    effect: Interval  # standardised effect size (see _effect)
+    effect: Interval  # standardised effect size over the sessions (see _effect)
+    unit: str = "sessions"  # what the t test ran over: "sessions" or "sets" (their means)
+    n: int = 0  # how many units
 
     @property
     def significant(self) -> bool:
@@ -394,7 +482,7 @@ class EarlyTest:
 
 
 def early_tests(results: Results, episodes: int = EARLY_EPISODES, test: str = DEFAULT_TEST,
-                resample: str = "sessions") -> list[EarlyTest]:  # fmt: skip
+                resample: str = DEFAULT_RESAMPLE) -> list[EarlyTest]:  # fmt: skip
     _check_test(test)
     compared = _compared(results)
     if not compared:
@@ -411,12 +499,15 @@ def early_tests(results: Results, episodes: int = EARLY_EPISODES, test: str = DE
     low, high = bootstrap_interval(ratio_and_effect, results.demo_set(), resample)
     point = ratio_and_effect(np.arange(means.shape[1]))
     m = len(compared)
+    tested = unit_scores(results, means, resample)  # set means when the set is the unit
+    kind = units(results, resample)
     out = []
     for c, (n, a) in enumerate(compared):
-        r = ttest(means[n], ref, test)
+        r = ttest(tested[n], tested[results.experiment.algorithms.index("hfdaql")], test)
         out.append(EarlyTest(a, k, test, float(r.statistic), float(r.pvalue),
                              _interval(point[c], low[c], high[c]),
-                             _interval(point[m + c], low[m + c], high[m + c])))  # fmt: skip
+                             _interval(point[m + c], low[m + c], high[m + c]),
+                             kind, tested.shape[1]))  # fmt: skip
     return out
 
 
@@ -439,7 +530,7 @@ class SummaryRow:
     seconds: Aggregate | None = None  # robot time of episode 1
 
 
-def summary(results: Results, resample: str = "sessions") -> list[SummaryRow]:
+def summary(results: Results, resample: str = DEFAULT_RESAMPLE) -> list[SummaryRow]:
     steps = results.field("steps")
     secs = results.field("robot_seconds")
     trunc = results.field("truncated")
@@ -475,14 +566,16 @@ class GreedyRow:
     steps: Interval  # IQM over runs of each run's mean greedy steps (cut ones count the cap)
 
 
-def greedy_summary(results: Results, resample: str = "sessions") -> list[GreedyRow]:
-    """Per algorithm and checkpoint, over the runs that reached the checkpoint."""
+def greedy_summary(results: Results, resample: str = DEFAULT_RESAMPLE,
+                   checkpoints: tuple[int, ...] | None = None) -> list[GreedyRow]:  # fmt: skip
+    """Per algorithm and checkpoint, over the runs that reached the checkpoint;
+    `checkpoints` when the evaluation ran at others than ``eval_every``'s."""
     exp, ev = results.experiment, results.evaluation
     if ev is None:
         return []
     strata = results.demo_set()
     rows = []
-    for c, checkpoint in enumerate(exp.checkpoints):
+    for c, checkpoint in enumerate(exp.checkpoints if checkpoints is None else checkpoints):
         for a, name in enumerate(exp.algorithms):
             runs = np.flatnonzero(results.done[a] >= checkpoint)
             if len(runs) == 0:

@@ -45,7 +45,7 @@ def results():
 ])  # fmt: skip
 def test_per_episode_tests_are_scipys(results, test, scipy_test):
     steps = results.field("steps")
-    tests = stats.episode_tests(results, test)
+    tests = stats.episode_tests(results, test, unit="sessions")
     assert set(tests) == {"q", "haql"}
     for a, other in (("q", 0), ("haql", 1)):
         for e in (0, 7, 39):
@@ -53,32 +53,33 @@ def test_per_episode_tests_are_scipys(results, test, scipy_test):
             assert tests[a].t[e] == pytest.approx(want.statistic, rel=1e-12)
             assert tests[a].p[e] == pytest.approx(want.pvalue, rel=1e-9)
             assert tests[a].critical[e] == pytest.approx(sp.t.ppf(0.975, want.df), rel=1e-12)
-    assert np.array_equal(stats.t_curves(results, test)["q"], tests["q"].t)
+    assert np.array_equal(stats.t_curves(results, test, "sessions")["q"], tests["q"].t)
 
 
 def test_the_paired_test_is_the_default_and_differs_from_welchs(results):
-    paired, welch = stats.t_curves(results), stats.t_curves(results, "welch")
-    assert np.array_equal(paired["q"], stats.t_curves(results, "paired")["q"])
+    paired = stats.t_curves(results, unit="sessions")
+    welch = stats.t_curves(results, "welch", "sessions")
+    assert np.array_equal(paired["q"], stats.t_curves(results, "paired", "sessions")["q"])
     assert not np.allclose(paired["haql"], welch["haql"])
     # Welch's degrees of freedom change with the variances: so does its critical value.
-    assert np.ptp(stats.episode_tests(results, "welch")["q"].critical) > 0
-    assert np.ptp(stats.episode_tests(results, "paired")["q"].critical) == 0
+    assert np.ptp(stats.episode_tests(results, "welch", unit="sessions")["q"].critical) > 0
+    assert np.ptp(stats.episode_tests(results, "paired", unit="sessions")["q"].critical) == 0
 
 
 def test_benjamini_hochberg_counts_beside_the_raw_ones(results):
     for test in stats.TESTS:
-        for a, e in stats.episode_tests(results, test).items():
+        for a, e in stats.episode_tests(results, test, unit="sessions").items():
             assert np.allclose(e.p_fdr, sp.false_discovery_control(e.p, method="bh"))
-            c = stats.significant_counts(results, test)[a]
+            c = stats.significant_counts(results, test, unit="sessions")[a]
             assert c.better == int(((e.p < 0.05) & (e.t > 0)).sum())
             assert c.better_fdr == int(((e.p_fdr < 0.05) & (e.t > 0)).sum())
             assert c.worse == int(((e.p < 0.05) & (e.t < 0)).sum())
             assert c.better_fdr <= c.better and c.worse_fdr <= c.worse
     # Q-learning's lead is large: every episode, raw or controlled; HAQL's is not.
-    counts = stats.significant_counts(results)
+    counts = stats.significant_counts(results, unit="sessions")
     assert counts["q"].better_fdr == 40
     assert counts["haql"].better_fdr < counts["haql"].better
-    first = stats.significant_counts(results, first=10)["haql"]
+    first = stats.significant_counts(results, first=10, unit="sessions")["haql"]
     assert first.episodes == 10 and first.better <= 10
 
 
@@ -100,15 +101,20 @@ def test_intervals_are_scipys_stratified_percentile_bootstrap(results):
         want = sp.bootstrap(groups, concatenated(func), n_resamples=stats.RESAMPLES,
                             vectorized=True, method="percentile", batch=1_000,
                             rng=np.random.default_rng(stats.BOOTSTRAP_SEED)).confidence_interval
-        got = stats.interval(v, strata, name)
+        got = stats.interval(v, strata, name, "sessions")
         assert got.low == pytest.approx(want.low, rel=1e-12)
         assert got.high == pytest.approx(want.high, rel=1e-12)
         assert got.low < got.estimate < got.high
-    agg = stats.aggregates(results, "early")["hfdaql"]
+    agg = stats.aggregates(results, "early", "sessions")["hfdaql"]
     assert agg.iqm.estimate == pytest.approx(sp.trim_mean(v, 0.25))
     assert agg.mean.estimate == pytest.approx(v.mean())
     assert (agg.median, agg.least, agg.most) == (np.median(v), v.min(), v.max())
-    assert agg.iqm.low == pytest.approx(stats.interval(v, strata, "iqm").low, rel=1e-12)
+    assert agg.iqm.low == pytest.approx(stats.interval(v, strata, "iqm", "sessions").low,
+                                        rel=1e-12)  # fmt: skip
+    # By default the demonstration sets are resampled, then the sessions within them.
+    two_stage = stats.aggregates(results, "early")["hfdaql"].iqm
+    assert two_stage.low == pytest.approx(stats.interval(v, strata, "iqm").low, rel=1e-12)
+    assert two_stage.low < agg.iqm.low and two_stage.high > agg.iqm.high
 
 
 def test_stratified_resampling_holds_the_sets_fixed_and_set_resampling_does_not():
@@ -125,7 +131,7 @@ def test_stratified_resampling_holds_the_sets_fixed_and_set_resampling_does_not(
 
 def test_the_early_test_with_its_ratio_and_effect_size(results):
     means = results.field("steps")[:, :, :10].mean(axis=2)
-    (q, haql) = stats.early_tests(results)
+    (q, haql) = stats.early_tests(results, resample="sessions")
     want = sp.ttest_rel(means[0], means[2])
     assert (q.t, q.p) == (pytest.approx(want.statistic), pytest.approx(want.pvalue))
     assert q.ratio.estimate == pytest.approx(means[0].mean() / means[2].mean())
@@ -133,7 +139,7 @@ def test_the_early_test_with_its_ratio_and_effect_size(results):
     assert q.effect.estimate == pytest.approx(diff.mean() / diff.std(ddof=1))
     assert q.ratio.low < q.ratio.estimate < q.ratio.high and q.ratio.low > 2
     assert q.significant and q.effect_name == "d_z"
-    (welch, _) = stats.early_tests(results, test="welch")
+    (welch, _) = stats.early_tests(results, test="welch", resample="sessions")
     sd = np.sqrt((means[0].var(ddof=1) + means[2].var(ddof=1)) / 2)
     assert welch.effect.estimate == pytest.approx(diff.mean() / sd)
     assert welch.t == pytest.approx(sp.ttest_ind(means[0], means[2], equal_var=False).statistic)

@@ -51,7 +51,7 @@ def _steps(x: float) -> str:
     return f"{x:,.0f}"
 
 
-def summary_cells(results: Results, resample: str = "sessions"
+def summary_cells(results: Results, resample: str = "sets"
                   ) -> tuple[tuple[str, ...], list[tuple[str, ...]]]:  # fmt: skip
     """The summary's column headers and rows, as text: what `hfdlab train` prints and
     the app shows. One column per algorithm, one row per figure: episode 1's median
@@ -83,7 +83,7 @@ def summary_cells(results: Results, resample: str = "sessions"
     return headers, rows
 
 
-def summary_table(results: Results, resample: str = "sessions",
+def summary_table(results: Results, resample: str = "sets",
                   cells: tuple[tuple[str, ...], list[tuple[str, ...]]] | None = None) -> Table:
     """The summary as a rich Table (from `cells`, summary_cells' result, if given)."""
     exp = results.experiment
@@ -93,41 +93,46 @@ def summary_table(results: Results, resample: str = "sessions",
     headers, rows = cells or summary_cells(results, resample)
     for n, header in enumerate(headers):
         table.add_column(Text(header), justify="right" if n else "left")
-    how = ("sessions resampled within their demonstration set (stratified)"
-           if resample == "sessions" else "whole demonstration sets resampled")
+    from hfdlab.core import stats
+
     table.caption = (f"over {exp.runs} sessions; IQM: the mean of the middle 50 %; 95 % "
-                     f"percentile bootstrap intervals, {how}")  # fmt: skip
+                     f"percentile bootstrap intervals, {stats.resampling_note(results, resample)}")
     for row in rows:
         table.add_row(*map(Text, row))  # Text: "[range]" is not markup
     return table
 
 
+def _units(tested) -> str:
+    """ "the 20 set means" or "10 sessions": what a test ran over."""
+    return (f"the {tested.n} demonstration sets' means" if tested.unit == "sets"
+            else f"{tested.n} sessions" if tested.n else "the sessions")  # fmt: skip
+
+
 def statistics_lines(results: Results, test: str = "paired",
-                     resample: str = "sessions") -> list[str]:  # fmt: skip
+                     resample: str = "sets") -> list[str]:  # fmt: skip
     """The early-episode tests and the per-episode counts, as plain lines."""
     from hfdlab.core import stats
 
-    exp = results.experiment
     name = stats.TESTS[test]
     lines = []
     for e in stats.early_tests(results, test=test, resample=resample):
         lines.append(
             f"episodes 1-{e.episodes}, {ALGORITHMS[e.algorithm]} against HfDAQL: "
             f"{e.ratio.format('.1f', '×')} HfDAQL's steps; {name} = {number(e.t, '.2f')} over "
-            f"{exp.runs} sessions, p = {e.p:.2g} "
+            f"{_units(e)}, p = {e.p:.2g} "
             f"({'' if e.significant else 'not '}significant at 5%); "
             f"effect {e.effect_name} = {e.effect.format('.2f')}"
         )  # fmt: skip
-    for a, c in stats.significant_counts(results, test).items():
+    for a, c in stats.significant_counts(results, test, unit=resample).items():
         lines.append(
             f"episodes where HfDAQL needs significantly fewer steps than {ALGORITHMS[a]} "
-            f"({name}, 5%): {c.better} of {c.episodes}, {c.better_fdr} after "
+            f"({name} over {_units(c)}, 5%): {c.better} of {c.episodes}, {c.better_fdr} after "
             f"Benjamini-Hochberg; significantly more: {c.worse}, {c.worse_fdr} after BH"
         )  # fmt: skip
     return lines
 
 
-def greedy_table(results: Results, resample: str = "sessions") -> Table | None:
+def greedy_table(results: Results, resample: str = "sets") -> Table | None:
     """The greedy evaluation at each checkpoint (ε = 0, no learning)."""
     from hfdlab.core import stats
 
@@ -149,12 +154,12 @@ def greedy_table(results: Results, resample: str = "sessions") -> Table | None:
             r = by.get((checkpoint, a))
             cells += ["", ""] if r is None else [r.success.format(".0%"), r.steps.format()]
         table.add_row(*map(Text, cells))
-    table.caption = "95 % bootstrap intervals over the sessions"
+    table.caption = f"95 % bootstrap intervals: {stats.resampling_note(results, resample)}"
     return table
 
 
 def print_results(console: Console, lab: Lab, results: Results, plots: bool = True,
-                  test: str = "paired", resample: str = "sessions") -> None:  # fmt: skip
+                  test: str = "paired", resample: str = "sets") -> None:  # fmt: skip
     console.print(summary_table(results, resample))
     if "hfdaql" in results.experiment.algorithms:
         console.print(Text(f"HfDAQL's demonstrations: "

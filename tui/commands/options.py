@@ -97,9 +97,11 @@ def add_statistics(parser: argparse.ArgumentParser) -> None:
                        help="the per-episode and early-episode test against HfDAQL: paired "
                        "t (the design: same starts), Welch's t, or the paper's Student's t "
                        "(default paired)")
-    group.add_argument("--resample", choices=RESAMPLING, default="sessions",
-                       help="bootstrap: sessions within their demonstration set (stratified, "
-                       "rliable's default), or whole demonstration sets (default sessions)")
+    group.add_argument("--resample", choices=RESAMPLING, default="sets",
+                       help="the unit of the intervals and tests: sets (default; with more "
+                       "than one demonstration set, a two-stage bootstrap of sets then "
+                       "sessions, tests on set means) or sessions (within fixed sets: "
+                       "conditional on the sets drawn)")
 
 
 def params_from(args: argparse.Namespace) -> Params:
