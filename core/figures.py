@@ -16,7 +16,9 @@ __all__ = ["exceedance_sentence", "fdr_sentence", "finished_part", "moving_mean"
            "visit_buckets", "visits"]
 
 SMOOTHING = 10  # episodes in the moving mean of Figure 3's smoothed curves
-EARLY = 50  # Figure 3's zoom and Figure 4's counts: the first episodes, where the claim lives
+# "The first episodes", where the paper's claim lives: Figure 3's zoom, Figure 4's counts,
+# reproduce's claims and the lesson all use this one window.
+EARLY = stats.EARLY_EPISODES
 
 # The paper's robot time of the first episode (its section 6).
 PAPER_FIRST_EPISODE = {"q": "3.5 h", "haql": "33 min", "hfdaql": "< 5 min"}
@@ -78,9 +80,10 @@ def exceedance_sentence(curves: dict[str, np.ndarray], critical: float, episodes
 
 
 def fdr_sentence(results, test: str = stats.DEFAULT_TEST) -> str:
-    """Figure 4's counts with the false discovery rate controlled: 'after Benjamini–
-    Hochberg over all 500 episodes: 45 of the first 50 (Q-learning), 0 (HAQL)'."""
-    counts = stats.significant_counts(results, test, first=EARLY)
+    """Figure 4's counts with the false discovery rate controlled over the claim's own
+    window: 'after Benjamini–Hochberg over episodes 1-10: 9 of the first 10 (Q-learning),
+    0 (HAQL); t over the 20 sets' means'."""
+    counts = stats.significant_counts(results, test, first=EARLY, fdr_over_first=True)
     if not counts:
         return ""
     episodes = results.experiment.episodes
@@ -88,4 +91,7 @@ def fdr_sentence(results, test: str = stats.DEFAULT_TEST) -> str:
     scope = f"the first {first}" if first < episodes else f"the {first}"
     parts = [f"{c.better_fdr} of {scope} episodes ({SHORT.get(a, a)})" if n == 0
              else f"{c.better_fdr} ({SHORT.get(a, a)})" for n, (a, c) in enumerate(counts.items())]
-    return f"after Benjamini-Hochberg over all {episodes:,} episodes: {', '.join(parts)}"
+    c = next(iter(counts.values()))
+    over = f"the {c.n} sets' means" if c.unit == "sets" else f"{c.n} sessions"
+    return (f"after Benjamini-Hochberg over episodes 1-{first}: {', '.join(parts)}; t over "
+            f"{over}")

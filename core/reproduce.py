@@ -53,6 +53,24 @@ VERDICTS = ("reproduced", "partly", "not reproduced", "by construction")
 DEFAULT_SET_RANK = (1, 1)
 
 
+def default_set_rank(lab: Lab, exp: Experiment, sets: list[DemoSet]) -> tuple[int, int] | None:
+    """DEFAULT_SET_RANK when `sets` is the default set of the built-in lab with the
+    default parameters, seed and selection (the case it was measured for), else None."""
+    from hfdlab.sim.maps import load_map
+
+    default = Experiment()
+    if (len(sets) != 1 or sets[0].origin != "teacher" or sets[0].index is None
+            or lab.map != load_map(None)
+            or (exp.seed, exp.demos, exp.params, exp.target_coverage, exp.coverage_tolerance)
+            != (default.seed, default.demos, default.params, default.target_coverage,
+                default.coverage_tolerance)):  # fmt: skip
+        return None
+    from .demo_sets import teacher_sets
+
+    first = teacher_sets(lab, default, 1)[0]
+    return DEFAULT_SET_RANK if sets[0].index == first.index else None
+
+
 @dataclass(frozen=True)
 class Reading:
     """One claim measured under one Q₀."""
@@ -109,6 +127,7 @@ class Deficit:
     uncovered_share: float  # of the late episodes' starts, H = 0 in the start cell
     free_uncovered: float  # of the free cells, mean over the sets
     steps: dict[tuple[str, bool], float]  # (algorithm, covered): mean late steps
+    mean: dict[str, float]  # per algorithm: mean late steps over every start
     ratio: dict[bool, stats.Interval]  # covered → HfDAQL ÷ HAQL from such starts
     overall: stats.Interval  # HfDAQL ÷ HAQL over all late episodes
     reach: int  # actions from the goal within which V can be > 0 (policy.reward_reach)
@@ -441,6 +460,8 @@ def deficit(lab: Lab, results: Results, starts: np.ndarray) -> Deficit | None:
         for cov in (True, False):
             mask = covered == cov
             means[(a, cov)] = float((steps[algs.index(a)] * mask).sum() / max(mask.sum(), 1))
+    overall = {a: float(steps[algs.index(a)].mean()) for a in ("q", "haql", "hfdaql")
+               if a in algs}  # fmt: skip
     strata = results.demo_set()
     for cov in (True, False):
         # Pooled over each resample's runs (a run may lack one kind of start).
@@ -453,7 +474,7 @@ def deficit(lab: Lab, results: Results, starts: np.ndarray) -> Deficit | None:
         low, high = stats.bootstrap_interval(pooled, strata)
         ratio[cov] = stats.Interval(float(hf.sum() / ha.sum()), float(low[0]), float(high[0]))
     free = float(np.mean([1 - s.coverage for s in results.sets if s.coverage is not None]))
-    return Deficit(exp.params.q0, n, float(1 - covered.mean()), free, means, ratio,
+    return Deficit(exp.params.q0, n, float(1 - covered.mean()), free, means, overall, ratio,
                    stats.ratio(results, "hfdaql", "haql", "late"),
                    reward_reach(exp.params.gamma))  # fmt: skip
 

@@ -158,12 +158,29 @@ def greedy_table(results: Results, resample: str = "sets") -> Table | None:
     return table
 
 
+def set_rank_note(lab: Lab, results: Results) -> str:
+    """For the default set: where it ranks among the sets `hfdlab reproduce` draws."""
+    from hfdlab.core.reproduce import PAPER_SETS, default_set_rank
+
+    rank = default_set_rank(lab, results.experiment, results.sets)
+    if rank is None:
+        return ""
+    early, late = rank
+    from hfdlab.core import stats
+
+    return (f"; of the {PAPER_SETS} sets `hfdlab reproduce` draws it ranks {early} for HfDAQL "
+            f"against HAQL in episodes 1-{stats.EARLY_EPISODES} and {late} in the last "
+            f"{stats.LATE_EPISODES} (1: the most favourable), so another set gives HfDAQL "
+            f"less of a lead")  # fmt: skip
+
+
 def print_results(console: Console, lab: Lab, results: Results, plots: bool = True,
                   test: str = "paired", resample: str = "sets") -> None:  # fmt: skip
     console.print(summary_table(results, resample))
     if "hfdaql" in results.experiment.algorithms:
         console.print(Text(f"HfDAQL's demonstrations: "
-                           f"{describe_sets(results.sets, results.experiment)}"))
+                           f"{describe_sets(results.sets, results.experiment)}"
+                           f"{set_rank_note(lab, results)}"))
     for line in statistics_lines(results, test, resample):
         console.print(Text(line))
     greedy = greedy_table(results, resample)
