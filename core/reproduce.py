@@ -48,9 +48,10 @@ PAPER_RATIOS = {("q", "haql"): PAPER_SECONDS["q"] / PAPER_SECONDS["haql"],
 VERDICTS = ("reproduced", "partly", "not reproduced", "by construction")
 # Where the default set (the first at 64 %, what `hfdlab train`, the app and the lesson
 # use) ranks among the reproduction's 20 by HAQL ÷ HfDAQL, early and late (1: the most
-# favourable to HfDAQL), with the default map, parameters and seed. `hfdlab train`
-# quotes it; a test holds it to what reproduce measures.
-DEFAULT_SET_RANK = (1, 1)
+# favourable to HfDAQL), with the default map, parameters and seed, as `hfdlab reproduce`
+# measured it (its report prints the rank it finds: re-measure when a default changes).
+# `hfdlab train` quotes it for that set only.
+DEFAULT_SET_RANK = (2, 1)
 
 
 def default_set_rank(lab: Lab, exp: Experiment, sets: list[DemoSet]) -> tuple[int, int] | None:
@@ -291,9 +292,11 @@ def _figure_4(results: Results) -> Measured:
 
 
 def _median_steps(results: Results) -> dict[str, stats.Interval]:
+    """Each algorithm's median steps of episode 1, with its interval (one bootstrap)."""
     steps = stats.run_scores(results, "first")
-    strata = results.demo_set()
-    return {a: stats.interval(steps[n], strata, "median")
+    low, high = stats.bootstrap_interval(lambda idx: np.median(steps[:, idx], axis=-1),
+                                         results.demo_set())  # fmt: skip
+    return {a: stats.Interval(float(np.median(steps[n])), float(low[n]), float(high[n]))
             for n, a in enumerate(results.experiment.algorithms)}  # fmt: skip
 
 
@@ -351,7 +354,9 @@ def _first_times(results: Results, conversion: TimeConversion | None) -> list[Me
             "under the one conversion: reproduced when the paper's time lies in the interval "
             "of the median (for HfDAQL's bound, when the whole interval is below 5 min); "
             "partly when it lies within the middle 90 % of first episodes (HfDAQL: the "
-            "median below 5 min); else not reproduced",
+            "median below 5 min); else not reproduced. The conversion is fitted to "
+            "Q-learning's and HAQL's times, so for those two the verdict says only that one "
+            "conversion fits both; HfDAQL's is the test",
             "steps of episode 1, median over the runs, turned into time by the one "
             "conversion (see below the table)",
             Reading(ours, verdict, {"median_steps": med, "minutes": med.estimate * per / 60}),
@@ -465,11 +470,12 @@ def deficit(lab: Lab, results: Results, starts: np.ndarray) -> Deficit | None:
     strata = results.demo_set()
     for cov in (True, False):
         # Pooled over each resample's runs (a run may lack one kind of start).
-        mask = (covered == cov).astype(np.float64)
-        hf, ha = steps[algs.index("hfdaql")] * mask, steps[algs.index("haql")] * mask
+        mask = covered == cov
+        hf = (steps[algs.index("hfdaql")] * mask).sum(axis=1)  # (runs,): each run's sum
+        ha = (steps[algs.index("haql")] * mask).sum(axis=1)
 
         def pooled(idx, hf=hf, ha=ha):
-            return (hf[idx].sum(axis=(-1, -2)) / ha[idx].sum(axis=(-1, -2)))[None]
+            return (hf[idx].sum(axis=-1) / ha[idx].sum(axis=-1))[None]
 
         low, high = stats.bootstrap_interval(pooled, strata)
         ratio[cov] = stats.Interval(float(hf.sum() / ha.sum()), float(low[0]), float(high[0]))

@@ -569,22 +569,42 @@ class GreedyRow:
 def greedy_summary(results: Results, resample: str = DEFAULT_RESAMPLE,
                    checkpoints: tuple[int, ...] | None = None) -> list[GreedyRow]:  # fmt: skip
     """Per algorithm and checkpoint, over the runs that reached the checkpoint;
-    `checkpoints` when the evaluation ran at others than ``eval_every``'s."""
+    `checkpoints` when the evaluation ran at others than ``eval_every``'s. When every
+    run reached every checkpoint, one bootstrap serves all the rows (the same draws)."""
     exp, ev = results.experiment, results.evaluation
     if ev is None:
         return []
     strata = results.demo_set()
+    marks = exp.checkpoints if checkpoints is None else checkpoints
+    reached = 1.0 - ev[..., RECORD_FIELDS.index("truncated")].mean(axis=-1)  # (a, runs, c)
+    steps = ev[..., RECORD_FIELDS.index("steps")].mean(axis=-1)
+    if all((results.done[a] >= c).all() for c in marks for a in range(len(exp.algorithms))):
+        # (a·c, runs) of each score, then their statistics along the resampled runs.
+        r = reached.transpose(0, 2, 1).reshape(-1, exp.runs)
+        s = steps.transpose(0, 2, 1).reshape(-1, exp.runs)
+
+        def both(idx):
+            return np.concatenate([r[:, idx].mean(axis=-1), iqm(s[:, idx], axis=-1)])
+
+        low, high = bootstrap_interval(both, strata, resample)
+        point = both(np.arange(exp.runs)[None, :])[:, 0]
+        n = r.shape[0]
+        rows = []
+        for c, checkpoint in enumerate(marks):
+            for a, name in enumerate(exp.algorithms):
+                k = a * len(marks) + c
+                rows.append(GreedyRow(name, checkpoint, _interval(point[k], low[k], high[k]),
+                                      _interval(point[n + k], low[n + k], high[n + k])))
+        return rows
     rows = []
-    for c, checkpoint in enumerate(exp.checkpoints if checkpoints is None else checkpoints):
+    for c, checkpoint in enumerate(marks):
         for a, name in enumerate(exp.algorithms):
             runs = np.flatnonzero(results.done[a] >= checkpoint)
             if len(runs) == 0:
                 continue
-            reached = 1.0 - ev[a, runs, c, :, RECORD_FIELDS.index("truncated")].mean(axis=1)
-            steps = ev[a, runs, c, :, RECORD_FIELDS.index("steps")].mean(axis=1)
             rows.append(GreedyRow(name, checkpoint,
-                                  interval(reached, strata[runs], "mean", resample),
-                                  interval(steps, strata[runs], "iqm", resample)))  # fmt: skip
+                                  interval(reached[a, runs, c], strata[runs], "mean", resample),
+                                  interval(steps[a, runs, c], strata[runs], "iqm", resample)))
     return rows
 
 

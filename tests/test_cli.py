@@ -193,8 +193,13 @@ def test_reproduce_prints_the_claims_and_writes_the_same_report(capsys, tmp_path
                   "took 3.5 h", "took 33 min", "took < 5 min", "cover 64 %",
                   "quality (coverage)"):  # fmt: skip
         assert claim in out and claim in text
-    assert text.count("| **") >= 9  # a verdict in every row
-    assert all(v in ("reproduced", "partly", "not reproduced") for v in
-               (line.rsplit("**", 2)[1] for line in text.splitlines() if "| **" in line))
+    claims = text.split("## The paper's claims beside ours")[1].split("\n## ")[0]
+    rows = [line for line in claims.splitlines() if line.startswith("| ") and "**" in line]
+    assert len(rows) >= 9
+    for line in rows:  # a verdict under Q₀ = 0 and one under Q₀ = −10 in every row
+        verdicts = line.split("**")[1::2]
+        assert len(verdicts) == 2
+        assert all(v in ("reproduced", "partly", "not reproduced", "by construction")
+                   for v in verdicts)  # fmt: skip
     assert "[" in text and "Where we differ" in text and "γ = 0.9" in text
     assert "The open choices" in text and "--q0 -10" in text

@@ -159,8 +159,10 @@ def test_the_counts_under_figure_4_are_those_of_the_t_curves(trained):
         above = int(sum(1 for v in t[: figures.EARLY] if v > crit))
         assert f"{above} of" in sentence and f"({figures.SHORT[name]})" in sentence
     first = next(iter(curves))
+    # The first episodes (figures.EARLY, the one window of every output) of the 12.
     assert sentence.startswith(
-        f"t > t* in {int((curves[first] > crit).sum())} of the 12 episodes ({figures.SHORT[first]})"
+        f"t > t* in {int((curves[first][: figures.EARLY] > crit).sum())} of the first "
+        f"{figures.EARLY} episodes ({figures.SHORT[first]})"
     )
 
 

@@ -168,10 +168,10 @@ def set_rank_note(lab: Lab, results: Results) -> str:
     early, late = rank
     from hfdlab.core import stats
 
-    return (f"; of the {PAPER_SETS} sets `hfdlab reproduce` draws it ranks {early} for HfDAQL "
-            f"against HAQL in episodes 1-{stats.EARLY_EPISODES} and {late} in the last "
-            f"{stats.LATE_EPISODES} (1: the most favourable), so another set gives HfDAQL "
-            f"less of a lead")  # fmt: skip
+    return (f"; of the {PAPER_SETS} sets `hfdlab reproduce` draws, this one ranks {early} for "
+            f"HfDAQL against HAQL in episodes 1-{stats.EARLY_EPISODES} and {late} in the last "
+            f"{stats.LATE_EPISODES} (1: the most favourable to HfDAQL): a typical set gives "
+            f"HfDAQL less of a lead")  # fmt: skip
 
 
 def print_results(console: Console, lab: Lab, results: Results, plots: bool = True,

@@ -230,7 +230,7 @@ def sections(report) -> list[Section]:
         e = report.second_experiment
         q0 = next(iter(report.second_seed[0].readings))
         out.append((
-            f"The headline claims for a second seed ({e.seed}: {e.demo_sets} sets of its own "
+            f"The headline claims for a second seed (seed {e.seed}: {e.demo_sets} sets of its own "
             f"teacher stream × {e.sessions} sessions, {_q0(q0)})",
             ("claim of the paper", "ours", "verdict"),
             [(c.claim, c.readings[q0].ours, f"**{c.readings[q0].verdict}**")
