@@ -169,14 +169,19 @@ def export_dataset(
     lab: Lab, demonstrations: Sequence[Demonstration], dataset_id: str, *,
     root: str | Path | None = None, seed: int | None = None, origin: str = "",
     app_version: str = "unknown", sets: Sequence | None = None,
+    episode_metadata: Sequence[dict] | None = None,
 ) -> Path:  # fmt: skip
     """Write `demonstrations` as the Minari dataset `dataset_id` (under `root`, or
     Minari's own root) and return its folder. `seed` is the experiment's seed, to name
     each teacher demonstration's seed (`sets`, the session's demonstration sets, say
     where in the teacher stream they lie); `origin` the session it came from. Minari never
-    overwrites a dataset; an export that fails leaves none behind."""
+    overwrites a dataset; an export that fails leaves none behind. `episode_metadata`
+    (one table per demonstration, all of them non-empty) adds keys to each episode's."""
     check_id(dataset_id)
     demos = [d for d in demonstrations if len(d) > 0]
+    extra = list(episode_metadata) if episode_metadata is not None else [{} for _ in demos]
+    if len(extra) != len(demos):
+        raise ValueError("episode_metadata needs one table per non-empty demonstration")
     if not demos:
         raise DatasetError(f"{dataset_id}: no demonstration to export")
     if len(demos) > MAX_EPISODES or sum(len(d) for d in demos) > MAX_STEPS:
@@ -215,7 +220,8 @@ def export_dataset(
                 "sources": [d.source for d in demos], "session": origin,
                 "app_version": app_version,
             }})  # fmt: skip
-            dataset.storage.update_episode_metadata([{"source": d.source} for d in demos])
+            dataset.storage.update_episode_metadata([{**e, "source": d.source}
+                                                     for d, e in zip(demos, extra, strict=True)])
         except BaseException:
             shutil.rmtree(path, ignore_errors=True)
             raise

@@ -21,6 +21,7 @@ from hfdlab.sim.maps import MapError
 from .commands import (
     UsageError,
     app,
+    class_report,
     err_console,
     explain,
     export,
@@ -38,7 +39,7 @@ from .commands import (
 from .safe_text import printable
 
 COMMANDS = (lab, train, explain, lesson, sessions, figures, export, study, reproduce, sweep,
-            verify, serve)
+            verify, serve, class_report)
 DESCRIPTION = ("hfdlab: a terminal teaching lab for reinforcement learning accelerated by "
                "heuristics from demonstrations (HfDAQL). With no command: open the lab in "
                "the terminal (the Textual app).")  # fmt: skip

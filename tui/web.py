@@ -156,7 +156,7 @@ class LabServer(Server):
         height = _size(request.query.get("height"), 24)
         websocket = web.WebSocketResponse(heartbeat=15)
         await websocket.prepare(request)
-        service = AppService(self.command, write_bytes=websocket.send_bytes,
+        service = AppService(self.tab_command(request), write_bytes=websocket.send_bytes,
                              write_str=websocket.send_str, close=websocket.close,
                              download_manager=self.download_manager)  # fmt: skip
         self.tabs[service] = websocket
@@ -172,6 +172,11 @@ class LabServer(Server):
             # Shielded: the tab's process ends even when this handler is cancelled.
             await asyncio.shield(self._end_tab(service))
         return websocket
+
+    def tab_command(self, request: web.Request) -> str:
+        """The shell command of the tab that `request` opens (a subclass may choose
+        one per request: the class server's students and teacher)."""
+        return self.command
 
     async def _end_tab(self, service: AppService) -> None:
         """Ask the tab's app to quit; terminate, then kill it, if it does not."""

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from rich.text import Text
 
-from . import UsageError, add_map, console, err_console, seed, whole
+from . import UsageError, add_map, class_serve, console, err_console, seed, whole
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8000
@@ -44,6 +44,7 @@ def add(commands) -> None:
                        "a lesson FILE (see hfdlab lesson)")  # fmt: skip
     serve.add_argument("file", nargs="?", metavar="FILE.hfd",
                        help="a saved session that every tab opens in replay mode")
+    class_serve.add_options(serve)
     serve.set_defaults(run=run)
 
 
@@ -53,6 +54,8 @@ def run(args: argparse.Namespace) -> int:
     from ..safe_text import printable
     from ..web import LabServer, Tab, is_loopback, url_host
 
+    if args.class_dir is not None:
+        return class_serve.run(args)
     host = DEFAULT_HOST if args.host is None else args.host
     save_dir = _save_dir(args.save_dir)
     if args.file is not None:

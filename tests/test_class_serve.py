@@ -1,0 +1,292 @@
+"""`hfdlab serve --class`: the doors of a class (403 without the code or token, no app
+started), whose tab a student gets, and a whole class in headless Chromium: students
+record, hand in, the server trains, the teacher's table fills in, `hfdlab class report`
+agrees, and a restarted server shows the same class."""
+
+from __future__ import annotations
+
+import asyncio
+import csv
+import http.client
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from urllib.parse import urlsplit
+
+import psutil
+import pytest
+
+from hfdlab.saves.class_store import ClassStore
+
+from .browser import CHROMIUM, CHROMIUM_FLAGS, PageTerminal
+
+STARTUP = 180.0
+BOUND = 240.0  # seconds any one wait may take (six labs start at once on a loaded machine)
+STUDENTS = ("Ana", "Bo", "Chen", "Dara", "[red]Eve[/red]")
+PROTOCOL = "2x10"
+LINE = re.compile(r"^(students|teacher): +(http://\S+/)")
+
+
+class ClassServed:
+    """A running ``hfdlab serve --class``; its two URLs, read from what it prints."""
+
+    def __init__(self, folder: Path, *args: str):
+        self.folder = folder
+        self.process = subprocess.Popen(
+            [sys.executable, "-m", "hfdlab.tui.cli", "serve", "--class", str(folder),
+             "--port", "0", "--save-dir", str(folder), *args],
+            cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            env={**os.environ, "COLUMNS": "250"},
+        )  # fmt: skip
+        self.lines: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+        self.urls: dict[str, str] = {}
+        end = time.monotonic() + STARTUP
+        while len(self.urls) < 2:
+            assert time.monotonic() < end, f"no URLs in {STARTUP:.0f} s: {self.lines}"
+            assert self.process.poll() is None, f"the server exited: {self.lines}"
+            for line in list(self.lines):
+                if found := LINE.match(line):
+                    self.urls[found.group(1)] = found.group(2)
+            time.sleep(0.05)
+        self.students, self.teacher = self.urls["students"], self.urls["teacher"]
+        self.port = urlsplit(self.students).port
+        self.base = f"http://127.0.0.1:{self.port}"
+
+    def _read(self) -> None:
+        for line in self.process.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    def children(self, needle: str) -> list[psutil.Process]:
+        try:
+            children = psutil.Process(self.process.pid).children(recursive=True)
+        except psutil.NoSuchProcess:
+            return []
+        found = []
+        for child in children:
+            try:
+                if needle in " ".join(child.cmdline()):
+                    found.append(child)
+            except (psutil.NoSuchProcess, psutil.ZombieProcess):
+                continue
+        return found
+
+    def tabs(self) -> list[psutil.Process]:
+        return self.children("hfdlab.tui.class_tab")
+
+    def stop(self, timeout: float = 60.0) -> int:
+        if self.process.poll() is None:
+            self.process.send_signal(signal.SIGINT)
+        try:
+            code = self.process.wait(timeout)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.wait(5)
+            raise AssertionError(f"the class server did not stop in {timeout:.0f} s") from None
+        self._reader.join(5)
+        return code
+
+
+def _request(port: int, path: str, method: str = "GET", headers: dict | None = None,
+             body: str | None = None):  # fmt: skip
+    connection = http.client.HTTPConnection("127.0.0.1", port, timeout=20)
+    try:
+        connection.request(method, path, body=body, headers=headers or {})
+        response = connection.getresponse()
+        return response.status, response.getheaders(), response.read().decode("utf-8", "replace")
+    finally:
+        connection.close()
+
+
+def _join(server: ClassServed, name: str) -> str:
+    """Join as `name` the way the form does; the cookie the browser would keep."""
+    code_path = urlsplit(server.students).path
+    status, headers, _ = _request(
+        server.port, code_path + "join", "POST",
+        {"Origin": server.base, "Content-Type": "application/x-www-form-urlencoded"},
+        f"name={name}")  # fmt: skip
+    assert status == 303
+    return next(v for k, v in headers if k.lower() == "set-cookie").split(";")[0]
+
+
+UPGRADE = {"Connection": "Upgrade", "Upgrade": "websocket", "Sec-WebSocket-Version": "13",
+           "Sec-WebSocket-Key": "dGhlIHNhbXBsZSBub25jZQ=="}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def served(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("class")
+    server = ClassServed(folder, "--class-protocol", PROTOCOL, "--class-workers", "1")
+    yield server
+    server.stop()
+
+
+def test_without_the_code_or_the_token_every_request_is_refused_and_no_app_starts(served):
+    code = urlsplit(served.students).path.split("/")[2]
+    token = urlsplit(served.teacher).path.split("/")[2]
+    origin = {"Origin": served.base}
+    refused = ["/", "/ws", "/c/", "/c/wrong/", "/t/wrong/", f"/t/{code}/", f"/c/{token}/",
+               f"/c/{code}x/", "/index.html", "/download/x"]  # fmt: skip
+    for path in refused:
+        assert _request(served.port, path)[0] == 403, path
+    for path in ("/ws", "/c/wrong/ws", f"/t/{code}/ws", f"/c/{token}/ws", "/t/wrong/ws"):
+        assert _request(served.port, path, headers={**UPGRADE, **origin})[0] == 403, path
+    # The right code, but a browser that never joined: no lab.
+    assert _request(served.port, f"/c/{code}/ws", headers={**UPGRADE, **origin})[0] == 403
+    # A student's key does not open the teacher's door.
+    cookie = _join(served, "Probe")
+    for path in (f"/t/{code}/", f"/t/{code}/ws", "/t/wrong/ws"):
+        headers = {**UPGRADE, **origin, "Cookie": cookie} if path.endswith("ws") else \
+            {"Cookie": cookie}  # fmt: skip
+        assert _request(served.port, path, headers=headers)[0] == 403, path
+    # The pages themselves answer.
+    assert _request(served.port, f"/c/{code}/")[0] == 200
+    assert "Join the class" in _request(served.port, f"/c/{code}/")[2]
+    assert _request(served.port, f"/t/{token}/")[0] == 200
+    assert served.tabs() == []
+
+
+def test_a_students_tab_is_their_own_whatever_the_url_asks(served):
+    import aiohttp
+
+    code = urlsplit(served.students).path.split("/")[2]
+    cookie = _join(served, "Owner")
+    _join(served, "Other")
+    with ClassStore(served.folder, create=False) as store:
+        ids = {s.name: s.id for s in store.students()}
+
+    async def open_tab(query: str) -> list[str]:
+        url = f"ws://127.0.0.1:{served.port}/c/{code}/ws?width=80&height=24{query}"
+        async with aiohttp.ClientSession() as session, session.ws_connect(
+                url, headers={"Origin": served.base, "Cookie": cookie}) as ws:  # fmt: skip
+            end = time.monotonic() + BOUND
+            while not served.tabs():
+                assert time.monotonic() < end, "no tab process"
+                await asyncio.sleep(0.1)
+            lines = [" ".join(t.cmdline()) for t in served.tabs()]
+            await ws.close()
+        return lines
+
+    for query in ("", f"&student={ids['Other']}", f"&student_id={ids['Other']}"):
+        (line,) = asyncio.run(open_tab(query))
+        assert f"--student={ids['Owner']}" in line and f"--student={ids['Other']}" not in line
+        end = time.monotonic() + BOUND
+        while served.tabs():
+            assert time.monotonic() < end, "the tab outlived its page"
+            time.sleep(0.1)
+
+
+def _terminal_rows(text: str) -> dict[str, str]:
+    """The teacher table's lines by student name (the first cell)."""
+    rows = {}
+    for line in text.splitlines():
+        for name in STUDENTS:
+            if re.search(rf"(^|[\s│┃|]){re.escape(name)}\s", line):
+                rows[name] = line
+    return rows
+
+
+def test_a_class_in_the_browser_from_joining_to_the_report_and_a_restart(tmp_path):
+    from playwright.sync_api import sync_playwright
+
+    assert CHROMIUM.exists(), f"{CHROMIUM} is missing: `apt-get install -y chromium`"
+    folder = tmp_path / "class"
+    folder.mkdir()
+    server = ClassServed(folder, "--class-protocol", PROTOCOL, "--class-workers", "2")
+    try:
+        with sync_playwright() as playwright:
+            browser = playwright.chromium.launch(executable_path=str(CHROMIUM), headless=True,
+                                                 args=CHROMIUM_FLAGS)  # fmt: skip
+            try:
+                teacher = _teacher_page(browser, server.teacher)
+                students = []
+                for name in STUDENTS:  # each student in a browser of their own (cookies)
+                    page = browser.new_context(viewport={"width": 1280, "height": 800}).new_page()
+                    page.goto(server.students)
+                    page.fill("#name", name)
+                    page.click("#join")
+                    students.append((name, page, PageTerminal(page)))
+                for name, _page, terminal in students:
+                    terminal.wait_for(lambda t: "lab ready" in t, BOUND, f"{name}'s lab")
+                assert len(server.tabs()) == len(STUDENTS) + 1
+                for _, page, _ in students:
+                    page.keyboard.press("t")  # the scripted teacher drives for them
+                for name, page, terminal in students:
+                    terminal.wait_for(lambda t: re.search(r"teacher set \d+: 5 demonstr", t),
+                                      BOUND, f"{name}'s teacher demonstrations")  # fmt: skip
+                    page.keyboard.press("u")
+                for name, _page, terminal in students:
+                    terminal.wait_for(lambda t: "handed in 5 demonstrations" in t, BOUND,
+                                      f"{name}'s hand-in")  # fmt: skip
+                shown = teacher.wait_for(
+                    lambda t: t.count(" done") >= len(STUDENTS)
+                    and len(_terminal_rows(t)) == len(STUDENTS), BOUND, "the trained class")
+                # A student sees their own results, and their rank.
+                name, page, terminal = students[0]
+                page.keyboard.press("y")
+                mine = terminal.wait_for(lambda t: "Your rank in the class" in t, BOUND,
+                                         "Ana's results")  # fmt: skip
+                assert "Coverage of your heuristic" in mine and "HAQL" in mine
+                assert not any(other in mine for other in STUDENTS[1:])  # names hidden
+            finally:
+                browser.close()
+        assert server.tabs() == [] or _wait_gone(server)
+    finally:
+        assert server.stop() == 0
+    teacher_rows = _terminal_rows(shown)
+    # The teacher's table and the report agree, cell for cell (coverage, early steps).
+    report = subprocess.run([sys.executable, "-m", "hfdlab.tui.cli", "class", "report",
+                             str(folder), "--csv", str(tmp_path / "class.csv")],
+                            capture_output=True, text=True, timeout=BOUND)  # fmt: skip
+    assert report.returncode == 0, report.stderr
+    with open(tmp_path / "class.csv", newline="", encoding="utf-8") as f:
+        table = list(csv.DictReader(f))
+    assert sorted(r["student"] for r in table) == sorted(STUDENTS)
+    for row in table:
+        line = teacher_rows[row["student"]]
+        assert row["status"] == "done"
+        for column in ("coverage", "HfDAQL early steps", "HAQL ÷ HfDAQL"):
+            assert row[column].split(" [")[0] in line, (column, row, line)
+    # The class on a restarted server: the same table, to a new teacher token.
+    again = ClassServed(folder, "--class-workers", "1")
+    try:
+        assert again.teacher != server.teacher
+        with sync_playwright() as playwright:
+            browser = playwright.chromium.launch(executable_path=str(CHROMIUM), headless=True,
+                                                 args=CHROMIUM_FLAGS)  # fmt: skip
+            try:
+                assert _request(again.port, urlsplit(server.teacher).path)[0] == 403
+                teacher = _teacher_page(browser, again.teacher)
+                shown_again = teacher.wait_for(
+                    lambda t: len(_terminal_rows(t)) == len(STUDENTS), BOUND, "the class again")
+            finally:
+                browser.close()
+        for row in table:
+            assert row["coverage"] in _terminal_rows(shown_again)[row["student"]]
+    finally:
+        assert again.stop() == 0
+    with ClassStore(folder, create=False) as store:
+        assert store.integrity() == "ok"
+        assert store.counts()["done"] == len(STUDENTS)  # nothing trained twice
+
+
+def _teacher_page(browser, url: str) -> PageTerminal:
+    page = browser.new_context(viewport={"width": 1900, "height": 700}).new_page()
+    terminal = PageTerminal(page)
+    page.goto(url + "?fontsize=10")
+    terminal.wait_for(lambda t: "students ·" in t, BOUND, "the teacher's table")
+    return terminal
+
+
+def _wait_gone(server: ClassServed) -> bool:
+    end = time.monotonic() + BOUND
+    while server.tabs():
+        assert time.monotonic() < end, "tabs outlived their pages"
+        time.sleep(0.1)
+    return True

@@ -1,0 +1,227 @@
+"""A class's browser tabs (``hfdlab serve --class``): a student's lab, which hands in its
+demonstrations and shows the student's own results, and the teacher's class table.
+Not a command for people: the class server starts it for each tab, having checked the
+student's key or the teacher's token.
+
+``python -m hfdlab.tui.class_tab --server-pid=N --class-dir=DIR --save-dir=DIR
+(--student=ID | --teacher)``
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from rich.text import Text
+from textual.app import App, ComposeResult
+from textual.binding import Binding
+from textual.containers import Vertical
+from textual.screen import ModalScreen
+from textual.widgets import DataTable, Footer, Header, Static
+
+from hfdlab.saves.class_store import ClassStore, SubmissionRefused
+from hfdlab.saves.class_training import results_line
+
+from . import class_view
+from .app import HfdLabApp
+from .safe_text import printable
+
+POLL = 1.0  # seconds between looks at the class store
+
+
+def own_results(store: ClassStore, student: int) -> list[str]:
+    """What a student may see of the class: their own set and results, their rank, and
+    others' names only when the teacher has revealed them."""
+    rows = store.table()
+    mine = next((r for r in rows if r.student == student), None)
+    if mine is None or mine.submission is None:
+        return ["You have handed in no demonstrations yet: record some (or t for the "
+                "teacher's), then u hands them in."]  # fmt: skip
+    lines = [f"Your set: {mine.demos} demonstrations, {mine.actions:,} actions "
+             f"({len(store.history(student))} handed in so far, the latest counts)."]  # fmt: skip
+    if mine.status != "done":
+        lines.append(f"Training: {class_view.status(mine, store)}.")
+        return lines
+    ranks = class_view.ranks(rows)
+    s = mine.summary
+    lines += [
+        f"Coverage of your heuristic: {mine.coverage:.1%}.",
+        f"Early steps (mean of the first episodes, over {len(s['sessions'])} sessions):",
+        f"  HfDAQL on your demonstrations  {class_view._interval(s['early']['hfdaql'])}",
+        f"  HAQL (ad hoc heuristic)        {class_view._interval(s['early']['haql'])}",
+        f"  Q-learning                     {class_view._interval(s['early']['q'])}",
+        f"HAQL needs ×{class_view._interval(s['ratio']['haql'], '.2f')} and Q-learning "
+        f"×{class_view._interval(s['ratio']['q'], '.2f')} your HfDAQL's early steps.",
+        f"Your rank in the class: {ranks[student]} of {len(ranks)} trained sets "
+        "(1: the fewest early steps).",
+    ]
+    if store.flag("revealed"):
+        order = sorted(ranks, key=ranks.get)
+        names = {r.student: r.name for r in rows}
+        lines.append("The class, best first: " + ", ".join(names[n] for n in order))
+    return lines
+
+
+class ResultsScreen(ModalScreen[None]):
+    """A student's own results, kept up to date while open."""
+
+    BINDINGS = [Binding("escape,y,q", "app.close_modal('results')", "close")]
+    modal_name = "results"
+
+    def __init__(self, store: ClassStore, student: int):
+        super().__init__()
+        self.store, self.student = store, student
+
+    def compose(self) -> ComposeResult:
+        with Vertical(id="demos-body"):
+            yield Static("Your results in the class", id="demos-title")
+            yield Static(id="class-results")
+            yield Static("y / Esc close", id="demos-foot")
+
+    def on_mount(self) -> None:
+        self.refresh_results()
+        self.set_interval(POLL, self.refresh_results)
+
+    def refresh_results(self) -> None:
+        self.query_one("#class-results", Static).update(
+            Text("\n".join(printable(line) for line in own_results(self.store, self.student))))
+
+
+class StudentApp(HfdLabApp):
+    """The lab, with a key that hands in the demonstrations and one for the results."""
+
+    BINDINGS = [*HfdLabApp.BINDINGS,
+                Binding("u", "hand_in", "hand in"),
+                Binding("y", "class_results", "my results")]  # fmt: skip
+
+    def __init__(self, store: ClassStore, student: int, **kwargs):
+        super().__init__(**kwargs)
+        self.store, self.student = store, student
+        self._last_status: str | None = None
+
+    def on_mount(self) -> None:
+        self.set_interval(POLL, self._watch_training)
+
+    def action_hand_in(self) -> None:
+        demos = [r.demonstration for r in self.model.demonstrations]
+        try:
+            self.store.submit(self.student, demos)
+        except SubmissionRefused as exc:
+            self.say(f"not handed in: {exc}", title="class", severity="warning")
+            return
+        kept = [d for d in demos if len(d)]
+        self.say(f"handed in {len(kept)} demonstrations ({sum(len(d) for d in kept):,} "
+                 "actions): queued for training; y shows your results", title="class")
+
+    def action_class_results(self) -> None:
+        self.toggle_modal("results", lambda: ResultsScreen(self.store, self.student))
+
+    def _watch_training(self) -> None:
+        row = next((r for r in self.store.table() if r.student == self.student), None)
+        if row is None or row.submission is None:
+            return
+        now = f"{row.submission}:{row.status}"
+        if self._last_status is not None and now != self._last_status and row.status == "done":
+            self.say(f"your set is trained: {results_line(row.summary)} (y: details)",
+                     title="class")  # fmt: skip
+        self._last_status = now
+
+
+class TeacherApp(App[None]):
+    """The class table, live; keys reveal or hide the names to the students and close
+    or open submissions."""
+
+    TITLE = "hfdlab · the class"
+    ENABLE_COMMAND_PALETTE = False
+    BINDINGS = [
+        Binding("n", "names", "reveal / hide names"),
+        Binding("c", "submissions", "close / open submissions"),
+        Binding("Q,ctrl+q", "quit", "quit"),
+    ]
+    CSS = "#class-head, #class-study { padding: 0 1; } #class-table { height: 1fr; }"
+
+    def __init__(self, store: ClassStore):
+        super().__init__()
+        self.store = store
+
+    def compose(self) -> ComposeResult:
+        yield Header()
+        yield Static(id="class-head")
+        yield DataTable(id="class-table", zebra_stripes=True, cursor_type="row")
+        yield Static(id="class-study")
+        yield Footer()
+
+    def on_mount(self) -> None:
+        table = self.query_one(DataTable)
+        table.add_columns(*class_view.HEADERS)
+        self._study_key = None
+        self.refresh_class()
+        self.set_interval(POLL, self.refresh_class)
+
+    def refresh_class(self) -> None:
+        rows = self.store.table()
+        ranks = class_view.ranks(rows)
+        table = self.query_one(DataTable)
+        cursor = table.cursor_row
+        table.clear()
+        for row in rows:
+            table.add_row(*(Text(printable(c)) for c in class_view.cells(row, ranks.get(
+                row.student), self.store)), key=str(row.student))  # fmt: skip
+        if rows:
+            table.move_cursor(row=min(cursor, len(rows) - 1))
+        counts = self.store.counts()
+        s = self.store.settings()
+        head = (f"{len(rows)} students · {sum(r.submission is not None for r in rows)} sets "
+                f"handed in · {counts['done']} trained, {counts['running']} training, "
+                f"{counts['queued']} queued · protocol {s['sessions']} sessions × "
+                f"{s['episodes']} episodes · submissions "
+                f"{'CLOSED' if self.store.flag('closed') else 'open'} · names "
+                f"{'revealed' if self.store.flag('revealed') else 'hidden'} to students")
+        self.query_one("#class-head", Static).update(Text(head))
+        key = tuple((r.student, r.submission) for r in rows if r.status == "done")
+        if key != self._study_key:  # the bootstrap runs again only when a set is trained
+            self._study_key = key
+            self.query_one("#class-study", Static).update(Text(class_view.study_words(rows)))
+
+    def action_names(self) -> None:
+        self.store.set_flag("revealed", not self.store.flag("revealed"))
+        self.refresh_class()
+
+    def action_submissions(self) -> None:
+        self.store.set_flag("closed", not self.store.flag("closed"))
+        self.refresh_class()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="hfdlab-class-tab", description=__doc__)
+    parser.add_argument("--server-pid", type=int, required=True, metavar="PID")
+    parser.add_argument("--class-dir", required=True, metavar="DIR")
+    parser.add_argument("--save-dir", required=True, metavar="DIR")
+    who = parser.add_mutually_exclusive_group(required=True)
+    who.add_argument("--student", type=int, metavar="ID")
+    who.add_argument("--teacher", action="store_true")
+    args = parser.parse_args(argv)
+
+    from hfdlab.sim.maps import parse_map
+
+    from .tab import follow_the_server
+
+    follow_the_server(args.server_pid)
+    store = ClassStore(args.class_dir, create=False)
+    if args.teacher:
+        app: App = TeacherApp(store)
+    else:
+        if store.student(args.student) is None:
+            print(f"hfdlab class tab: no student {args.student}", file=sys.stderr)
+            return 2
+        os.chdir(args.save_dir)
+        room = parse_map(store.get("map"), "the class's map")
+        app = StudentApp(store, args.student, room=room, seed=int(store.get("seed")),
+                         save_dir=args.save_dir, browser=True)  # fmt: skip
+    app.run()
+    return app.return_code or 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

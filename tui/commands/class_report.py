@@ -1,0 +1,141 @@
+"""``hfdlab class report DIR`` and ``hfdlab class export DIR --minari ID``: a class's
+table and study, and its sets as a Minari dataset, without a server. Both only read
+the store."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+from pathlib import Path
+
+from rich.text import Text
+
+from . import UsageError, console
+
+
+def add(commands) -> None:
+    klass = commands.add_parser(
+        "class", help="a class kept by `hfdlab serve --class DIR`: its report, its export",
+        description="Read a class's store (DIR/class.sqlite) without serving it.",
+    )  # fmt: skip
+    actions = klass.add_subparsers(dest="class_command", required=True, metavar="ACTION")
+    report = actions.add_parser("report", help="the class table and the class's study",
+                                description="Print the class table (each student's latest "
+                                "set and its training) and the study of quality against "
+                                "quantity on the class's sets.")  # fmt: skip
+    report.add_argument("dir", metavar="DIR")
+    report.add_argument("--csv", metavar="FILE", help="also write the table as CSV")
+    report.add_argument("--markdown", metavar="FILE", help="also write it as Markdown")
+    report.set_defaults(run=run_report)
+    export = actions.add_parser("export", help="every student's latest set as a Minari "
+                                "dataset", description="Write each student's latest set as "
+                                "one Minari dataset: one episode per demonstration, the "
+                                "student's number (not the name) in its metadata.")  # fmt: skip
+    export.add_argument("dir", metavar="DIR")
+    export.add_argument("--minari", required=True, metavar="ID",
+                        help="the dataset id, e.g. class/monday-v0")
+    export.add_argument("--path", metavar="P", help="Minari's root folder (default: "
+                        "MINARI_DATASETS_PATH, else ~/.minari/datasets)")  # fmt: skip
+    export.set_defaults(run=run_export)
+
+
+def _store(given: str):
+    from hfdlab.saves.class_store import ClassStore, ClassStoreError
+
+    try:
+        return ClassStore(Path(given), create=False)
+    except ClassStoreError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def table_rows(store) -> list[list[str]]:
+    from ..class_view import cells, ranks
+
+    rows = store.table()
+    rank = ranks(rows)
+    return [cells(r, rank.get(r.student), store) for r in rows]
+
+
+def _write(given: str, text: str, flag: str) -> None:
+    try:
+        Path(given).write_text(text, encoding="utf-8", newline="")
+    except OSError as exc:
+        raise UsageError(f"{flag} {given}: cannot write ({exc.strerror})") from None
+
+
+def run_report(args: argparse.Namespace) -> int:
+    from rich.table import Table
+
+    from ..class_view import HEADERS, study_words
+    from ..safe_text import printable
+
+    # Where the report goes is checked before the study's bootstrap runs.
+    for flag, given in (("--csv", args.csv), ("--markdown", args.markdown)):
+        if given is not None and Path(given).is_dir():
+            raise UsageError(f"{flag} {given}: is a folder")
+    store = _store(args.dir)
+    try:
+        s = store.settings()
+        rows = table_rows(store)
+        words = study_words(store.table())
+    finally:
+        store.close()
+    table = Table(title=f"the class in {printable(args.dir)}: {s['sessions']} sessions × "
+                  f"{s['episodes']} episodes per set, seed {s['seed']}")  # fmt: skip
+    for header in HEADERS:
+        table.add_column(header, overflow="fold")
+    for row in rows:
+        table.add_row(*(Text(printable(c)) for c in row))
+    console.print(table)
+    console.print(Text(words), soft_wrap=True)
+    if args.csv is not None:
+        out = io.StringIO()
+        writer = csv.writer(out)
+        writer.writerow(HEADERS)
+        writer.writerows(rows)
+        _write(args.csv, out.getvalue(), "--csv")
+    if args.markdown is not None:
+        cell = lambda c: printable(c).replace("|", "\\|")  # noqa: E731
+        lines = ["| " + " | ".join(HEADERS) + " |", "|" + "---|" * len(HEADERS)]
+        lines += ["| " + " | ".join(cell(c) for c in row) + " |" for row in rows]
+        _write(args.markdown, "\n".join(lines) + "\n\n" + words + "\n", "--markdown")
+    return 0
+
+
+def run_export(args: argparse.Namespace) -> int:
+    from hfdlab.saves.minari import DatasetError, check_id, export_dataset
+    from hfdlab.saves.session import app_version
+
+    from ..safe_text import printable
+
+    try:
+        check_id(args.minari)
+    except DatasetError as exc:
+        raise UsageError(f"--minari {exc}") from None
+    store = _store(args.dir)
+    try:
+        from hfdlab.saves.class_training import class_lab
+
+        lab = class_lab(store)
+        demos, meta = [], []
+        for row in store.table():
+            if row.submission is None:
+                continue
+            for d in store.demonstrations(row.submission):
+                if len(d):
+                    demos.append(d)
+                    meta.append({"student": row.student, "submission": row.submission})
+    finally:
+        store.close()
+    if not demos:
+        raise UsageError(f"{args.dir}: no student has handed in a set yet")
+    try:
+        path = export_dataset(lab, demos, args.minari, root=args.path,
+                              origin=f"the class in {Path(args.dir).resolve()}",
+                              app_version=app_version(), episode_metadata=meta)  # fmt: skip
+    except DatasetError as exc:
+        raise UsageError(str(exc)) from None
+    console.print(Text(f"wrote {len(demos)} demonstrations of {len({m['student'] for m in meta})}"
+                       f" students to {printable(path)}"), soft_wrap=True)  # fmt: skip
+    return 0
