@@ -221,7 +221,6 @@ def test_a_class_in_the_browser_from_joining_to_the_report_and_a_restart(tmp_pat
                     terminal.wait_for(lambda t: re.search(r"teacher set \d+: 5 demonstr", t),
                                       BOUND, f"{name}'s teacher demonstrations")  # fmt: skip
                     page.keyboard.press("u")
-                for name, _page, terminal in students:
                     terminal.wait_for(lambda t: "handed in 5 demonstrations" in t, BOUND,
                                       f"{name}'s hand-in")  # fmt: skip
                 shown = teacher.wait_for(

@@ -108,11 +108,17 @@ class StudentApp(HfdLabApp):
         try:
             self.store.submit(self.student, demos)
         except SubmissionRefused as exc:
-            self.say(f"not handed in: {exc}", title="class", severity="warning")
+            self.tell(f"not handed in: {exc}", severity="warning")
             return
         kept = [d for d in demos if len(d)]
-        self.say(f"handed in {len(kept)} demonstrations ({sum(len(d) for d in kept):,} "
-                 "actions): queued for training; y shows your results", title="class")
+        self.tell(f"handed in {len(kept)} demonstrations ({sum(len(d) for d in kept):,} "
+                  "actions): queued for training; y shows your results")
+
+    def tell(self, line: str, **kwargs) -> None:
+        """A note of the class: a notification, and a line in the lab's log (which stays)."""
+        self.say(line, title="class", **kwargs)
+        if self.lab_screen is not None:
+            self.lab_screen.write_log(line)
 
     def action_class_results(self) -> None:
         self.toggle_modal("results", lambda: ResultsScreen(self.store, self.student))
@@ -123,8 +129,7 @@ class StudentApp(HfdLabApp):
             return
         now = f"{row.submission}:{row.status}"
         if self._last_status is not None and now != self._last_status and row.status == "done":
-            self.say(f"your set is trained: {results_line(row.summary)} (y: details)",
-                     title="class")  # fmt: skip
+            self.tell(f"your set is trained: {results_line(row.summary)} (y: details)")
         self._last_status = now
 
 
