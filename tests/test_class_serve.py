@@ -289,3 +289,44 @@ def _wait_gone(server: ClassServed) -> bool:
         assert time.monotonic() < end, "tabs outlived their pages"
         time.sleep(0.1)
     return True
+
+
+def test_a_server_killed_mid_training_resumes_the_queue_and_trains_nothing_twice(tmp_path):
+    from hfdlab.core.demo_sets import teacher_set
+    from hfdlab.sim.lab import Lab
+    from hfdlab.sim.maps import load_map
+
+    folder = tmp_path / "class"
+    folder.mkdir()
+    # Long enough per set that the kill lands mid-training.
+    server = ClassServed(folder, "--class-protocol", "2x50", "--class-workers", "1")
+    lab = Lab.from_map(load_map())
+    with ClassStore(folder, create=False) as store:
+        for n, name in enumerate(("Ana", "Bo")):
+            student, _ = store.join(name)
+            store.submit(student.id, teacher_set(lab, 0, 2, n))
+        end = time.monotonic() + BOUND
+        while store.counts()["running"] == 0:
+            assert time.monotonic() < end, "no set began training"
+            time.sleep(0.1)
+        workers = server.children("hfdlab.saves.class_training")
+        assert len(workers) == 1
+        server.process.kill()  # SIGKILL: the server closes nothing
+        server.process.wait(BOUND)
+        gone, alive = psutil.wait_procs(workers, timeout=BOUND)
+        assert not alive, "a training worker outlived its server"
+        assert store.counts()["done"] == 0 and store.counts()["running"] == 1
+    again = ClassServed(folder, "--class-workers", "1")
+    try:
+        assert any("interrupted sets queued again" in line for line in again.lines)
+        with ClassStore(folder, create=False) as store:
+            end = time.monotonic() + 3 * BOUND
+            while store.counts()["done"] < 2:
+                assert time.monotonic() < end, f"the queue did not finish: {store.counts()}"
+                assert store.counts()["failed"] == 0, store.table()
+                time.sleep(0.5)
+            assert store.counts() == {"queued": 0, "running": 0, "done": 2, "failed": 0}
+            assert store.db.execute("SELECT COUNT(*) FROM results").fetchone()[0] == 2
+            assert store.integrity() == "ok"
+    finally:
+        assert again.stop() == 0

@@ -133,6 +133,50 @@ class StudentApp(HfdLabApp):
         self._last_status = now
 
 
+class ScatterScreen(ModalScreen[None]):
+    """The class's coverage against HfDAQL's early steps, one point per trained set,
+    with the class's study under it; kept up to date while open."""
+
+    BINDINGS = [Binding("escape,g,q", "dismiss", "close")]
+
+    def __init__(self, store: ClassStore):
+        super().__init__()
+        self.store = store
+        self._shown = None
+
+    def compose(self) -> ComposeResult:
+        from textual_plotext import PlotextPlot
+
+        with Vertical(id="demos-body"):
+            yield Static("Coverage against early steps (one point per student's set)",
+                         id="demos-title")  # fmt: skip
+            yield PlotextPlot(id="class-scatter")
+            yield Static(id="class-scatter-study")
+            yield Static("g / Esc close", id="demos-foot")
+
+    def on_mount(self) -> None:
+        self.query_one("#class-scatter").styles.height = 20
+        self.redraw()
+        self.set_interval(POLL * 2, self.redraw)
+
+    def redraw(self) -> None:
+        rows = self.store.table()
+        points = class_view.scatter_points(rows)
+        if points == self._shown:
+            return
+        self._shown = points
+        widget = self.query_one("#class-scatter")
+        plt = widget.plt
+        plt.clear_data()
+        plt.xlabel("coverage (%)")
+        plt.ylabel("HfDAQL early steps")
+        if points:
+            plt.scatter([100 * p[0] for p in points], [p[1] for p in points], marker="●")
+        widget.refresh()
+        self.query_one("#class-scatter-study", Static).update(
+            Text(class_view.study_words(rows)))
+
+
 class TeacherApp(App[None]):
     """The class table, live; keys reveal or hide the names to the students and close
     or open submissions."""
@@ -142,9 +186,16 @@ class TeacherApp(App[None]):
     BINDINGS = [
         Binding("n", "names", "reveal / hide names"),
         Binding("c", "submissions", "close / open submissions"),
+        Binding("g", "scatter", "scatter"),
         Binding("Q,ctrl+q", "quit", "quit"),
     ]
-    CSS = "#class-head, #class-study { padding: 0 1; } #class-table { height: 1fr; }"
+    CSS = """
+    #class-head, #class-study { padding: 0 1; }
+    #class-table { height: 1fr; }
+    ScatterScreen { align: center middle; }
+    ScatterScreen #demos-body { width: 90%; height: auto; border: round $accent;
+                                background: $surface; padding: 0 1; }
+    """
 
     def __init__(self, store: ClassStore):
         super().__init__()
@@ -188,6 +239,10 @@ class TeacherApp(App[None]):
         if key != self._study_key:  # the bootstrap runs again only when a set is trained
             self._study_key = key
             self.query_one("#class-study", Static).update(Text(class_view.study_words(rows)))
+
+    def action_scatter(self) -> None:
+        if not isinstance(self.screen, ScatterScreen):
+            self.push_screen(ScatterScreen(self.store))
 
     def action_names(self) -> None:
         self.store.set_flag("revealed", not self.store.flag("revealed"))
