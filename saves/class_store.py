@@ -84,6 +84,11 @@ class ClassStoreError(ValueError):
     """The store cannot be used: one line that says why."""
 
 
+class StoreUnwritable(ClassStoreError):
+    """A write that SQLite refused (a full disk, a read-only file): nothing of it was
+    stored, and what was stored before is as it was."""
+
+
 class NameRefused(ValueError):
     """A display name that is empty or already taken."""
 
@@ -196,13 +201,17 @@ class ClassStore:
     @contextlib.contextmanager
     def transaction(self) -> Iterator[sqlite3.Connection]:
         """One write: all of it or none, whatever stops the process."""
-        self.db.execute("BEGIN IMMEDIATE")
         try:
-            yield self.db
-        except BaseException:
-            self.db.execute("ROLLBACK")
-            raise
-        self.db.execute("COMMIT")
+            self.db.execute("BEGIN IMMEDIATE")
+            try:
+                yield self.db
+                self.db.execute("COMMIT")
+            except BaseException:
+                if self.db.in_transaction:  # SQLite may have rolled back already
+                    self.db.execute("ROLLBACK")
+                raise
+        except sqlite3.OperationalError as exc:
+            raise StoreUnwritable(f"{self.path}: the class store took nothing ({exc})") from None
 
     def _migrate(self) -> None:
         with self.transaction() as db:

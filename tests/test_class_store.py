@@ -208,3 +208,22 @@ def test_the_protocol_is_read_as_sessions_by_episodes():
     for bad in ("10", "x100", "1x100", "10x0", "10x100x2", "-1x5"):
         with pytest.raises(ValueError):
             class_training.parse_protocol(bad)
+
+
+def test_a_full_disk_refuses_the_write_and_keeps_what_was_stored(tmp_path, lab):
+    with _class(tmp_path) as store:
+        ana, _ = store.join("Ana")
+        store.submit(ana.id, _demos(lab, 1))
+        # SQLite's own "database or disk is full", as a full disk gives it.
+        pages = store.db.execute("PRAGMA page_count").fetchone()[0]
+        store.db.execute(f"PRAGMA max_page_count = {pages}")
+        big = _demos(lab, 8, 3)
+        with pytest.raises(class_store.StoreUnwritable, match="took nothing"):
+            for _ in range(50):
+                store.submit(ana.id, big)
+        kept = len(store.history(ana.id))
+        store.db.execute("PRAGMA max_page_count = 1073741823")
+        assert store.integrity() == "ok"
+        assert store.demonstrations(store.history(ana.id)[0][0])[0].actions.size > 0
+        store.submit(ana.id, big)  # room again: it takes writes
+        assert len(store.history(ana.id)) == kept + 1

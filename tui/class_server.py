@@ -29,9 +29,9 @@ import aiohttp_jinja2
 import jinja2
 from aiohttp import web
 
-from hfdlab.saves.class_store import ClassStore, NameRefused
+from hfdlab.saves.class_store import ClassStore, ClassStoreError, NameRefused
 
-from .web import TEMPLATES, LabServer, Tab
+from .web import TEMPLATES, LabServer, Tab, log
 
 COOKIE = "hfdlab_{}"  # the student's key, one cookie per class
 COOKIE_AGE = 30 * 24 * 3600  # seconds: a class's term
@@ -137,6 +137,10 @@ class ClassServer(LabServer):
             _, key = self.store.join(str(form.get("name", "")))
         except NameRefused as exc:
             return self._join_form(request, str(exc), status=400)
+        except ClassStoreError as exc:
+            log.warning("%s", exc)
+            return self._join_form(request, "the class cannot take anyone just now: tell "
+                                   "the teacher (the server's disk may be full)", status=503)
         self._say(f"a student joined ({len(self.store.students())} in the class)")
         response = web.HTTPSeeOther(f"/c/{request.match_info['code']}/")
         response.set_cookie(self.cookie, key, max_age=COOKIE_AGE, httponly=True,

@@ -20,7 +20,7 @@ from textual.containers import Vertical
 from textual.screen import ModalScreen
 from textual.widgets import DataTable, Footer, Header, Static
 
-from hfdlab.saves.class_store import ClassStore, SubmissionRefused
+from hfdlab.saves.class_store import ClassStore, ClassStoreError, SubmissionRefused
 from hfdlab.saves.class_training import results_line
 
 from . import class_view
@@ -107,7 +107,7 @@ class StudentApp(HfdLabApp):
         demos = [r.demonstration for r in self.model.demonstrations]
         try:
             self.store.submit(self.student, demos)
-        except SubmissionRefused as exc:
+        except (SubmissionRefused, ClassStoreError) as exc:
             self.tell(f"not handed in: {exc}", severity="warning")
             return
         kept = [d for d in demos if len(d)]
@@ -245,11 +245,16 @@ class TeacherApp(App[None]):
             self.push_screen(ScatterScreen(self.store))
 
     def action_names(self) -> None:
-        self.store.set_flag("revealed", not self.store.flag("revealed"))
-        self.refresh_class()
+        self._toggle("revealed")
 
     def action_submissions(self) -> None:
-        self.store.set_flag("closed", not self.store.flag("closed"))
+        self._toggle("closed")
+
+    def _toggle(self, flag: str) -> None:
+        try:
+            self.store.set_flag(flag, not self.store.flag(flag))
+        except ClassStoreError as exc:
+            self.notify(printable(exc), markup=False, severity="error")
         self.refresh_class()
 
 
