@@ -98,10 +98,23 @@ class StudentApp(HfdLabApp):
     def __init__(self, store: ClassStore, student: int, **kwargs):
         super().__init__(**kwargs)
         self.store, self.student = store, student
-        self._last_status: str | None = None
+        self._last_status: tuple[int, str] | None = None
 
     def on_mount(self) -> None:
+        self._last_status = self._training_state()
         self.set_interval(POLL, self._watch_training)
+
+    def _training_state(self):
+        row = next((r for r in self.store.table() if r.student == self.student), None)
+        return None if row is None or row.submission is None else (row.submission, row.status)
+
+    def _watch_training(self) -> None:
+        """A note when the student's latest set is trained (once per set)."""
+        now = self._training_state()
+        if now != self._last_status and now is not None and now[1] == "done":
+            row = next(r for r in self.store.table() if r.student == self.student)
+            self.tell(f"your set is trained: {results_line(row.summary)} (y: details)")
+        self._last_status = now
 
     def action_hand_in(self) -> None:
         demos = [r.demonstration for r in self.model.demonstrations]
@@ -122,15 +135,6 @@ class StudentApp(HfdLabApp):
 
     def action_class_results(self) -> None:
         self.toggle_modal("results", lambda: ResultsScreen(self.store, self.student))
-
-    def _watch_training(self) -> None:
-        row = next((r for r in self.store.table() if r.student == self.student), None)
-        if row is None or row.submission is None:
-            return
-        now = f"{row.submission}:{row.status}"
-        if self._last_status is not None and now != self._last_status and row.status == "done":
-            self.tell(f"your set is trained: {results_line(row.summary)} (y: details)")
-        self._last_status = now
 
 
 class ScatterScreen(ModalScreen[None]):

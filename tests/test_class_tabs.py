@@ -1,0 +1,110 @@
+"""A class's tabs as their users see them (Textual's test pilot, on a real class store
+trained in-process): a student's own results and rank, others' names only once
+revealed, names never read as markup, and the teacher's keys."""
+
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+
+from hfdlab.core.demo_sets import teacher_set
+from hfdlab.saves import class_training
+from hfdlab.saves.class_store import ClassStore
+from hfdlab.sim.lab import Lab
+from hfdlab.sim.maps import load_map, parse_map
+from hfdlab.tui.class_tab import ResultsScreen, ScatterScreen, StudentApp, TeacherApp
+
+NAMES = ("Ana", "[bold]Bo[/bold]", "Chen", "Dara")
+BOUND = 600  # pauses of 0.1 s: a minute
+
+
+@pytest.fixture
+def store(tmp_path):
+    lab = Lab.from_map(load_map())
+    store = ClassStore(tmp_path / "class")
+    store.put(class_id="t", map=load_map().to_toml(), seed="0", sessions="2", episodes="4")
+    for n, name in enumerate(NAMES, 1):
+        student, _ = store.join(name)
+        if n > 1:  # Ana has handed in nothing yet
+            store.submit(student.id, teacher_set(lab, 0, n, 0))
+    while (taken := store.claim()) is not None:
+        class_training.train(store, *taken)
+    yield store
+    store.close()
+
+
+async def _until(pilot, predicate, what: str):
+    for _ in range(BOUND):
+        if predicate():
+            return
+        await pilot.pause(0.1)
+    raise AssertionError(f"never: {what}")
+
+
+def _text(widget) -> str:
+    return str(widget.render())
+
+
+def test_a_student_hands_in_and_sees_their_own_results_and_rank(store, tmp_path):
+    asyncio.run(_student(store, tmp_path))
+
+
+async def _student(store, tmp_path):
+    app = StudentApp(store, 1, room=parse_map(store.get("map")), seed=0,
+                     save_dir=tmp_path, browser=True)  # fmt: skip
+    async with app.run_test(size=(120, 40)) as pilot:
+        await _until(pilot, lambda: app.model.ready, "the lab ready")
+        await pilot.press("u")
+        await _until(pilot, lambda: any("not handed in" in n.message
+                                        for n in app._notifications), "the refusal")
+        assert store.history(1) == []
+        await pilot.press("t")
+        await _until(pilot, lambda: app.model.demonstrations, "the teacher's demonstrations")
+        await pilot.press("u")
+        await _until(pilot, lambda: len(store.history(1)) == 1, "the hand-in")
+        assert store.table()[0].demos == 5
+        while (taken := store.claim()) is not None:
+            class_training.train(store, *taken)
+        await pilot.press("y")
+        await _until(pilot, lambda: isinstance(app.screen, ResultsScreen), "the results")
+        results = app.screen.query_one("#class-results")
+        await _until(pilot, lambda: "Your rank" in _text(results), "the rank")
+        shown = _text(results)
+        assert "of 4 trained sets" in shown and "Coverage of your heuristic" in shown
+        assert not any(name in shown for name in NAMES[1:])  # the others stay unnamed
+        store.set_flag("revealed", True)
+        await _until(pilot, lambda: "best first" in _text(results), "the names revealed")
+        assert all(name in _text(results) for name in NAMES)
+        await _until(pilot, lambda: any("your set is trained" in n.message
+                                        for n in app._notifications), "the trained note")
+        await pilot.press("escape")
+        store.set_flag("closed", True)
+        await pilot.press("u")
+        await _until(pilot, lambda: any("closed submissions" in n.message
+                                        for n in app._notifications), "the closed note")
+        assert len(store.history(1)) == 1
+
+
+def test_the_teacher_sees_the_class_and_their_keys_change_it(store):
+    asyncio.run(_teacher(store))
+
+
+async def _teacher(store):
+    app = TeacherApp(store)
+    async with app.run_test(size=(220, 30)) as pilot:
+        table = app.query_one("#class-table")
+        await _until(pilot, lambda: table.row_count == len(NAMES), "the class table")
+        cells = [[str(c) for c in table.get_row_at(n)] for n in range(table.row_count)]
+        assert [row[0] for row in cells] == list(NAMES)  # the markup name as typed
+        assert cells[0][-1] == "no set" and all(row[-1] == "done" for row in cells[1:])
+        assert all(row[3].endswith("%") and row[7].startswith("×") for row in cells[1:])
+        study = app.query_one("#class-study")
+        assert "comes with 4 trained sets (3 so far)" in _text(study)
+        await pilot.press("n")
+        assert store.flag("revealed")
+        await pilot.press("c")
+        assert store.flag("closed")
+        assert "CLOSED" in _text(app.query_one("#class-head"))
+        await pilot.press("g")
+        await _until(pilot, lambda: isinstance(app.screen, ScatterScreen), "the scatter")
