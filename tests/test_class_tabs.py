@@ -108,3 +108,33 @@ async def _teacher(store):
         assert "CLOSED" in _text(app.query_one("#class-head"))
         await pilot.press("g")
         await _until(pilot, lambda: isinstance(app.screen, ScatterScreen), "the scatter")
+
+
+def test_the_teacher_sees_a_students_heuristic_on_the_map(store):
+    asyncio.run(_heat(store))
+
+
+async def _heat(store):
+    from hfdlab.tui.class_tab import HeatScreen
+
+    app = TeacherApp(store)
+    async with app.run_test(size=(160, 50)) as pilot:
+        table = app.query_one("#class-table")
+        await _until(pilot, lambda: table.row_count == len(NAMES), "the class table")
+        await pilot.press("h")  # Ana (the first row) has no set
+        assert not isinstance(app.screen, HeatScreen)
+        await pilot.press("down", "h")
+        await _until(pilot, lambda: isinstance(app.screen, HeatScreen), "the heat map")
+        view = app.screen.query_one("#class-heat")
+        await _until(pilot, lambda: view.heat_values is not None, "H spread")
+        coverage = store.table()[1].coverage
+        # As much of the map lit as the set's coverage says (H > 0 in some heading).
+        lit = (view.heat_values > 0).sum() / store_free(store)
+        assert lit > 0 and abs(lit - coverage) < 0.5
+        assert f"{coverage:.1%}" in str(app.screen.query_one("#demos-title").render())
+
+
+def store_free(store) -> int:
+    from hfdlab.saves.class_training import class_lab
+
+    return int(class_lab(store).free.sum())

@@ -14,6 +14,7 @@ import os
 import sys
 
 from rich.text import Text
+from textual import work
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Vertical
@@ -181,6 +182,57 @@ class ScatterScreen(ModalScreen[None]):
             Text(class_view.study_words(rows)))
 
 
+class HeatScreen(ModalScreen[None]):
+    """One student's latest set: H spread from it (the class's parameters) as a heat map
+    on the room, with the demonstrations' trails."""
+
+    BINDINGS = [Binding("escape,h,q", "dismiss", "close")]
+
+    def __init__(self, store: ClassStore, student: int, name: str, submission: int):
+        super().__init__()
+        self.store, self.student, self.who, self.submission = store, student, name, submission
+
+    def compose(self) -> ComposeResult:
+        from hfdlab.sim.maps import parse_map
+
+        from .widgets.map_view import LabMap
+
+        with Vertical(id="demos-body"):
+            yield Static(Text(f"H from {printable(self.who)}'s set (spreading …)"),
+                         id="demos-title")  # fmt: skip
+            yield LabMap(parse_map(self.store.get("map"), "the class's map"), id="class-heat")
+            yield Static("h / Esc close", id="demos-foot")
+
+    def on_mount(self) -> None:
+        self.spread()
+
+    @work(thread=True, exclusive=True)
+    def spread(self) -> None:
+        from hfdlab.core.demo_sets import make_set
+        from hfdlab.core.params import Params
+        from hfdlab.saves.class_training import class_lab
+        from hfdlab.sim.engine import HEADINGS
+
+        # A connection of this thread's own: SQLite's are not shared across threads.
+        with ClassStore(self.store.folder, create=False) as store:
+            lab = class_lab(store)
+            demos = store.demonstrations(self.submission)
+        demo_set = make_set(lab, Params(), demos)
+        heat = demo_set.heuristic.reshape(lab.ny, lab.nx, HEADINGS, -1).max(axis=(2, 3))
+        self.app.call_from_thread(self._show, lab, demos, heat, demo_set.coverage)
+
+    def _show(self, lab, demos, heat, coverage: float) -> None:
+        from hfdlab.core.params import Params
+
+        view = self.query_one("#class-heat")
+        view.show_lab(lab.free, lab.reachable)
+        view.show_trails([d.poses for d in demos])
+        view.show_heat(heat, Params().eta)
+        self.query_one("#demos-title", Static).update(Text(
+            f"H from {printable(self.who)}'s set: {len(demos)} demonstrations, coverage "
+            f"{coverage:.1%} (max over headings and actions; trails: the demonstrations)"))
+
+
 class TeacherApp(App[None]):
     """The class table, live; keys reveal or hide the names to the students and close
     or open submissions."""
@@ -191,14 +243,17 @@ class TeacherApp(App[None]):
         Binding("n", "names", "reveal / hide names"),
         Binding("c", "submissions", "close / open submissions"),
         Binding("g", "scatter", "scatter"),
+        Binding("h", "heat", "H of the selected set"),
         Binding("Q,ctrl+q", "quit", "quit"),
     ]
     CSS = """
     #class-head, #class-study { padding: 0 1; }
     #class-table { height: 1fr; }
-    ScatterScreen { align: center middle; }
-    ScatterScreen #demos-body { width: 90%; height: auto; border: round $accent;
-                                background: $surface; padding: 0 1; }
+    ScatterScreen, HeatScreen { align: center middle; }
+    ScatterScreen #demos-body, HeatScreen #demos-body {
+        width: 95%; height: 95%; border: round $accent; background: $surface; padding: 0 1;
+    }
+    #class-heat { height: 1fr; }
     """
 
     def __init__(self, store: ClassStore):
@@ -243,6 +298,17 @@ class TeacherApp(App[None]):
         if key != self._study_key:  # the bootstrap runs again only when a set is trained
             self._study_key = key
             self.query_one("#class-study", Static).update(Text(class_view.study_words(rows)))
+
+    def action_heat(self) -> None:
+        table = self.query_one(DataTable)
+        rows = self.store.table()
+        if isinstance(self.screen, ModalScreen) or not rows:
+            return
+        row = rows[min(table.cursor_row, len(rows) - 1)]
+        if row.submission is None:
+            self.notify(f"{printable(row.name)} has handed in no set yet", markup=False)
+            return
+        self.push_screen(HeatScreen(self.store, row.student, row.name, row.submission))
 
     def action_scatter(self) -> None:
         if not isinstance(self.screen, ScatterScreen):
