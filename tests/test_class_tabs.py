@@ -100,7 +100,13 @@ async def _teacher(store):
         assert cells[0][-1] == "no set" and all(row[-1] == "done" for row in cells[1:])
         assert all(row[3].endswith("%") and row[7].startswith("×") for row in cells[1:])
         study = app.query_one("#class-study")
-        assert "comes with 4 trained sets (3 so far)" in _text(study)
+        await _until(pilot, lambda: "comes with 4 trained sets (3 so far)" in _text(study),
+                     "the study's note")
+        # A fourth set: the study (its bootstrap in a thread) comes while the table lives.
+        store.submit(1, teacher_set(Lab.from_map(load_map()), 0, 7, 0))
+        class_training.train(store, *store.claim())
+        await _until(pilot, lambda: "On the class's 4 sets" in _text(study)
+                     or "do not vary enough" in _text(study), "the class's study")
         await pilot.press("n")
         assert store.flag("revealed")
         await pilot.press("c")

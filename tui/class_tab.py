@@ -162,7 +162,9 @@ class ScatterScreen(ModalScreen[None]):
     def on_mount(self) -> None:
         self.query_one("#class-scatter").styles.height = 20
         self.redraw()
+        self.show_study()
         self.set_interval(POLL * 2, self.redraw)
+        self.set_interval(POLL, self.show_study)
 
     def redraw(self) -> None:
         rows = self.store.table()
@@ -178,8 +180,9 @@ class ScatterScreen(ModalScreen[None]):
         if points:
             plt.scatter([100 * p[0] for p in points], [p[1] for p in points], marker="●")
         widget.refresh()
-        self.query_one("#class-scatter-study", Static).update(
-            Text(class_view.study_words(rows)))
+
+    def show_study(self) -> None:
+        self.query_one("#class-scatter-study", Static).update(Text(self.app.study_text))
 
 
 class HeatScreen(ModalScreen[None]):
@@ -271,6 +274,7 @@ class TeacherApp(App[None]):
         table = self.query_one(DataTable)
         table.add_columns(*class_view.HEADERS)
         self._study_key = None
+        self.study_text = "The class's study: computing …"
         self.refresh_class()
         self.set_interval(POLL, self.refresh_class)
 
@@ -297,7 +301,20 @@ class TeacherApp(App[None]):
         key = tuple((r.student, r.submission) for r in rows if r.status == "done")
         if key != self._study_key:  # the bootstrap runs again only when a set is trained
             self._study_key = key
-            self.query_one("#class-study", Static).update(Text(class_view.study_words(rows)))
+            self._study(rows, key)
+
+    @work(thread=True, exclusive=True, group="study")
+    def _study(self, rows, key) -> None:
+        """The class's study, in a thread: its bootstrap takes seconds for a big class,
+        and the table stays live meanwhile."""
+        words = class_view.study_words(rows)
+        self.call_from_thread(self._show_study, words, key)
+
+    def _show_study(self, words: str, key) -> None:
+        if key != self._study_key:
+            return  # a newer set came meanwhile: its study is on its way
+        self.study_text = words
+        self.query_one("#class-study", Static).update(Text(words))
 
     def action_heat(self) -> None:
         table = self.query_one(DataTable)
