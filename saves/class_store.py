@@ -21,6 +21,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import os
 import secrets
 import sqlite3
 import time
@@ -64,6 +65,7 @@ MIGRATIONS = [
         submission INTEGER NOT NULL UNIQUE REFERENCES submissions(id),
         status TEXT NOT NULL CHECK (status IN ('queued', 'running', 'done', 'failed')),
         claim TEXT,
+        worker INTEGER,
         progress REAL NOT NULL DEFAULT 0,
         started REAL,
         finished REAL,
@@ -333,11 +335,20 @@ class ClassStore:
             return db.execute("UPDATE jobs SET status = 'queued', claim = NULL, progress = 0, "
                               "started = NULL WHERE status = 'running'").rowcount
 
+    def fail_worker(self, worker: int, why: str) -> int:
+        """The jobs that worker process `worker` was running when it died fail with `why`
+        (not queued again: a set that kills its worker would kill the next one too)."""
+        with self.transaction() as db:
+            return db.execute("UPDATE jobs SET status = 'failed', finished = ?, error = ? "
+                              "WHERE status = 'running' AND worker = ?",
+                              (time.time(), why, worker)).rowcount  # fmt: skip
+
     def claim(self) -> tuple[int, int, str] | None:
         """The oldest queued job, now running under a new claim: (job, submission,
         claim), or None when the queue is empty. Only the latest set of each student is
         trained: a queued job of a replaced set is skipped (it stays in the history)."""
         claim = new_secret()
+        worker = os.getpid()
         with self.transaction() as db:
             row = db.execute(
                 "SELECT j.id, j.submission FROM jobs j JOIN submissions s ON s.id = j.submission "
@@ -345,8 +356,8 @@ class ClassStore:
                 "WHERE student = s.student) ORDER BY j.id LIMIT 1").fetchone()
             if row is None:
                 return None
-            db.execute("UPDATE jobs SET status = 'running', claim = ?, started = ?, "
-                       "progress = 0 WHERE id = ?", (claim, time.time(), row[0]))
+            db.execute("UPDATE jobs SET status = 'running', claim = ?, worker = ?, started = ?, "
+                       "progress = 0 WHERE id = ?", (claim, worker, time.time(), row[0]))
         return row[0], row[1], claim
 
     def progress(self, job: int, claim: str, share: float) -> None:

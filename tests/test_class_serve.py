@@ -330,3 +330,35 @@ def test_a_server_killed_mid_training_resumes_the_queue_and_trains_nothing_twice
             assert store.integrity() == "ok"
     finally:
         assert again.stop() == 0
+
+
+def test_a_worker_that_dies_fails_its_set_alone_and_another_takes_the_queue(tmp_path):
+    from hfdlab.core.demo_sets import teacher_set
+    from hfdlab.sim.lab import Lab
+    from hfdlab.sim.maps import load_map
+
+    folder = tmp_path / "class"
+    folder.mkdir()
+    server = ClassServed(folder, "--class-protocol", "2x50", "--class-workers", "1")
+    lab = Lab.from_map(load_map())
+    try:
+        with ClassStore(folder, create=False) as store:
+            for n, name in enumerate(("Ana", "Bo")):
+                student, _ = store.join(name)
+                store.submit(student.id, teacher_set(lab, 0, 2, n))
+            end = time.monotonic() + BOUND
+            while store.counts()["running"] == 0:
+                assert time.monotonic() < end, "no set began training"
+                time.sleep(0.1)
+            (worker,) = server.children("hfdlab.saves.class_training")
+            worker.kill()  # as the kernel's OOM killer would
+            while store.counts()["done"] + store.counts()["failed"] < 2:
+                assert time.monotonic() < end + BOUND, f"the queue stalled: {store.counts()}"
+                time.sleep(0.2)
+            ana, bo = store.table()
+            assert ana.status == "failed" and "training process ended" in ana.error
+            assert bo.status == "done"
+            assert store.integrity() == "ok"
+        assert any("starting another" in line for line in server.lines)
+    finally:
+        assert server.stop() == 0

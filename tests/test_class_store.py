@@ -189,6 +189,13 @@ def test_a_set_is_trained_once_and_a_requeued_job_writes_nothing_stale(tmp_path,
         assert len(row.summary["sessions"]) == 2
         assert early["hfdaql"][0] == pytest.approx(np.mean(row.summary["sessions"]))
         assert store.counts()["done"] == 1 and store.requeue_orphans() == 0
+        # A worker that died fails the job it ran (this process claimed it), alone.
+        bo, _ = store.join("Bo")
+        store.submit(bo.id, _demos(lab, 1))
+        store.claim()
+        assert store.fail_worker(os.getpid() + 1, "not this one") == 0
+        assert store.fail_worker(os.getpid(), "its training process ended") == 1
+        assert [r.status for r in store.table()] == ["done", "failed"]
 
 
 def test_the_same_set_trains_to_the_same_numbers(tmp_path, lab):

@@ -40,6 +40,25 @@ WORKER_GRACE = 5.0  # seconds a worker has to end on SIGTERM before SIGKILL
 MAX_RESTARTS = 20  # workers started again after dying, before the server stops trying
 
 
+class _Ended:
+    """A place in the pool whose worker is not started again."""
+
+    pid = -1
+    returncode = None
+
+    def poll(self) -> int:
+        return 0
+
+    def wait(self, timeout=None) -> int:
+        return 0
+
+    def send_signal(self, signum) -> None:
+        pass
+
+    def kill(self) -> None:
+        pass
+
+
 def tab_command(tab: Tab, folder: Path, who: str) -> str:
     """The shell command of a class tab: `who` is "--student=ID" or "--teacher"."""
     words = [sys.executable, "-m", "hfdlab.tui.class_tab", f"--server-pid={tab.server_pid}",
@@ -186,10 +205,19 @@ class ClassServer(LabServer):
         while True:
             await asyncio.sleep(WATCH_POOL)
             for n, worker in enumerate(self.pool):
-                if worker.poll() is not None and self.restarts < MAX_RESTARTS:
+                if worker.poll() is None:
+                    continue
+                with contextlib.suppress(Exception):
+                    self.store.fail_worker(worker.pid, f"its training process ended (exit "
+                                           f"{worker.returncode}): see workers.log")  # fmt: skip
+                if self.restarts < MAX_RESTARTS:
                     self.restarts += 1
                     self._say(f"a training worker ended ({worker.returncode}); starting another")
                     self.pool[n] = self._start_worker()
+                else:
+                    self._say("training workers keep ending: no more are started (see "
+                              "workers.log)")  # fmt: skip
+                    self.pool[n] = _Ended()
 
     async def on_startup(self, app: web.Application) -> None:
         self.store.requeue_orphans()
