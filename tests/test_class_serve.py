@@ -145,6 +145,13 @@ def test_without_the_code_or_the_token_every_request_is_refused_and_no_app_start
         headers = {**UPGRADE, **origin, "Cookie": cookie} if path.endswith("ws") else \
             {"Cookie": cookie}  # fmt: skip
         assert _request(served.port, path, headers=headers)[0] == 403, path
+    # A browser that joined is not asked its name again: its page is the lab's.
+    status, _, page = _request(served.port, f"/c/{code}/", headers={"Cookie": cookie})
+    assert status == 200 and f"/c/{code}/ws" in page and "Join the class" not in page
+    # Joining from another site's page (a forged form) is refused.
+    assert _request(served.port, f"/c/{code}/join", "POST",
+                    {"Origin": "http://evil.example",
+                     "Content-Type": "application/x-www-form-urlencoded"}, "name=Mallory")[0] == 403
     # The pages themselves answer.
     assert _request(served.port, f"/c/{code}/")[0] == 200
     assert "Join the class" in _request(served.port, f"/c/{code}/")[2]
