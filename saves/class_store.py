@@ -37,6 +37,10 @@ from hfdlab.core.limits import MAX_DEMONSTRATION_ACTIONS, MAX_DEMONSTRATIONS
 
 FILE = "class.sqlite"
 NAME_MAX = 32  # characters of a display name
+# The pooled set's row: a name no student can take (names lose their control
+# characters when cleaned); the table shows POOLED_LABEL instead.
+POOLED_NAME = "\x7fpooled"
+POOLED_LABEL = "(the whole class, pooled)"
 BUSY_MS = 30_000  # how long a writer waits for another's transaction
 
 STATUSES = ("queued", "running", "done", "failed")
@@ -165,6 +169,7 @@ class Row:
     coverage: float | None
     summary: dict | None  # see hfdlab.saves.class_training.summary
     error: str | None
+    pooled: bool = False  # the whole class's pooled set, not a student's
 
 
 class ClassStore:
@@ -290,13 +295,18 @@ class ClassStore:
         return None if row is None else Student(*row)
 
     def students(self) -> list[Student]:
-        return [Student(*r) for r in self.db.execute("SELECT id, name FROM students ORDER BY id")]
+        """The class's students (not the pooled set's row)."""
+        pooled = self.pooled_id()
+        return [Student(*r) for r in self.db.execute("SELECT id, name FROM students ORDER BY id")
+                if r[0] != pooled]  # fmt: skip
 
     # -- submissions and the queue -----------------------------------------------------
 
-    def submit(self, student_id: int, demos: Sequence[Demonstration]) -> int:
+    def submit(self, student_id: int, demos: Sequence[Demonstration], *,
+               teacher: bool = False) -> int:  # fmt: skip
         """Store `demos` as the student's set (their earlier sets stay in the history)
-        and queue its training; the submission's id."""
+        and queue its training; the submission's id. The `teacher` hands in even when
+        submissions are closed."""
         demos = [d for d in demos if len(d) > 0]
         if not demos:
             raise SubmissionRefused("no demonstration to hand in: record one (or t)")
@@ -306,7 +316,7 @@ class ClassStore:
                                     f"{MAX_DEMONSTRATION_ACTIONS:,} actions")  # fmt: skip
         text = demonstrations_json(demos)
         with self.transaction() as db:
-            if self.flag("closed"):
+            if self.flag("closed") and not teacher:
                 raise SubmissionRefused("the teacher has closed submissions")
             cursor = db.execute("INSERT INTO submissions (student, submitted, demos, actions, "
                                 "demonstrations) VALUES (?, ?, ?, ?, ?)",
@@ -394,6 +404,37 @@ class ClassStore:
         return self.db.execute("SELECT COUNT(*) FROM jobs WHERE status = 'queued' AND id < ?",
                                (job,)).fetchone()[0]  # fmt: skip
 
+    # -- the whole class's demonstrations, pooled --------------------------------------
+
+    def pooled_id(self) -> int | None:
+        """The row that stands for the whole class's pooled set (not a student)."""
+        value = self.get("pooled_student")
+        return None if value is None else int(value)
+
+    def submit_pooled(self) -> tuple[int, int]:
+        """Every student's latest set as one set, queued under the class's own row:
+        (students pooled, demonstrations). SubmissionRefused when there is nothing to
+        pool or too much for one set."""
+        pooled, students = self.pooled_id(), 0
+        demos: list[Demonstration] = []
+        for row in self.table():
+            if row.student != pooled and row.submission is not None:
+                demos += self.demonstrations(row.submission)
+                students += 1
+        if students < 2:
+            raise SubmissionRefused("pooling needs the sets of two students at least")
+        if pooled is None:
+            with self.transaction() as db:
+                # A key no browser holds, and a name no student can take (a control
+                # character, which names lose when they are cleaned).
+                cursor = db.execute("INSERT INTO students (name, key_hash, joined) VALUES "
+                                    "(?, ?, ?)", (POOLED_NAME, digest(new_secret()), time.time()))
+                pooled = cursor.lastrowid
+                db.execute("INSERT INTO meta (key, value) VALUES ('pooled_student', ?)",
+                           (str(pooled),))  # fmt: skip
+        self.submit(pooled, demos, teacher=True)
+        return students, len(demos)
+
     # -- the class table ---------------------------------------------------------------
 
     def table(self) -> list[Row]:
@@ -404,10 +445,11 @@ class ClassStore:
             "LEFT JOIN submissions s ON s.id = (SELECT MAX(id) FROM submissions "
             "WHERE student = st.id) LEFT JOIN jobs j ON j.submission = s.id "
             "LEFT JOIN results r ON r.job = j.id ORDER BY st.id").fetchall()
-        out = []
+        out, pooled = [], self.pooled_id()
         for (sid, name, sub, when, demos, actions, job, status, progress, coverage, summary,
              error) in rows:  # fmt: skip
-            out.append(Row(sid, name, sub, when, demos or 0, actions or 0, job,
-                           status or "no set", progress or 0.0, coverage,
-                           None if summary is None else json.loads(summary), error))
+            out.append(Row(sid, POOLED_LABEL if sid == pooled else name, sub, when, demos or 0,
+                           actions or 0, job, status or "no set", progress or 0.0, coverage,
+                           None if summary is None else json.loads(summary), error,
+                           sid == pooled))  # fmt: skip
         return out

@@ -144,3 +144,30 @@ def store_free(store) -> int:
     from hfdlab.saves.class_training import class_lab
 
     return int(class_lab(store).free.sum())
+
+
+def test_the_teacher_trains_the_whole_class_pooled_beside_the_students(store):
+    asyncio.run(_pooled(store))
+
+
+async def _pooled(store):
+    from hfdlab.tui.class_view import ranks
+
+    store.set_flag("closed", True)  # the teacher pools after the students are done
+    before = ranks(store.table())
+    app = TeacherApp(store)
+    async with app.run_test(size=(220, 30)) as pilot:
+        table = app.query_one("#class-table")
+        await _until(pilot, lambda: table.row_count == len(NAMES), "the class table")
+        await pilot.press("p")
+        await _until(pilot, lambda: table.row_count == len(NAMES) + 1, "the pooled row")
+        pooled = store.table()[-1]
+        assert pooled.pooled and pooled.demos == 2 + 3 + 4 and pooled.status == "queued"
+        class_training.train(store, *store.claim())
+        await _until(pilot, lambda: str(table.get_row_at(len(NAMES))[-1]) == "done",
+                     "the pooled set trained")  # fmt: skip
+        row = [str(c) for c in table.get_row_at(len(NAMES))]
+        assert row[0] == "(the whole class, pooled)" and row[8] == ""  # not ranked
+        assert ranks(store.table()) == before
+        assert len(store.students()) == len(NAMES)
+        assert "4 students" in _text(app.query_one("#class-head"))

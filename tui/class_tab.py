@@ -246,6 +246,7 @@ class TeacherApp(App[None]):
         Binding("n", "names", "reveal / hide names"),
         Binding("c", "submissions", "close / open submissions"),
         Binding("g", "scatter", "scatter"),
+        Binding("p", "pool", "train on the pooled class"),
         Binding("h", "heat", "H of the selected set"),
         Binding("Q,ctrl+q", "quit", "quit"),
     ]
@@ -291,7 +292,9 @@ class TeacherApp(App[None]):
             table.move_cursor(row=min(cursor, len(rows) - 1))
         counts = self.store.counts()
         s = self.store.settings()
-        head = (f"{len(rows)} students · {sum(r.submission is not None for r in rows)} sets "
+        students = [r for r in rows if not r.pooled]
+        head = (f"{len(students)} students · "
+                f"{sum(r.submission is not None for r in students)} sets "
                 f"handed in · {counts['done']} trained, {counts['running']} training, "
                 f"{counts['queued']} queued · protocol {s['sessions']} sessions × "
                 f"{s['episodes']} episodes · submissions "
@@ -315,6 +318,18 @@ class TeacherApp(App[None]):
             return  # a newer set came meanwhile: its study is on its way
         self.study_text = words
         self.query_one("#class-study", Static).update(Text(words))
+
+    def action_pool(self) -> None:
+        """Every student's latest set as one, trained like a student's: what the class's
+        demonstrations teach together."""
+        try:
+            students, demos = self.store.submit_pooled()
+        except (SubmissionRefused, ClassStoreError) as exc:
+            self.notify(f"not pooled: {printable(exc)}", markup=False, severity="warning")
+            return
+        self.notify(f"pooled {demos} demonstrations of {students} students: queued",
+                    markup=False)  # fmt: skip
+        self.refresh_class()
 
     def action_heat(self) -> None:
         table = self.query_one(DataTable)

@@ -16,7 +16,7 @@ def ranks(rows: list[Row]) -> dict[int, int]:
     """Each trained student's rank: 1 for the fewest early steps of HfDAQL (ties share
     the better rank)."""
     trained = sorted((r.summary["early"]["hfdaql"][0], r.student) for r in rows
-                     if r.status == "done")  # fmt: skip
+                     if r.status == "done" and not r.pooled)  # fmt: skip
     out, previous, rank = {}, None, 0
     for n, (steps, student) in enumerate(trained, 1):
         if steps != previous:
@@ -68,7 +68,7 @@ def class_study(rows: list[Row]):
     None with fewer than MIN_STUDY_SETS trained sets."""
     from hfdlab.core.study import Study, StudyRow
 
-    trained = [r for r in rows if r.status == "done"]
+    trained = [r for r in rows if r.status == "done" and not r.pooled]
     if len(trained) < MIN_STUDY_SETS:
         return None
     lengths = {len(r.summary["sessions"]) for r in trained}
@@ -82,7 +82,7 @@ def class_study(rows: list[Row]):
 def study_words(rows: list[Row], resamples: int = 1_999) -> str:
     """The class's answer to "quality or quantity?", or why there is none yet."""
     study = class_study(rows)
-    trained = sum(r.status == "done" for r in rows)
+    trained = sum(r.status == "done" and not r.pooled for r in rows)
     if study is None:
         return (f"The class's study (quality against quantity) comes with {MIN_STUDY_SETS} "
                 f"trained sets ({trained} so far).")  # fmt: skip
@@ -96,4 +96,4 @@ def study_words(rows: list[Row], resamples: int = 1_999) -> str:
 def scatter_points(rows: list[Row]) -> list[tuple[float, float, int]]:
     """(coverage, HfDAQL's early steps, demonstrations) of each trained set."""
     return [(float(r.coverage), r.summary["early"]["hfdaql"][0], r.demos) for r in rows
-            if r.status == "done"]  # fmt: skip
+            if r.status == "done" and not r.pooled]  # fmt: skip

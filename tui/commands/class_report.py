@@ -120,7 +120,7 @@ def run_export(args: argparse.Namespace) -> int:
         lab = class_lab(store)
         demos, meta = [], []
         for row in store.table():
-            if row.submission is None:
+            if row.submission is None or row.pooled:
                 continue
             for d in store.demonstrations(row.submission):
                 if len(d):
