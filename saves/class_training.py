@@ -12,14 +12,13 @@ from __future__ import annotations
 
 import os
 import re
-import threading
 import time
 import traceback
 from pathlib import Path
 
 import numpy as np
 
-from hfdlab.core import stats
+from hfdlab.core import lifeline, stats
 from hfdlab.core.experiment import run_experiment
 from hfdlab.core.params import Experiment
 from hfdlab.sim.lab import Lab
@@ -30,7 +29,6 @@ from .session import _demonstrations_problem
 
 DEFAULT_PROTOCOL = (10, 100)  # sessions × episodes
 IDLE = 0.5  # seconds between looks at an empty queue
-WATCH = 0.5  # seconds between looks at the server
 PROGRESS_EVERY = 1.0  # seconds between progress writes
 _PROTOCOL = re.compile(r"^\s*(\d+)\s*[x×]\s*(\d+)\s*$")
 
@@ -114,16 +112,12 @@ def server_alive(server_pid: int) -> bool:
 
 
 def follow_the_server(server_pid: int) -> None:
-    """End this process at once when its server is gone, even mid-training: nothing of
-    an unfinished job is written (its transaction never began), and the restarted
-    server queues it again."""
-
-    def watch() -> None:
-        while server_alive(server_pid):
-            time.sleep(WATCH)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="follow-the-server", daemon=True).start()
+    """End this process at once when its server is gone, even mid-training and however
+    the server died (core.lifeline: the kernel's parent-death signal, armed because the
+    server starts its workers from its event loop's thread, the main one, and a watch of
+    the parent's pid): nothing of an unfinished job is written (its transaction never
+    began), and the restarted server queues it again."""
+    lifeline.hold(lifeline.Parent(server_pid, lasting_thread=True))
 
 
 def worker_main(folder: str, server_pid: int, stop=None) -> None:
