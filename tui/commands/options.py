@@ -5,6 +5,7 @@ statistics. Light to import: the defaults come from core.params alone."""
 from __future__ import annotations
 
 import argparse
+import ipaddress
 
 from hfdlab.core.params import (
     ADHOC_READINGS,
@@ -28,6 +29,33 @@ def coverage_target(text: str) -> float | None:
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a share (0.64, 64%) or 'any'") from None
     return value
+
+
+def host_name(text: str) -> str:
+    """An argparse type: a host name or address the resolver can be asked about. The
+    resolver's IDNA codec refuses some names outright (an empty label, as in ``a..b``,
+    or one over 63 characters) with a UnicodeError: here that is a one-line error."""
+    try:
+        ipaddress.ip_address(text.strip("[]"))
+        return text
+    except ValueError:
+        pass
+    try:
+        text.encode("idna")
+    except UnicodeError as exc:
+        reason = exc.__cause__ or exc
+        shown = text if len(text) <= 40 else text[:37] + "..."
+        raise argparse.ArgumentTypeError(f"{shown!r} is not a host name ({reason})") from None
+    return text
+
+
+def scheduler_address(text: str) -> str:
+    """An argparse type for ``--scheduler tcp://HOST:PORT``: HOST a host_name. The rest
+    of the address is checked where it is used (core.executors)."""
+    host = text.removeprefix("tcp://").rpartition(":")[0].strip("[]")
+    if host:
+        host_name(host)
+    return text
 
 
 def add_params(parser: argparse.ArgumentParser) -> None:

@@ -15,6 +15,7 @@ from pathlib import Path
 from rich.text import Text
 
 from . import UsageError, add_map, console, err_console, seed, whole
+from .options import host_name
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8000
@@ -29,10 +30,16 @@ def add(commands) -> None:
         "127.0.0.1 unless --host says otherwise. Sessions saved in the browser go into "
         "--save-dir and nowhere else.",
     )  # fmt: skip
-    serve.add_argument("--host", help=f"address to listen on (default {DEFAULT_HOST}: this "
-                       "machine only); any other lets whoever reaches it use the app")
+    serve.add_argument("--host", type=host_name,
+                       help=f"address to listen on (default {DEFAULT_HOST}: this machine "
+                       "only); any other lets whoever reaches it use the app")
     serve.add_argument("--port", type=whole(0, 65535), default=DEFAULT_PORT,
                        help=f"TCP port (default {DEFAULT_PORT}; 0 picks a free one)")
+    serve.add_argument("--max-tabs", type=whole(1, 10_000), metavar="N",
+                       help="the most browser tabs (app processes) that run at once; more "
+                       "are told the lab is full (default: min(4 × cores, (memory − 1 GiB) "
+                       "/ 256 MiB), at least 1). One address opens at most 4 tabs at once, "
+                       "then one per 5 s")  # fmt: skip
     add_map(serve)
     serve.add_argument("--seed", type=seed, default=0,
                        help="the tabs' seed for start poses and the teacher (default 0)")
@@ -93,13 +100,15 @@ def run(args: argparse.Namespace) -> int:
     port = sock.getsockname()[1]
     shown = socket.gethostname() if _wildcard(host) else url_host(host)
     url = f"http://{shown}:{port}/"
-    server = LabServer(tab, sock, loopback=loopback, title=f"hfdlab · {name}", console=console)
+    server = LabServer(tab, sock, loopback=loopback, title=f"hfdlab · {name}", console=console,
+                       max_tabs=args.max_tabs)  # fmt: skip
     if not loopback:
         err_console.print(exposure_warning(printable(host), printable(url),
                                            printable(save_dir)), soft_wrap=True)  # fmt: skip
     console.print(Text.assemble("hfdlab serves ", (printable(name), "bold"), " at ",
                                 (printable(url), "bold cyan"),
-                                f"  (saves go to {printable(save_dir)}; Ctrl+C stops)"),
+                                f"  (at most {server.max_tabs} tabs at once; saves go to "
+                                f"{printable(save_dir)}; Ctrl+C stops)"),
                   soft_wrap=True)  # fmt: skip
     server.serve()
     console.print(Text("server stopped"))
@@ -121,8 +130,8 @@ def listen(host: str, port: int) -> socket.socket:
     try:
         infos = socket.getaddrinfo(host, port, type=socket.SOCK_STREAM,
                                    flags=socket.AI_PASSIVE)  # fmt: skip
-    except socket.gaierror as exc:
-        reason = exc.strerror
+    except (socket.gaierror, UnicodeError) as exc:  # UnicodeError: IDNA refuses the name
+        reason = getattr(exc, "strerror", None) or exc.__cause__ or exc
         raise UsageError(f"--host {host}: not an address of this machine ({reason})") from None
     family, kind, proto, _, address = infos[0]
     sock = socket.socket(family, kind, proto)

@@ -8,7 +8,7 @@ import argparse
 from hfdlab.core.params import ALGORITHMS, ENGINES, Experiment
 
 from . import UsageError, add_map, console, err_console
-from .options import coverage_target
+from .options import coverage_target, scheduler_address
 
 DEFAULT_STORE = "sweep"
 
@@ -36,7 +36,7 @@ def add(commands) -> None:
     sweep.add_argument("--resume", action="store_true",
                        help="complete the sweep in --store (its own definition, if no "
                        "--grid or --preset is given)")
-    sweep.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+    sweep.add_argument("--scheduler", metavar="tcp://HOST:PORT", type=scheduler_address,
                        help="run on the Dask cluster of this scheduler (default: a local "
                        "pool of processes)")
     sweep.add_argument("--workers", type=int, help="processes of the local pool (default: "
