@@ -5,6 +5,7 @@ tabs whose app fails. The machine stays usable and the console gets one line at 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import io
 import json
 import re
@@ -240,7 +241,6 @@ BAD_MESSAGES = [
     ["resize", {"width": 0, "height": -1}],
     ["resize", {"width": "abc", "height": 24}],
     ["resize", "abc"],
-    ["resize", {"width": 100000, "height": 100000}],
     ["resize", {"width": 80}],
     ["resize", {}],
     ["resize"],
@@ -248,11 +248,12 @@ BAD_MESSAGES = [
     ["resize", [120, 40]],
     ["resize", {"width": True, "height": 40}],
     ["resize", {"width": 1.5, "height": 40}],
-    ["resize", {"width": 10**30, "height": 10**30}],
+    ["resize", {"width": 10**30, "height": "10"}],
     ["resize", {"width": None, "height": None}],
     ["stdin", 5],
     ["stdin"],
     ["stdin", "\udcff"],
+    ["stdin", ""],
     ["ping", {"x": 1}],
     ["ping", "x" * 100_000],
     [],
@@ -265,9 +266,10 @@ RAW_MESSAGES = ["{[", "", "[" * 100_000 + "]" * 100_000, '["resize", {"width": 1
 
 
 def test_a_size_or_message_no_page_sends_never_reaches_the_app(tmp_path):
-    """Every malformed resize (negative, text, huge, missing, of the wrong type) and
-    message is dropped or clamped: the tab draws on, answers a key, stays small, and
-    nothing of it reaches the console."""
+    """Every malformed resize (negative, text, missing, of the wrong type) and message is
+    dropped or clamped: the tab draws on and answers a key, and nothing reaches the
+    console. Then 100,000 × 100,000: the app draws at most 1,000 × 1,000 and stays
+    under 1 GiB (unclamped, it grew to 2.5 GB in a minute)."""
     import aiohttp
     import pyte
 
@@ -277,7 +279,7 @@ def test_a_size_or_message_no_page_sends_never_reaches_the_app(tmp_path):
         end = time.monotonic() + BOUND
         while time.monotonic() < end and not re.search(pattern, "\n".join(screen.display)):
             message = await websocket.receive(timeout=BOUND)
-            assert message.type == aiohttp.WSMsgType.BINARY, (message, screen.display)
+            assert message.type == aiohttp.WSMsgType.BINARY, (message, server.lines)
             stream.feed(message.data)
         assert re.search(pattern, "\n".join(screen.display)), screen.display
 
@@ -295,21 +297,29 @@ def test_a_size_or_message_no_page_sends_never_reaches_the_app(tmp_path):
             for raw in RAW_MESSAGES:
                 await websocket.send_str(raw)
             await websocket.send_bytes(b"\x00\xff")
-            await asyncio.sleep(3)  # let the app draw at whatever size it was given
-            tab = server.tabs()
-            memory = [t.memory_info().rss for t in tab]
-            screen.reset()
             await websocket.send_str(json.dumps(["resize", {"width": 120, "height": 40}]))
             await websocket.send_str(json.dumps(["stdin", "\x1b[D"]))  # ←: one step
             await read_until(websocket, stream, screen, r"steps +1\b")
-            return tab, memory
+            # The huge size last: what the app draws is read and dropped (pyte would
+            # take minutes over a 1,000 × 1,000 screen), for a bounded while.
+            await websocket.send_str(json.dumps(["resize", {"width": 100000,
+                                                            "height": 100000}]))  # fmt: skip
+            received, end = 0, time.monotonic() + 15
+            while time.monotonic() < end:
+                with contextlib.suppress(TimeoutError):
+                    message = await websocket.receive(timeout=1)
+                    assert message.type == aiohttp.WSMsgType.BINARY, (message, server.lines)
+                    received += len(message.data)
+            tab = server.tabs()
+            return tab, [t.memory_info().rss for t in tab], received
 
     try:
-        tab, memory = asyncio.run(asyncio.wait_for(scenario(), 3 * BOUND))
+        tab, memory, received = asyncio.run(asyncio.wait_for(scenario(), 3 * BOUND))
         _wait(lambda: server.tabs() == [], "the tab's app to end")
     finally:
         assert server.stop() == 0
-    assert len(tab) == 1 and memory[0] < 2**30, memory  # a 1,000 × 1,000 screen at most
+    assert len(tab) == 1 and memory[0] < 2**30, memory
+    assert received > 0  # it drew at the new size
     printed = "\n".join(server.lines)
     assert "Traceback" not in printed and "Error" not in printed, printed
     assert "failed" not in printed and "bad message" not in printed, printed

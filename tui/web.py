@@ -372,7 +372,11 @@ class LabServer(Server):
                 continue
             kind, data = envelope[0], envelope[1] if len(envelope) > 1 else None
             if kind == "stdin" and isinstance(data, str):
-                await app_service.send_bytes(data.encode("utf-8", "replace"))
+                # A lone surrogate is no key: dropped ("replace" would type "?": help).
+                # Nothing left sends nothing: Textual's driver reads an empty packet as
+                # the end of its input, and the tab would never answer a key again.
+                if keys := data.encode("utf-8", "ignore"):
+                    await app_service.send_bytes(keys)
             elif kind == "resize" and (size := terminal_size(data)) is not None:
                 await app_service.set_terminal_size(*size)
             elif kind == "ping" and isinstance(data, str) and len(data) <= 64:
@@ -399,8 +403,10 @@ class LabServer(Server):
         line = f"tab closed ({len(self.tabs)} open)"
         if code:
             why = await service.last_error() if isinstance(service, TabService) else ""
-            status = f"exit status {code}" if code > 0 else f"signal {-code}"
-            line += f"; its app failed ({status}){': ' + why if why else ''}"
+            if code > 0:
+                line += f"; its app failed (exit status {code}){': ' + why if why else ''}"
+            else:  # one that did not quit in time, or killed (out of memory, say)
+                line += f"; its app ended by {_signal_name(-code)}"
         self._say(line)
 
     # -- starting and stopping --------------------------------------------------------
@@ -456,6 +462,13 @@ async def _reap(process: asyncio.subprocess.Process) -> int | None:
         with contextlib.suppress(TimeoutError):
             return await asyncio.wait_for(process.wait(), grace)
     return process.returncode
+
+
+def _signal_name(number: int) -> str:
+    try:
+        return signal.Signals(number).name
+    except ValueError:
+        return f"signal {number}"
 
 
 def _size(value: str | None, default: int) -> int:
