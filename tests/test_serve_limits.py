@@ -94,6 +94,8 @@ def test_forty_connections_start_at_most_the_cap_and_each_tab_ends_with_its_conn
 
     try:
         page, answers, full, open_ = asyncio.run(asyncio.wait_for(scenario(), 4 * BOUND))
+        # Room again once the server has reaped both (a moment after they are gone).
+        _wait(lambda: _request_status(server)[0] == 200, "the page to offer a tab again")
         status, body = _request_status(server)
     finally:
         assert server.stop() == 0
