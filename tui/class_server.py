@@ -31,7 +31,7 @@ from aiohttp import web
 
 from hfdlab.saves.class_store import ClassStore, ClassStoreError, NameRefused
 
-from .web import TEMPLATES, LabServer, Tab, log
+from .web import SYSTEM_MEMORY, TAB_MEMORY, TEMPLATES, LabServer, Tab, TabRate, log
 
 COOKIE = "hfdlab_{}"  # the student's key, one cookie per class
 COOKIE_AGE = 30 * 24 * 3600  # seconds: a class's term
@@ -66,13 +66,29 @@ def tab_command(tab: Tab, folder: Path, who: str) -> str:
     return "exec " + shlex.join(words)
 
 
+CLASS_TABS = 100  # the most tabs a class server opens at once, whatever its memory
+
+
+def class_max_tabs(memory: int | None = None) -> int:
+    """The cap on a class's live tabs: what the memory holds ((memory − 1 GiB) / 256
+    MiB), at most CLASS_TABS. Unlike a lab server's cap it is not bound to the cores: a
+    class's tabs mostly wait for their students' keys."""
+    if memory is None:
+        memory = os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    return max(1, min(CLASS_TABS, (memory - SYSTEM_MEMORY) // TAB_MEMORY))
+
+
 class ClassServer(LabServer):
     """The class's server on a listening socket; `code` and `token` are the secrets of
     this start (the store holds their digests)."""
 
     def __init__(self, tab: Tab, sock, *, loopback: bool, title: str, console, folder: Path,
-                 code: str, token: str, workers: int):  # fmt: skip
-        super().__init__(tab, sock, loopback=loopback, title=title, console=console)
+                 code: str, token: str, workers: int, max_tabs: int | None = None):  # fmt: skip
+        # A class comes from one address as often as not (a school's network): the cap
+        # on live tabs bounds the machine, and one client may open as many as the cap.
+        max_tabs = max_tabs or class_max_tabs()
+        super().__init__(tab, sock, loopback=loopback, title=title, console=console,
+                         max_tabs=max_tabs, rate=TabRate(burst=max_tabs, period=1.0))
         self.tab = tab
         self.folder = folder
         self.store = ClassStore(folder, create=False)

@@ -115,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
     workers = args.class_workers or os.cpu_count() or 1
     server = ClassServer(tab, sock, loopback=loopback, title=f"hfdlab · {name} · class",
                          console=console, folder=folder, code=code, token=token,
-                         workers=workers)  # fmt: skip
+                         workers=workers, max_tabs=args.max_tabs)  # fmt: skip
     if not loopback:
         err_console.print(exposure_warning(printable(host), printable(base + "/"),
                                            printable(save_dir)), soft_wrap=True)  # fmt: skip
