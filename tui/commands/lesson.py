@@ -23,18 +23,23 @@ def add(commands) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from hfdlab.saves.autosave import default_folder
     from hfdlab.sim.maps import MapError, load_map
 
     from ..app import HfdLabApp
     from ..lessons import LessonError, load_lesson
+    from .app import _end_autosave, _exit
 
     try:
         lesson = load_lesson(args.file)
     except LessonError as exc:
         raise UsageError(f"hfdlab lesson: {exc}") from None
     seed = args.seed if args.seed is not None else getattr(args, "app_seed", 0)
-    app = HfdLabApp(load_map(args.map), seed=seed, launched=args.launched, lesson=lesson)
+    # The lesson is where a teacher records in front of a class: autosaved as the lab is.
+    app = HfdLabApp(load_map(args.map), seed=seed, launched=args.launched, lesson=lesson,
+                    autosave=default_folder())  # fmt: skip
     app.run()
+    _end_autosave(app)
     if app.error:
         raise MapError(app.error)
-    return app.return_code or 0
+    _exit(app, app.return_code or 0)

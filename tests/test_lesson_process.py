@@ -1,0 +1,55 @@
+"""`hfdlab lesson` as a process in a terminal (issue 27.1): the mode used in front of a
+class autosaves as the lab does, so a lost SSH connection (SIGHUP) keeps the teacher's
+demonstrations and the next start offers them. Every wait is bounded."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import signal
+
+from hfdlab.core.demo_sets import default_set
+from hfdlab.core.params import Params
+from hfdlab.saves.session import load_session
+from hfdlab.tui.app import HfdLabApp
+from hfdlab.tui.screens.dialogs import RestoreScreen
+
+from .terminal import Terminal
+from .test_app import settle
+from .test_classroom_process import HFDLAB, QUIT_WAIT, lab_ready
+from .test_replay import same_demonstrations
+
+
+def test_a_hang_up_in_lesson_mode_keeps_the_demonstrations_for_the_next_start(tmp_path, lab):
+    folder = tmp_path / "autosave"
+    env = dict(os.environ, TERM="xterm-256color", HFDLAB_AUTOSAVE=str(folder))
+    env.pop("NO_COLOR", None)
+    term = Terminal([str(HFDLAB), "lesson"], env, size=(120, 40), cwd=tmp_path)
+    try:
+        lab_ready(term)
+        term.send(b"t")
+        assert term.read_until(b"5 demonstrations of", 60), "the teacher key did nothing"
+        term.kill_with(signal.SIGHUP)  # the SSH connection is gone, before the autosave's delay
+        assert term.wait(QUIT_WAIT) == 128 + signal.SIGHUP
+    finally:
+        term.kill()
+    kept = list(folder.glob("autosave-*.hfd"))
+    assert len(kept) == 1, "lesson mode left no autosave"
+    teacher = default_set(lab, Params(), 0).demonstrations  # the lesson's seed is 0
+    assert same_demonstrations(load_session(kept[0]).demonstrations, teacher)
+
+    async def next_start():
+        app = HfdLabApp(lab=lab, autosave=folder)
+        async with app.run_test(size=(120, 40)) as pilot:
+            for _ in range(3000):
+                await pilot.pause(0.01)
+                if isinstance(app.screen, RestoreScreen):
+                    break
+            assert isinstance(app.screen, RestoreScreen), "no offer to restore"
+            await pilot.press("r")
+            await settle(pilot)
+            return [r.demonstration for r in app.model.demonstrations], app
+
+    demos, app = asyncio.run(next_start())
+    assert same_demonstrations(demos, teacher)
+    app.end_autosave()
