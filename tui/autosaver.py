@@ -57,6 +57,7 @@ class Autosaver:
         self._restoring = False  # the next session adopted is an autosave's
         self._timer: Timer | None = None
         self._writer = Latest(app, self._write, "autosave")
+        self._waiting: list[Orphan] = []  # older autosaves still to offer, locked meanwhile
 
     def start(self) -> None:
         """Claim this app's autosave file and follow the model."""
@@ -154,43 +155,56 @@ class Autosaver:
     # -- the next start: an autosave left by an app that is gone ---------------------------------
 
     def offer(self) -> None:
-        """Look for autosaves whose app has ended; the newest is read in a worker and then
-        offered (restore, start fresh, or later); the others wait for later starts."""
+        """Look for autosaves whose app has ended and offer them, newest first: each is
+        read in a worker; one that cannot be read is named (with why) and left where it
+        is, and the next is read, so that a damaged newest one never hides an older one."""
         found = orphans(self.folder)
-        if not found:
-            return
-        for other in found[1:]:
-            other.release()
-        self.app.run_worker(partial(self._read, found[0], len(found) - 1), thread=True,
+        if found:
+            self._next_offer(found)
+
+    def _next_offer(self, waiting: list[Orphan]) -> None:
+        """Read the next of `waiting` (all locked by this app) in a worker."""
+        self._waiting = waiting
+        self.app.run_worker(partial(self._read, list(waiting)), thread=True,
                             group="autosave-read")  # fmt: skip
 
-    def _read(self, orphan: Orphan, others: int) -> None:
-        """In a worker: the autosave, checked as any session file is."""
+    def _read(self, waiting: list[Orphan]) -> None:
+        """In a worker: the autosaves in turn, checked as any session file is, up to the
+        first that can be read; each that cannot is reported on the way."""
         from hfdlab.saves.replay import tracks
         from hfdlab.saves.session import load_session
 
-        try:
-            session = load_session(orphan.path)
-            tracks(session)
-        except Exception as exc:  # a SessionError, or a hole in the checks: one line
-            self.app.post_message(AutosaveFound(orphan, None, others, str(exc)))
+        for n, orphan in enumerate(waiting):
+            others = len(waiting) - n - 1
+            try:
+                session = load_session(orphan.path)
+                tracks(session)
+            except Exception as exc:  # a SessionError, or a hole in the checks: one line
+                self.app.post_message(AutosaveFound(orphan, None, others, str(exc)))
+                continue
+            self.app.post_message(AutosaveFound(orphan, session, others))
             return
-        self.app.post_message(AutosaveFound(orphan, session, others))
 
     def found(self, message: AutosaveFound) -> None:
-        """On the main thread: ask what to do with it."""
+        """On the main thread: say why one cannot be read, or ask what to do with it."""
         from .screens.dialogs import RestoreScreen
 
         orphan, session, log = message.orphan, message.session, self.app.lab_screen.write_log
+        self._waiting = [o for o in self._waiting if o is not orphan]
         if session is None:
             orphan.release()
-            log(f"an autosave cannot be read ({message.error}); it is left where it is")
+            error = f"the autosave {orphan.path} cannot be read ({message.error})"
+            log(f"{error}; it is left where it is")
+            self.app.say(f"{error}; it is left where it is", title="autosave",
+                         severity="warning", timeout=10)  # fmt: skip
             return
         when = time.strftime("%a %d %b %H:%M", time.localtime(orphan.modified))
         demos = len(session.demonstrations)
         what = (f"{session.lab.map.name}: {demos} demonstration{'s' if demos != 1 else ''}"
                 f"{', with results' if session.results is not None else ''}")  # fmt: skip
-        more = f"\n({message.others} more are kept in {self.folder}.)" if message.others else ""
+        more = (f"\n({message.others} older autosave{'s' if message.others != 1 else ''} "
+                f"in {self.folder}: offered next, or at the next start if you restore "
+                f"this one.)" if message.others else "")  # fmt: skip
         question = (f"hfdlab found work that was not saved, from a session that ended on "
                     f"{when} without ctrl+s (a crash, a closed terminal, a lost connection):"
                     f"\n{what}\n{orphan.path}{more}\nRestore it?")  # fmt: skip
@@ -200,18 +214,29 @@ class Autosaver:
                 self.restoring(orphan)
                 self.app.adopt_session(session, None)
                 log(f"restored the autosave {orphan.path}")
-            elif choice == "discard":
+                self._release_waiting()  # one session at a time: the rest, at the next start
+                return
+            if choice == "discard":
                 orphan.discard()
                 log(f"deleted the autosave {orphan.path}; a fresh session")
             else:
                 orphan.release()
                 log(f"the autosave {orphan.path} is kept: the next start offers it again")
+            if self._waiting:
+                self._next_offer(self._waiting)
 
         self.app.push_screen(RestoreScreen(question), answer)
+
+    def _release_waiting(self) -> None:
+        """Leave the autosaves not yet offered for a later start."""
+        for other in self._waiting:
+            other.release()
+        self._waiting = []
 
     def close(self) -> Path | None:
         """The app has ended: write what is unsaved, keep the file if anything is (its path
         is returned) or remove it, and let the lock go."""
+        self._release_waiting()
         if self.autosave is None:
             return None
         self.flush()
