@@ -1,5 +1,5 @@
 """Opening a file that a user named (a map, a session): only a regular file, and only
-up to a documented size.
+up to a documented size; and reading TOML from one with bounded work (`parse_toml`).
 
 A FIFO would block the reader for ever, a device (``/dev/zero``, ``/dev/urandom``)
 never ends, and a directory is no file: each is refused from its ``stat``, before
@@ -11,7 +11,9 @@ A symbolic link is followed: what counts is the file it names.
 from __future__ import annotations
 
 import os
+import re
 import stat
+import tomllib
 from pathlib import Path
 from typing import BinaryIO
 
@@ -87,6 +89,260 @@ def read_regular(path: str | Path, limit: int) -> bytes:
     if len(data) > limit:
         raise NotARegularFile(f"is larger than the {size_text(limit)} such a file may be")
     return data
+
+
+# --- TOML a user wrote or received (maps, lessons, the map inside a session) -----------
+#
+# tomllib's work is not linear in the text: a dotted key of n parts costs it n²/2 (the
+# key is built a part at a time, and every prefix of it is flagged), so 200 KB of
+# `a.a.a.….b = 1` took 22.8 GB; each table or dotted part also costs it a table of its
+# own, and arrays inside arrays are read by recursion. So a linear scan bounds all
+# of that first, and only then does tomllib see the text.
+
+MAX_TOML_KEY_PARTS = 32  # parts of one dotted key or table name (a.b.c is 3)
+MAX_TOML_DOTS = 10_000  # dots in all the keys and table names of one file
+MAX_TOML_TABLES = 20_000  # [table] and [[array]] headers of one file
+MAX_TOML_NESTING = 32  # arrays and inline tables inside one another
+
+_TOML_WS = re.compile(r"[ \t]*")
+_TOML_ARRAY_WS = re.compile(r"(?:[ \t\n]|#[^\n]*)*")  # inside an array: lines and comments too
+_TOML_BARE = re.compile(r"[A-Za-z0-9_-]+")
+_TOML_BASIC = re.compile(r'"(?:[^"\\\n]|\\[^\n])*')  # up to its closing quote
+_TOML_LITERAL = re.compile(r"'[^'\n]*")
+_TOML_BASIC_LINES = re.compile(r'"""(?:[^"\\]|\\.|"(?!""))*', re.DOTALL)
+_TOML_LITERAL_LINES = re.compile(r"'''(?:[^']|'(?!''))*")
+_TOML_SCALAR = re.compile(r"[A-Za-z0-9_+\-.:]+")  # numbers, dates, true and false
+_TOML_DATE = re.compile(r"\d{4}-\d\d-\d\d \d")  # a date, then a time after a space
+_TOML_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
+# The lines most files are made of, taken whole (the scan is Python, a match is not):
+# a [table] or [[table]] of one name, or name = a number, a short string or an array of
+# them, then perhaps a comment. Anything else goes the long way.
+_TOML_ATOM = r'(?:[A-Za-z0-9_+\-.:]+|"[^"\\\n]*")'
+_TOML_PLAIN_LINE = re.compile(
+    r'[ \t]*(?:(?P<table>\[\[?[ \t]*[A-Za-z0-9_-]+[ \t]*\]\]?)'
+    r'|(?:[A-Za-z0-9_-]+|"[^"\\\n]*")[ \t]*=[ \t]*'
+    rf'(?:{_TOML_ATOM}|\[[ \t]*(?:{_TOML_ATOM}(?:[ \t]*,[ \t]*{_TOML_ATOM})*[ \t]*,?)?[ \t]*\]))?'
+    r'[ \t]*(?:#[^\n]*)?(?:\n|\Z)')
+
+
+class TomlProblem(ValueError):
+    """TOML that cannot be read, or that would take more work to read than such a file
+    may: one line saying what (without the file's name; the caller names it)."""
+
+
+def parse_toml(text: str, what: str) -> dict:
+    """The document in `text`, read by tomllib once a linear scan has bounded the work
+    that tomllib would do on it (:data:`MAX_TOML_KEY_PARTS` and the limits beside it);
+    `what` names the kind of file in the messages ("a map file", "a lesson"). Every
+    problem is a :class:`TomlProblem`; so a file is refused in a time and memory
+    linear in its size, whatever it holds."""
+    text = text.replace("\r\n", "\n")  # as tomllib reads it
+    if "\r" in text:  # a carriage return alone is TOML nowhere (tomllib would read "\r\r\n")
+        line = text.count("\n", 0, text.index("\r")) + 1
+        raise TomlProblem(f"not valid TOML (a carriage return without a line feed at line "
+                          f"{line})")
+    stop = _TomlScan(text, what).run()
+    try:
+        # Where the scan found the text not TOML, tomllib reads it up to there (bounded,
+        # as the scan was) and says what is wrong in its own words.
+        document = tomllib.loads(text if stop is None else text[:stop + 1])
+    except tomllib.TOMLDecodeError as exc:
+        raise TomlProblem(f"not valid TOML ({_toml_line(str(exc))})") from None
+    except ValueError:  # a decimal integer of thousands of digits (Python refuses it)
+        raise TomlProblem("not valid TOML (an integer too long to read)") from None
+    if stop is not None:  # tomllib took what the scan did not: refuse it all the same
+        line = text.count("\n", 0, stop) + 1
+        raise TomlProblem(f"not valid TOML (line {line} cannot be read)")
+    return document
+
+
+def _toml_line(message: str) -> str:
+    return _TOML_CONTROL.sub("", message.replace("\n", " "))
+
+
+class _TomlScan:
+    """One pass over a TOML text that counts what costs tomllib work (keys' parts,
+    tables, nesting) and refuses it beyond the limits. It follows TOML's grammar far
+    enough to tell keys from values; `run` returns None, or where the text stops
+    being TOML (tomllib reads no further either)."""
+
+    def __init__(self, text: str, what: str):
+        self.text, self.what = text, what
+        self.pos = 0
+        self.dots = self.tables = 0
+
+    class _NotToml(Exception):
+        pass
+
+    def run(self) -> int | None:
+        try:
+            self._document()
+        except self._NotToml:
+            return self.pos
+        return None
+
+    def _refuse(self, problem: str) -> TomlProblem:
+        line = self.text.count("\n", 0, self.pos) + 1
+        return TomlProblem(f"line {line}: {problem}")
+
+    def _at(self, token: str) -> bool:
+        return self.text.startswith(token, self.pos)
+
+    def _skip(self, pattern: re.Pattern) -> str:
+        m = pattern.match(self.text, self.pos)
+        if m is None:
+            return ""
+        self.pos = m.end()
+        return m.group()
+
+    def _expect(self, token: str) -> None:
+        if not self._at(token):
+            raise self._NotToml
+        self.pos += len(token)
+
+    def _document(self) -> None:
+        text = self.text
+        while self.pos < len(text):
+            plain = _TOML_PLAIN_LINE.match(text, self.pos)
+            if plain is not None and plain.end() > self.pos:
+                if plain.group("table"):
+                    self._table()
+                self.pos = plain.end()
+                continue
+            self._skip(_TOML_WS)
+            if self._at("\n"):
+                self.pos += 1
+                continue
+            if self._at("#"):
+                end = text.find("\n", self.pos)
+                self.pos = len(text) if end < 0 else end
+                continue
+            if self._at("["):
+                self._table()
+                close = "]]" if self._at("[[") else "]"
+                self.pos += len(close)
+                self._skip(_TOML_WS)
+                self._key()
+                self._expect(close)
+            elif self.pos < len(text):
+                self._key_value()
+            self._skip(_TOML_WS)
+            if self._at("#"):
+                end = text.find("\n", self.pos)
+                self.pos = len(text) if end < 0 else end
+            if self.pos < len(text):
+                self._expect("\n")
+
+    def _table(self) -> None:
+        self.tables += 1
+        if self.tables > MAX_TOML_TABLES:
+            raise self._refuse(f"more than {MAX_TOML_TABLES:,} [tables], too many for "
+                               f"{self.what}")
+
+    def _key(self) -> None:
+        """A key, dotted or not, and the blanks after it."""
+        parts = 0
+        while True:
+            parts += 1
+            if parts > MAX_TOML_KEY_PARTS:
+                raise self._refuse(f"a key of more than {MAX_TOML_KEY_PARTS} dotted parts, too "
+                                   f"many for {self.what}")
+            if self._at('"'):
+                self._skip(_TOML_BASIC)
+                self._expect('"')
+            elif self._at("'"):
+                self._skip(_TOML_LITERAL)
+                self._expect("'")
+            elif not self._skip(_TOML_BARE):
+                raise self._NotToml
+            self._skip(_TOML_WS)
+            if not self._at("."):
+                break
+            self.pos += 1
+            self._skip(_TOML_WS)
+        self.dots += parts - 1
+        if self.dots > MAX_TOML_DOTS:
+            raise self._refuse(f"more than {MAX_TOML_DOTS:,} dots in its keys, too many for "
+                               f"{self.what}")
+
+    def _key_value(self) -> None:
+        """key = value, the value's arrays and inline tables read without recursion."""
+        self._key()
+        self._expect("=")
+        nest: list[str] = []  # "]" or "}": what closes each array or table we are in
+        while True:
+            # A value is due.
+            self._skip(_TOML_ARRAY_WS if nest and nest[-1] == "]" else _TOML_WS)
+            if self._at("[") or self._at("{"):
+                if len(nest) >= MAX_TOML_NESTING:
+                    raise self._refuse(f"arrays or inline tables nested too deep (more than "
+                                       f"{MAX_TOML_NESTING}) for {self.what}")
+                opened = self.text[self.pos]
+                self.pos += 1
+                nest.append("]" if opened == "[" else "}")
+                if self._empty(nest):
+                    self._after_value(nest)
+                    if not nest:
+                        return
+                elif opened == "{":
+                    self._key()
+                    self._expect("=")
+                continue
+            self._scalar()
+            if not self._after_value(nest):
+                return
+
+    def _empty(self, nest: list[str]) -> bool:
+        """Just inside an array or a table: it closes at once (and is left)."""
+        self._skip(_TOML_ARRAY_WS if nest[-1] == "]" else _TOML_WS)
+        if self._at(nest[-1]):
+            self.pos += 1
+            nest.pop()
+            return True
+        return False
+
+    def _after_value(self, nest: list[str]) -> bool:
+        """After a value: close what closes; True when another value is due (after a
+        comma, or a key and "=" in a table), False when the outermost one has ended."""
+        while nest:
+            inside_array = nest[-1] == "]"
+            self._skip(_TOML_ARRAY_WS if inside_array else _TOML_WS)
+            if self._at(","):
+                self.pos += 1
+                if inside_array:
+                    if self._empty(nest):  # a trailing comma
+                        continue
+                    return True
+                self._skip(_TOML_WS)
+                self._key()
+                self._expect("=")
+                return True
+            self._expect(nest.pop())
+        return False
+
+    def _scalar(self) -> None:
+        """A string, number, date or boolean."""
+        for opening, pattern in (('"""', _TOML_BASIC_LINES), ("'''", _TOML_LITERAL_LINES)):
+            if self._at(opening):
+                self._skip(pattern)
+                self._expect(opening)
+                for _ in range(2):  # up to two quotes of the text before the closing ones
+                    if self._at(opening[0]):
+                        self.pos += 1
+                return
+        if self._at('"'):
+            self._skip(_TOML_BASIC)
+            self._expect('"')
+        elif self._at("'"):
+            self._skip(_TOML_LITERAL)
+            self._expect("'")
+        else:
+            start = self.pos
+            if not self._skip(_TOML_SCALAR):
+                raise self._NotToml
+            if _TOML_DATE.match(self.text, start) and self.pos == start + 10:
+                self.pos += 1  # 1979-05-27 07:32:00: a date and a time
+                self._skip(_TOML_SCALAR)
 
 
 # --- Files inside a folder one received (a sweep store, a dataset, a save folder) ---

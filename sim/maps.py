@@ -10,12 +10,11 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from .files import NotARegularFile, read_regular, size_text
+from .files import NotARegularFile, TomlProblem, parse_toml, read_regular, size_text
 
 DEFAULT_MAP_NAME = "fei_lab.toml"
 # What a map may ask for. These bound the time a map takes to read (tomllib reads
@@ -159,13 +158,10 @@ def parse_map(text: str, source: str = "<map>") -> Map:
     if len(text) > MAX_MAP_BYTES:
         raise fail(f"longer than the {size_text(MAX_MAP_BYTES)} a map file may be")
     try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise fail(f"not valid TOML ({exc})") from None
-    except ValueError:  # a decimal integer of thousands of digits (Python refuses it)
-        raise fail("not valid TOML (an integer too long to read)") from None
-    except RecursionError:
-        raise fail("not a map: its arrays or tables are nested too deep") from None
+        # Bounded work whatever the text holds (dotted keys, tables, nesting).
+        data = parse_toml(text, "a map")
+    except TomlProblem as exc:
+        raise fail(str(exc)) from None
 
     unknown = sorted(set(data) - _TOP_KEYS)
     if unknown:

@@ -13,13 +13,12 @@ This module imports no Textual: the command line checks a lesson before the app 
 from __future__ import annotations
 
 import re
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from hfdlab.sim.files import NotARegularFile, read_regular
+from hfdlab.sim.files import NotARegularFile, TomlProblem, parse_toml, read_regular
 
 FORMAT = 1
 MAX_BYTES = 1 << 20  # a lesson is text; a bigger file is not one
@@ -213,11 +212,11 @@ def parse_lesson(data: bytes, source: str) -> Lesson:
     if len(data) > MAX_BYTES:
         raise LessonError(f"{source}: too big for a lesson (at most {MAX_BYTES:,} bytes)")
     try:
-        doc = tomllib.loads(data.decode("utf-8"))
+        doc = parse_toml(data.decode("utf-8"), "a lesson")
     except UnicodeDecodeError:
         raise LessonError(f"{source}: not UTF-8 text") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise LessonError(f"{source}: not valid TOML ({_clean(str(exc))})") from None
+    except TomlProblem as exc:
+        raise LessonError(f"{source}: {_clean(str(exc))}") from None
     return _Checker(source).lesson(doc)
 
 
