@@ -12,6 +12,7 @@ This module imports no Textual: the command line checks a lesson before the app 
 
 from __future__ import annotations
 
+import math
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -23,6 +24,15 @@ from hfdlab.sim.files import NotARegularFile, TomlProblem, parse_toml, read_regu
 FORMAT = 1
 MAX_BYTES = 1 << 20  # a lesson is text; a bigger file is not one
 MAX_CHAPTERS = 100
+# What one lesson may hold, far above the built-in one (titles of 49 characters, texts
+# of 638, 18 placeholders and 3 equations a chapter): the pane draws a chapter's text
+# whole, and a 500,000-character text made every key in the lab wait seconds.
+MAX_TITLE_CHARS = 200  # the lesson's title and each chapter's
+MAX_TEXT_CHARS = 10_000  # a chapter's text
+MAX_SAY_CHARS = 1_000  # the thing to try: what it says and what it notices
+MAX_EQUATIONS = 20  # a chapter's equations, each a line
+MAX_EQUATION_CHARS = 200
+MAX_PLACEHOLDERS = 200  # {placeholders} in all the texts of one chapter
 BUILT_IN = "paper.toml"
 
 # The live values a text can show, {name}; {was_name} is the value when the chapter opened.
@@ -220,6 +230,22 @@ def parse_lesson(data: bytes, source: str) -> Lesson:
     return _Checker(source).lesson(doc)
 
 
+def _shown(value: object) -> str:
+    """A value from the file as a message quotes it: its repr, cut short."""
+    try:
+        text = repr(value)
+    except ValueError:  # an integer too long to print
+        return "a number of thousands of digits"
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _finite(value: float) -> bool:
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
 def _clean(text: str) -> str:
     """One line, no control characters (file text is printed as it is, never as markup)."""
     return _CONTROL.sub("", text.replace("\r\n", "\n").replace("\t", "    "))
@@ -237,7 +263,7 @@ class _Checker:
     def lesson(self, doc: dict) -> Lesson:
         unknown = sorted(set(doc) - {"lesson", "chapter"})
         if unknown:
-            raise self.fail(f"unknown key {unknown[0]!r} (a lesson has [lesson] and "
+            raise self.fail(f"unknown key {_shown(unknown[0])} (a lesson has [lesson] and "
                             f"[[chapter]])")  # fmt: skip
         head = doc.get("lesson")
         if not isinstance(head, dict):
@@ -245,11 +271,11 @@ class _Checker:
         self.where = "[lesson]"
         extra = sorted(set(head) - {"title", "format"})
         if extra:
-            raise self.fail(f"unknown key {extra[0]!r} (it takes title and format)")
+            raise self.fail(f"unknown key {_shown(extra[0])} (it takes title and format)")
         title = self.text(head, "title", required=True)
         fmt = head.get("format")
         if fmt != FORMAT:
-            raise self.fail(f"format = {fmt!r}: this hfdlab reads lesson format {FORMAT}")
+            raise self.fail(f"format = {_shown(fmt)}: this hfdlab reads lesson format {FORMAT}")
         self.where = ""
         chapters = doc.get("chapter")
         if not isinstance(chapters, list) or not chapters:
@@ -264,7 +290,8 @@ class _Checker:
             out.append(self.chapter(chapter))
         return Lesson(title, tuple(out), self.source)
 
-    def text(self, table: dict, key: str, required: bool = False) -> str:
+    def text(self, table: dict, key: str, required: bool = False, limit: int = MAX_TITLE_CHARS
+             ) -> str:  # fmt: skip
         if key not in table:
             if required:
                 raise self.fail(f"{key} is missing")
@@ -274,6 +301,9 @@ class _Checker:
             raise self.fail(f"{key} must be text, not {type(value).__name__}")
         if required and not value.strip():
             raise self.fail(f"{key} is empty")
+        if len(value) > limit:
+            raise self.fail(f"{key} is {len(value):,} characters long, more than the "
+                            f"{limit:,} a lesson may have")  # fmt: skip
         return self.checked(value, key)
 
     def checked(self, value: str, label: str) -> str:
@@ -290,61 +320,75 @@ class _Checker:
         for key, value in chapter.items():
             kind = CHAPTER_KEYS.get(key)
             if kind is None:
-                raise self.fail(f"unknown key {key!r} (a chapter takes "
+                raise self.fail(f"unknown key {_shown(key)} (a chapter takes "
                                 f"{', '.join(CHAPTER_KEYS)})")  # fmt: skip
             if not isinstance(value, kind):
                 raise self.fail(f"{key} must be {'a table' if kind is dict else 'a list'}"
                                 if kind is not str else f"{key} must be text")  # fmt: skip
         title = self.text(chapter, "title", required=True)
         self.where += f' ("{title if len(title) <= 50 else title[:49] + "…"}")'
-        text = self.text(chapter, "text", required=True)
+        text = self.text(chapter, "text", required=True, limit=MAX_TEXT_CHARS)
         screen = chapter.get("screen", "lab")
         if screen not in SCREENS:
-            raise self.fail(f"screen = {screen!r}: choose from {', '.join(SCREENS)}")
+            raise self.fail(f"screen = {_shown(screen)}: choose from {', '.join(SCREENS)}")
         show = chapter.get("show", SCREENS[screen][0])
         if show not in SCREENS[screen]:
-            raise self.fail(f"show = {show!r} is not a view of the {screen} screen "
+            raise self.fail(f"show = {_shown(show)} is not a view of the {screen} screen "
                             f"(choose from {', '.join(SCREENS[screen])})")  # fmt: skip
         algorithm = chapter.get("algorithm", "hfdaql")
         if algorithm not in ALGORITHMS:
-            raise self.fail(f"algorithm = {algorithm!r}: choose from {', '.join(ALGORITHMS)}")
+            raise self.fail(f"algorithm = {_shown(algorithm)}: choose from {', '.join(ALGORITHMS)}")
         equations = []
+        if len(chapter.get("equations", [])) > MAX_EQUATIONS:
+            raise self.fail(f"{len(chapter['equations']):,} equations, more than the "
+                            f"{MAX_EQUATIONS} a chapter may have")  # fmt: skip
         for n, line in enumerate(chapter.get("equations", []), start=1):
             if not isinstance(line, str):
                 raise self.fail(f"equation {n} must be text")
+            if len(line) > MAX_EQUATION_CHARS:
+                raise self.fail(f"equation {n} is {len(line):,} characters long, more than "
+                                f"the {MAX_EQUATION_CHARS} a lesson may have")  # fmt: skip
             equations.append(self.checked(line, f"equation {n}").replace("\n", " "))
         tried = self.tried(chapter["try"]) if "try" in chapter else None
+        texts = [text, *equations, *((tried.say, tried.noticed) if tried else ())]
+        count = sum(len(placeholders(t)) for t in texts)
+        if count > MAX_PLACEHOLDERS:
+            raise self.fail(f"{count:,} placeholders, more than the {MAX_PLACEHOLDERS} a "
+                            f"chapter may have")  # fmt: skip
         return Chapter(title, text, screen, show, algorithm, tuple(equations), tried)
 
     def tried(self, table: dict) -> Try:
         when = table.get("when")
-        if when not in TRIES:
-            raise self.fail(f"try: when = {when!r}: choose from {', '.join(TRIES)}")
+        if not isinstance(when, str) or when not in TRIES:  # a list is no key of TRIES
+            raise self.fail(f"try: when = {_shown(when)}: choose from {', '.join(TRIES)}")
         fields = TRIES[when]
         for key, value in table.items():
             if key in TRY_TEXT:
                 continue
             if key not in fields:
                 allowed = ", ".join([*TRY_TEXT, *fields])
-                raise self.fail(f"try: {key!r} does not go with when = {when!r} "
+                raise self.fail(f"try: {_shown(key)} does not go with when = {_shown(when)} "
                                 f"(it takes {allowed})")  # fmt: skip
             kind = fields[key]
             ok = isinstance(value, kind) or (kind is float and isinstance(value, int))
             if not ok or isinstance(value, bool):
                 what = "a number" if kind is float else "a whole number" if kind is int else "text"
                 raise self.fail(f"try: {key} must be {what}")
-        say = self.text(table, "say", required=True)
-        noticed = self.text(table, "noticed", required=True)
+            if kind is float and not _finite(value):  # 10**400: a TOML integer, no float
+                raise self.fail(f"try: {key} must be a finite number, not {_shown(value)}")
+        say = self.text(table, "say", required=True, limit=MAX_SAY_CHARS)
+        noticed = self.text(table, "noticed", required=True, limit=MAX_SAY_CHARS)
         args: dict = {k: fields[k](v) for k, v in table.items() if k in fields}
         if when == "key" and not args.get("key"):
             raise self.fail("try: when = 'key' needs key = the key's name, e.g. \"up\"")
         if when == "param":
             if args.get("name") not in PARAMS:
-                raise self.fail(f"try: name = {args.get('name')!r}: choose from "
+                raise self.fail(f"try: name = {_shown(args.get('name'))}: choose from "
                                 f"{', '.join(PARAMS)}")  # fmt: skip
             if not {"equals", "at_most", "at_least"} & set(args):
                 raise self.fail("try: when = 'param' needs equals, at_most or at_least")
         for key in ("times", "count"):
             if key in args and not 1 <= args[key] <= 10_000:
-                raise self.fail(f"try: {key} = {args[key]} must be between 1 and 10,000")
+                raise self.fail(f"try: {key} = {_shown(args[key])} must be between 1 and "
+                                f"10,000")  # fmt: skip
         return Try(when, say, noticed, **args)

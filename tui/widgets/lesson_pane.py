@@ -43,6 +43,7 @@ class LessonPane(VerticalScroll, can_focus=False):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._state: LessonState | None = None
+        self._drawn: tuple | None = None  # what the body shows now (see _draw)
 
     def compose(self):
         yield Static(id="lesson-body")
@@ -55,9 +56,26 @@ class LessonPane(VerticalScroll, can_focus=False):
         self._draw()
 
     def _draw(self) -> None:
+        # Every key and every move of the robot asks for a redraw: the body is updated
+        # (laid out and wrapped again) only when what it shows has changed.
         bodies = self.query("#lesson-body")
         if self._state is not None and bodies:
-            bodies.first(Static).update(render(self._state, self.has_class("-narrow")))
+            drawing = render(self._state, self.has_class("-narrow"))
+            shown = _signature(drawing)
+            if shown != self._drawn:
+                self._drawn = shown
+                bodies.first(Static).update(drawing)
+
+
+def _signature(drawing: Group) -> tuple:
+    """What a drawing shows: its texts with their styles, in order."""
+    parts = []
+    for part in drawing.renderables:
+        if isinstance(part, Group):
+            parts.append(_signature(part))
+        else:
+            parts.append((part.plain, str(part.style), tuple(part.spans)))
+    return tuple(parts)
 
 
 def render(state: LessonState, narrow: bool = False) -> Group:
