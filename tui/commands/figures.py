@@ -39,6 +39,14 @@ def _size(text: str) -> tuple[int, int]:
     return width, height
 
 
+def _shown_path(path: str) -> str:
+    """A path as a message shows it: printable, and cut short if longer than a line."""
+    from ..safe_text import printable
+
+    shown = printable(path)
+    return shown if len(shown) <= 120 else f"{shown[:60]}…{shown[-40:]}"
+
+
 def run(args: argparse.Namespace) -> int:
     from rich.text import Text
 
@@ -79,6 +87,9 @@ def run(args: argparse.Namespace) -> int:
             written = figures.write_folder(args.out, made)
     except figures.FolderError as exc:
         raise UsageError(str(exc)) from None
+    except OSError as exc:  # a name the system refuses (too long) before any file is made
+        raise UsageError(f"hfdlab figures: --out {_shown_path(args.out)}: cannot write there "
+                         f"({exc.strerror or exc})") from None
     console.print(Text(f"wrote {len(written)} files to {printable(args.out)}: "
                        f"{', '.join(p.name for p in written)}"), soft_wrap=True)  # fmt: skip
     for note in notes:
