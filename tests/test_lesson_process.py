@@ -53,3 +53,29 @@ def test_a_hang_up_in_lesson_mode_keeps_the_demonstrations_for_the_next_start(tm
     demos, app = asyncio.run(next_start())
     assert same_demonstrations(demos, teacher)
     app.end_autosave()
+
+
+def test_a_served_tab_closed_with_unsaved_work_keeps_it_in_its_save_folder(tmp_path, lab):
+    """A page closed (the server ends its tab with SIGTERM) or a lost connection keeps a
+    served tab's demonstrations in the save folder, as the terminal's lab keeps them."""
+    import sys
+
+    save_dir = tmp_path / "saves"
+    save_dir.mkdir()
+    env = dict(os.environ, TERM="xterm-256color")
+    env.pop("NO_COLOR", None)
+    env.pop("HFDLAB_AUTOSAVE", None)
+    term = Terminal([sys.executable, "-m", "hfdlab.tui.tab", f"--server-pid={os.getpid()}",
+                     f"--save-dir={save_dir}"], env, size=(120, 40), cwd=tmp_path)
+    try:
+        lab_ready(term)
+        term.send(b"t")
+        assert term.read_until(b"5 demonstrations of", 60), "the teacher key did nothing"
+        term.kill_with(signal.SIGTERM)  # what the server sends when the page goes
+        assert term.wait(QUIT_WAIT) is not None
+    finally:
+        term.kill()
+    kept = list((save_dir / ".autosave").glob("autosave-*.hfd"))
+    assert len(kept) == 1, "the served tab left no autosave in its save folder"
+    teacher = default_set(lab, Params(), 0).demonstrations
+    assert same_demonstrations(load_session(kept[0]).demonstrations, teacher)

@@ -13,10 +13,12 @@ import argparse
 import os
 import signal
 import sys
+from pathlib import Path
 
 from hfdlab.core import lifeline
 
 QUIT_GRACE = 5.0  # seconds the app has to quit once its server is gone
+AUTOSAVE_FOLDER = ".autosave"  # in the save folder: where a tab keeps its unsaved work
 
 
 def follow_the_server(server_pid: int) -> None:
@@ -45,7 +47,11 @@ def main(argv: list[str] | None = None) -> int:
     from .app import HfdLabApp
     from .lessons import LessonError, load_lesson
 
-    served = {"save_dir": args.save_dir, "browser": True}
+    # A tab autosaves as the terminal's lab does, in its save folder (the server's is
+    # the only folder it writes): a closed page or a lost connection keeps the work,
+    # and the next tab offers it.
+    served = {"save_dir": args.save_dir, "browser": True,
+              "autosave": Path(args.save_dir).resolve() / AUTOSAVE_FOLDER}
     try:
         # The tab works in its save folder, and saves and opens nothing outside it.
         os.chdir(args.save_dir)
@@ -65,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"hfdlab tab: {printable(exc)}", file=sys.stderr)
         return 2
     app.run()
+    app.end_autosave()
     return app.return_code or 0
 
 
