@@ -77,27 +77,36 @@ def test_mistakes_are_one_line_and_exit_2(capsys, argv, words):
 
 
 def _commands() -> list[tuple[str, list[str]]]:
-    """Every command, with what it requires: a word for each positional and flag."""
-    out = []
-    for group in build_parser()._actions:
-        if not isinstance(group, argparse._SubParsersAction):
-            continue
-        for name, sub in group.choices.items():
-            words = []
-            for a in sub._actions:
-                if not a.option_strings and a.nargs not in ("?", "*"):
-                    words.append("x.hfd")
-                elif a.option_strings and a.required:
-                    words += [a.option_strings[0], "x"]
-            out.append((name, words))
-    return out
+    """Every command (and every command of a command: `class report`), with what it
+    requires: a word for each positional and flag."""
+
+    def walk(parser, prefix: str) -> list[tuple[str, list[str]]]:
+        out = []
+        for group in parser._actions:
+            if not isinstance(group, argparse._SubParsersAction):
+                continue
+            for name, sub in group.choices.items():
+                full = f"{prefix} {name}".strip()
+                if any(isinstance(a, argparse._SubParsersAction) for a in sub._actions):
+                    out += walk(sub, full)
+                    continue
+                words = []
+                for a in sub._actions:
+                    if not a.option_strings and a.nargs not in ("?", "*"):
+                        words.append("x.hfd")
+                    elif a.option_strings and a.required:
+                        words += [a.option_strings[0], "x"]
+                out.append((full, words))
+        return out
+
+    return walk(build_parser(), "")
 
 
 @pytest.mark.parametrize("name, words", _commands())
 def test_an_unknown_flag_is_named_by_the_command_it_was_given_to(capsys, name, words):
     # argparse leaves a subcommand's unknown flags to the top parser: "hfdlab: ..." did
     # not say which command's --help to read.
-    code, out, err = run(capsys, name, *words, "--frobnicate")
+    code, out, err = run(capsys, *name.split(), *words, "--frobnicate")
     assert code == 2 and not out
     assert err.strip() == f"error: hfdlab {name}: unrecognized arguments: --frobnicate"
 

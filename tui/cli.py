@@ -60,12 +60,17 @@ class _Parser(argparse.ArgumentParser):
         return namespace
 
     def _command_parser(self, namespace: argparse.Namespace) -> argparse.ArgumentParser:
-        for action in self._actions:
-            if isinstance(action, argparse._SubParsersAction):
-                chosen = action.choices.get(getattr(namespace, action.dest, None) or "")
-                if chosen is not None:
-                    return chosen
-        return self
+        """The innermost command chosen (`hfdlab class report`'s parser, not `class`'s)."""
+        parser = self
+        while True:
+            for action in parser._actions:
+                if isinstance(action, argparse._SubParsersAction):
+                    chosen = action.choices.get(getattr(namespace, action.dest, None) or "")
+                    if chosen is not None:
+                        parser = chosen
+                        break
+            else:
+                return parser
 
 
 class _Version(argparse.Action):
