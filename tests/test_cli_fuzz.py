@@ -22,14 +22,18 @@ LEFT_OUT = {
     # read are checked before it starts (tests/test_lesson_files.py, test_replay.py).
     "lesson": "opens the app",
     "replay": "opens the app",
-    # Others' areas, being worked on meanwhile: their findings go to their owners.
-    "serve": "serve: starts a server (tui/web.py)",
-    "sweep": "store: the sweep store (core/sweep*)",
-    "export": "datasets: Minari export (saves/minari.py)",
-    "reproduce": "stats: hours of training at its smallest",
+    # A server runs until it is stopped; its flags and what a page sends are fuzzed in
+    # tests/test_serve_limits.py (and --host in test_a_host_name_the_resolver_refuses).
+    "serve": "starts a server",
+    "reproduce": "minutes of training at its smallest (its flags: tests/test_reproduce.py)",
+    # Commands of its own (report, export) on a class store: tests/test_class_cli.py.
+    "class": "nested commands on a class store",
 }
-# Flags left out: they name what another area reads.
-FLAGS_LEFT_OUT = {"--demos-from": "datasets: minari:ID and dataset folders"}
+# Flags left out: what they name is fuzzed where it is read.
+FLAGS_LEFT_OUT = {
+    "--demos-from": "minari:ID and dataset folders: tests/test_minari_hostile.py",
+    "--scheduler": "a Dask address: tests/test_serve_limits.py, tests/test_sweep.py",
+}
 
 # What each command is given so that a run is short when the fuzzed flag is valid.
 SHORT = ["--episodes", "1", "--sessions", "1", "--max-steps", "2000", "--demos", "1",
@@ -43,6 +47,10 @@ BASE = {
     "figures": ["{session}", "--out", "figures"],
     "study": ["--max-demos", "2", "--sets", "1", "--sessions", "1", "--episodes", "1"],
     "verify": ["--samples", "2"],
+    "sweep": ["--grid", "tau=0.5", "--algorithms", "hfdaql", "--workers", "1", "--store",
+              "store", "--episodes", "1", "--sessions", "1", "--demos", "1",
+              "--target-coverage", "any", "--no-plots", "--quiet"],
+    "export": ["{session}", "--minari", "hfdlab/fuzz-v0", "--path", "datasets"],
 }
 
 HOSTILE = ["", "nan", "NaN", "inf", "-inf", "+inf", "1e400", "-1e400", "9" * 400, "9" * 5000,
@@ -56,11 +64,15 @@ def commands() -> dict[str, argparse.ArgumentParser]:
     return dict(sub.choices)
 
 
-def cases() -> list[tuple[str, str | None, bool]]:
-    """(command, flag or None for its positional, whether it takes a value)."""
+SLOW = {"sweep"}  # a run starts a pool of processes: fuzzed apart, with fewer examples
+
+
+def cases(slow: bool = False) -> list[tuple[str, str | None, bool]]:
+    """(command, flag or None for its positional, whether it takes a value), of the
+    commands quick to run, or of the SLOW ones."""
     out = []
     for name, parser in commands().items():
-        if name in LEFT_OUT:
+        if name in LEFT_OUT or (name in SLOW) != slow:
             continue
         for action in parser._actions:
             if isinstance(action, argparse._HelpAction):
@@ -75,6 +87,7 @@ def cases() -> list[tuple[str, str | None, bool]]:
 
 
 CASES = cases()
+SLOW_CASES = cases(slow=True)
 
 
 def test_every_command_is_fuzzed_or_left_out_with_a_reason():
@@ -100,11 +113,7 @@ def argv_for(command: str, flag: str | None, takes: bool, value: str, session) -
     return [command, *base, flag, *([value] if takes else [])]
 
 
-@settings(max_examples=150, deadline=timedelta(seconds=120),
-          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
-@given(case=st.sampled_from(CASES), value=st.sampled_from(HOSTILE))
-def test_any_flag_with_any_value_is_exit_0_or_one_line_and_exit_2(
-        case, value, session, tmp_path, monkeypatch, capsys):  # fmt: skip
+def one_line_or_success(case, value, session, tmp_path, monkeypatch, capsys) -> None:
     monkeypatch.chdir(tmp_path)  # whatever a run writes, it writes here
     argv = argv_for(*case, value, session)
     code = main(argv)
@@ -114,6 +123,24 @@ def test_any_flag_with_any_value_is_exit_0_or_one_line_and_exit_2(
     if code == 2:
         lines = err.strip().splitlines()
         assert len(lines) == 1, (argv[:6], err[-800:])
+
+
+FUZZ = {"deadline": timedelta(seconds=120),
+        "suppress_health_check": [HealthCheck.function_scoped_fixture, HealthCheck.too_slow]}
+
+
+@settings(max_examples=150, **FUZZ)
+@given(case=st.sampled_from(CASES), value=st.sampled_from(HOSTILE))
+def test_any_flag_with_any_value_is_exit_0_or_one_line_and_exit_2(
+        case, value, session, tmp_path, monkeypatch, capsys):  # fmt: skip
+    one_line_or_success(case, value, session, tmp_path, monkeypatch, capsys)
+
+
+@settings(max_examples=20, **FUZZ)
+@given(case=st.sampled_from(SLOW_CASES), value=st.sampled_from(HOSTILE))
+def test_any_sweep_flag_with_any_value_is_exit_0_or_one_line_and_exit_2(
+        case, value, session, tmp_path, monkeypatch, capsys):  # fmt: skip
+    one_line_or_success(case, value, session, tmp_path, monkeypatch, capsys)
 
 
 def test_figures_into_a_folder_name_too_long_for_the_system_is_one_line(session, tmp_path,
