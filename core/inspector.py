@@ -140,6 +140,10 @@ class Inspector:
         # choices H decided: what a lesson counts, however many a key press took.
         self.taken = 0
         self.decided_by_h = 0
+        # How many actions were taken from each state, by every way of learning here:
+        # the inspector's visits overlay, counted, not guessed from Q.
+        self.visits = np.zeros(lab.n_states, dtype=np.int64)
+        self._path: np.ndarray | None = None  # run_episodes' poses, one episode at a time
 
     @classmethod
     def for_session(cls, lab: Lab, exp: Experiment, algorithm: str, session: int,
@@ -214,6 +218,7 @@ class Inspector:
         old = float(self.q[s, a])
         new = old + p.alpha * (r + p.gamma * future - old)
         self.q[s, a] = new
+        self.visits[s] += 1
         self.steps += 1
         self._total += r
         self._backoffs += backed
@@ -256,9 +261,11 @@ class Inspector:
                 return None
         return self.finished[-1]
 
-    def run_episodes(self, n: int) -> list[EpisodeRecord]:
+    def run_episodes(self, n: int, stop: Callable[[], bool] | None = None
+                     ) -> list[EpisodeRecord]:  # fmt: skip
         """`n` whole episodes in the compiled loop, on the same streams; an episode
-        under way is finished first (and counts as one of them)."""
+        under way is finished first (and counts as one of them). `stop` is asked after
+        each episode; when it says so, the episodes run so far are returned."""
         done: list[EpisodeRecord] = []
         if n > 0 and self.under_way:
             done.append(self.finish_episode())
@@ -268,14 +275,30 @@ class Inspector:
         p = self.params
         records = np.zeros((n, len(RECORD_FIELDS)))
         starts, explore = seed_state(self._starts.state), seed_state(self._explore.state)
-        run_episodes(self.lab.world, self.q, self.h, p.xi, p.alpha, p.gamma, p.epsilon,
-                     p.max_steps, n, starts, explore, records, np.zeros((0, 3)),
-                     np.zeros(1, dtype=np.int64))  # fmt: skip
+        # One episode a call, so that run_episodes records every pose of each (it records
+        # the first episode's only): the visits, on the same streams, the same Q.
+        if self._path is None:
+            self._path = np.zeros((p.max_steps + 1, 3))
+        path_len = np.zeros(1, dtype=np.int64)
+        nx, cell = self.lab.nx, self.lab.cell
+        ran = 0
+        for e in range(n):
+            run_episodes(self.lab.world, self.q, self.h, p.xi, p.alpha, p.gamma, p.epsilon,
+                         p.max_steps, 1, starts, explore, records[e:e + 1], self._path,
+                         path_len)  # fmt: skip
+            poses = self._path[: max(int(path_len[0]) - 1, 0)]
+            i = np.clip((poses[:, 0] / cell).astype(np.int64), 0, nx - 1)
+            j = np.clip((poses[:, 1] / cell).astype(np.int64), 0, self.lab.ny - 1)
+            np.add.at(self.visits, (j * nx + i) * HEADINGS + poses[:, 2].astype(np.int64), 1)
+            ran += 1
+            if stop is not None and e < n - 1 and stop():
+                break
         self._starts.state, self._explore.state = int(starts[0]), int(explore[0])
         self.trail = []
-        for steps, total, backoffs, seconds, truncated in records:
+        new = []
+        for steps, total, backoffs, seconds, truncated in records[:ran]:
             self.episode += 1
-            done.append(EpisodeRecord(self.episode, int(steps), float(total), int(backoffs),
-                                      float(seconds), bool(truncated)))  # fmt: skip
-        self.finished.extend(done[-n:])
-        return done
+            new.append(EpisodeRecord(self.episode, int(steps), float(total), int(backoffs),
+                                     float(seconds), bool(truncated)))  # fmt: skip
+        self.finished.extend(new)
+        return done + new

@@ -2,8 +2,9 @@
 characters per cell; only the cells that change are re-rendered and refreshed.
 
 Layers, top first: the robot, sonar rays, the trail being recorded, recorded
-trails, marks (one glyph a cell: the greedy policy's arrows), the heat map (of H,
-of V or of visits), the room. The app sets them (attributes down); a click
+trails, marks (one glyph a cell: the greedy policy's arrows), an overlay (two
+characters a cell, given whole: the inspector's), the heat map (of H, of V or of
+visits), the room. The app sets them (attributes down); a click
 on a cell is posted up as :class:`LabMap.CellClicked`.
 """
 
@@ -73,6 +74,7 @@ class LabMap(ScrollView, can_focus=False):
         self._heat: np.ndarray | None = None  # (ny, nx) bucket, -1 where H = 0
         self.heat_values: np.ndarray | None = None  # (ny, nx) the values shown
         self._look = glyphs.HEAT  # the heat map's glyphs and styles
+        self._overlay: dict[Cell, tuple[str, Style]] = {}
         self._strips: dict[int, Strip] = {}  # grid row j -> its rendered strip
         self.follow = True  # keep the robot in view when it moves
         self.virtual_size = Size(self.nx * CELL_WIDTH, self.ny)
@@ -88,6 +90,7 @@ class LabMap(ScrollView, can_focus=False):
         self._free = self._reachable = None
         self._robot, self._robot_cell = None, None
         self._rays, self._trail, self._trails, self._marks = {}, set(), {}, {}
+        self._overlay = {}
         self._cursor = None
         self._heat, self.heat_values = None, None
         self.virtual_size = Size(self.nx * CELL_WIDTH, self.ny)
@@ -153,6 +156,19 @@ class LabMap(ScrollView, can_focus=False):
         old = self._marks
         self._marks = cells
         self._touch({c for c in old.keys() | cells.keys() if old.get(c) != cells.get(c)})
+
+    def show_overlay(self, cells: dict[Cell, tuple[str, Style]] | None) -> None:
+        """Two characters and their style for each of these cells, over the heat map and
+        the room (the inspector's H, V, policy, ... at one heading); None hides them."""
+        cells = dict(cells or {})
+        old = self._overlay
+        self._overlay = cells
+        self._touch({c for c in old.keys() | cells.keys() if old.get(c) != cells.get(c)})
+
+    @property
+    def overlay_cells(self) -> dict[Cell, tuple[str, Style]]:
+        """What the overlay paints, cell by cell (a copy)."""
+        return dict(self._overlay)
 
     def show_cursor(self, cell: Cell | None) -> None:
         """A selected cell (i, j), drawn in reverse over every layer; None: none."""
@@ -221,6 +237,10 @@ class LabMap(ScrollView, can_focus=False):
         if self._heat is not None and self._heat[j, i] >= 0:
             b = int(self._heat[j, i])
             text, style = self._look[0][b], self._look[1][b]
+            heat_style = style
+        overlay = self._overlay.get((i, j))
+        if overlay is not None:
+            text, style = overlay
             heat_style = style
         chars = [(text[0], style), (text[1], style)]
         mark = self._marks.get((i, j))
