@@ -278,3 +278,30 @@ def test_h_overlay_favours_what_heuristics_favoured_says(lab):
                                                                strict=True)}  # fmt: skip
         for (i, j), (text, _) in cells.items():
             assert (text[0] == "=") == (favoured[j, i] < 0)
+
+
+@pytest.mark.parametrize("size, lesson", [((80, 24), False), ((120, 40), True)])
+def test_the_compact_panel_shows_max_q_of_the_next_state(lab, size, lesson):
+    """At 80 columns, and at 120 beside the lesson, the panel is compact: it still gives
+    max Q(s′,·) = max(…), the number a student needs to redo eq. (1)."""
+    from hfdlab.core import explain
+    from hfdlab.tui.lessons import load_lesson
+
+    async def scenario():
+        app = HfdLabApp(lab=lab, start=start_pose(lab), speed=32.0,
+                        lesson=load_lesson() if lesson else None)  # fmt: skip
+        async with app.run_test(size=size) as pilot:
+            await open_training(pilot)
+            await pilot.press("i")
+            await quiet(pilot)
+            screen = app.screen
+            panel = screen.query_one(InspectorPanel)
+            for _ in range(30):
+                await pilot.press("space")
+                await pilot.pause()
+                assert panel.compact
+                shown = text_of(panel)
+                assert explain.max_next_text(screen.record) in shown
+            assert panel.region.bottom <= size[1] - 1
+
+    run(scenario())

@@ -151,47 +151,45 @@ def build(mode: str, lab, q: np.ndarray, h: np.ndarray, xi: float, eta: float,
 
 
 def legend(mode: str, k: int, eta: float, counts: dict[str, int], n_free: int) -> Text:
-    """What the glyphs of `mode` mean, the heading shown and the keys."""
+    """Two lines: the overlay and the heading shown, then what its glyphs mean."""
     text = Text()
-    text.append(f"v: {TITLES[mode]}", style="bold")
-    if mode != "visits" and mode != "none":
-        text.append(f" at θ {k * 22.5:g}° (, .)", style="bold")
+    text.append(f"v {TITLES[mode]}", style="bold")
+    if mode not in ("visits", "none"):
+        text.append(f" · θ {k * 22.5:g}° (, .)", style="bold")
     text.append(" · ")
+    text.append("[]", UPDATED)
+    text.append(" just updated\n")
     arrows = f"{glyphs.arrow(k * math.pi / 8)} forward ↻ cw ↺ ccw"
     if mode == "H":
-        text.append(f"{arrows}, {TIE} tied; ")
+        text.append(f"{arrows} {TIE} tie; ")
         for b in range(glyphs.HEAT_LEVELS - 1, -1, -1):
             text.append(glyphs.HEAT_GLYPHS[b][0], glyphs.HEAT_STYLES[b])
             floor = glyphs.heat_floor(b, eta)
-            text.append(f"≥{floor:.3g} " if b else ">0 ")
-        text.append("· blank: H = 0")
+            text.append(f"≥{floor:.2g} " if b else ">0 ")
+        text.append("blank: H = 0")
     elif mode == "V":
         for sign, styles in (("-", V_NEGATIVE), ("+", V_POSITIVE)):
             for b in range(4):
                 text.append(sign + V_BARS[b], styles[b])
                 text.append(" ")
-            text.append(" ")
-        text.append("bar: |V| <1 <10 <100 ≥100; ")
+        text.append("|V| <1 <10 <100 ≥100 · ")
         text.append(" 0", V_ZERO)
         text.append(" V = 0 · blank: not visited")
     elif mode == "greedy":
-        text.append(f"{arrows}; {TIE} tie (drawn at random); ")
+        text.append(f"{arrows} · {TIE} tie, drawn at random · ")
         text.append(UNVISITED[0].strip(), UNVISITED[1])
-        text.append(" not visited at this heading: no choice learnt")
+        text.append(" not visited: nothing learnt")
     elif mode == "H decides":
         text.append("→H", DECIDES)
-        text.append(f" argmax(Q+ξH) ≠ argmax Q ({counts.get('H', 0)} of {n_free} cells), "
-                    "the arrow its pick; ")  # fmt: skip
+        text.append(f" argmax(Q+ξH) ≠ argmax Q: {counts.get('H', 0)} of {n_free} cells "
+                    "(arrow: its pick) · ")  # fmt: skip
         text.append("Q", Q_DECIDES)
-        text.append(f" visited, Q decides ({counts.get('Q', 0)})")
+        text.append(f" visited, Q decides: {counts.get('Q', 0)}")
     elif mode == "visits":
-        text.append("actions taken from the cell, all 16 headings: ")
+        text.append("actions taken from a cell, all 16 headings: ")
         for b, floor in enumerate(VISIT_FLOORS):
             text.append(glyphs.VISIT_GLYPHS[b], glyphs.VISIT_STYLES[b])
             text.append(f"≥{floor} ")
     else:
-        text.append("none: the robot and its trail")
-    text.append(" · ")
-    text.append("[]", UPDATED)
-    text.append(" reversed: the state just updated")
+        text.append("v: H, V = max Q, greedy action, where H decides, visits")
     return text

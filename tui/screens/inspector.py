@@ -507,7 +507,7 @@ class InspectorScreen(Screen[None]):
         speed = "as fast as it goes" if self.speed is None else f"{self.speed:,} steps/s"
         text.append(f" {speed} (p, + -) · ")
         if self.busy and self.mode != "none":
-            text.append(f"v: {overlay.TITLES[self.mode]} (drawn when the run ends)")
+            text.append(f"v {overlay.TITLES[self.mode]}: drawn when the run ends")
         else:
             text.append_text(self.overlay().legend)
         if self.note:

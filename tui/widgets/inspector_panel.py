@@ -2,8 +2,8 @@
 eq. (2)/(4) and eq. (1), as :mod:`hfdlab.core.explain` words them for handouts.
 
 Seven lines under the map: what is being inspected; the state and its index; the
-table of Q, ξ·H and Q + ξH beside the draw and the reason for the choice; the reward
-and s′; and the update of eq. (1) with its numbers (H is not in it).
+table of Q, ξ·H and Q + ξH beside the draw and the reason for the choice, the reward
+and s′ and max Q(s′,·); and the update of eq. (1) with its numbers (H is not in it).
 """
 
 from __future__ import annotations
@@ -94,11 +94,13 @@ def render(info: InspectorInfo, compact: bool = False) -> Group:
                    else f"{explain.reward_text(r)}  ")
     outcome.stylize("bold red" if r.backed_off else "bold green" if r.terminal else "", 0, None)
     outcome.append(f"s′ = {explain.state_text(r.next_state)} = {r.next_state.index}")
-    side = Group(choice, why, outcome)
+    side = [choice, why, outcome]
+    if compact:  # the number eq. (1) needs, beside the table (the update line is full)
+        side.append(Text(explain.max_next_text(r, exact), style="cyan"))
     body = Table.grid(padding=(0, 2), expand=False)
     body.add_column(no_wrap=True)
     body.add_column(ratio=1)
-    body.add_row(table, side)
+    body.add_row(table, Group(*side))
     update = Text("eq. (1) ", style="bold")
     update.append(explain.update_text(r, exact), style="bold cyan")
     if not compact:
