@@ -29,7 +29,7 @@ TITLES = {
     "none": "no overlay",
     "H": "H: the action it favours",
     "V": "V = max Q",
-    "greedy": "greedy action, argmax Q + ξH",
+    "greedy": "greedy action",
     "H decides": "where H decides",
     "visits": "visits",
 }
@@ -176,15 +176,15 @@ def legend(mode: str, k: int, eta: float, counts: dict[str, int], n_free: int) -
         text.append(" 0", V_ZERO)
         text.append(" V = 0 · blank: not visited")
     elif mode == "greedy":
-        text.append(f"{arrows} · {TIE} tie, drawn at random · ")
+        text.append(f"argmax Q+ξH: {arrows} · {TIE} tie, drawn at random · ")
         text.append(UNVISITED[0].strip(), UNVISITED[1])
         text.append(" not visited: nothing learnt")
     elif mode == "H decides":
         text.append("→H", DECIDES)
-        text.append(f" argmax(Q+ξH) ≠ argmax Q: {counts.get('H', 0)} of {n_free} cells "
-                    "(arrow: its pick) · ")  # fmt: skip
+        text.append(f" argmax(Q+ξH) ≠ argmax Q, arrow: its pick ({counts.get('H', 0)} of "
+                    f"{n_free}) · ")  # fmt: skip
         text.append("Q", Q_DECIDES)
-        text.append(f" visited, Q decides: {counts.get('Q', 0)}")
+        text.append(f" visited, Q decides ({counts.get('Q', 0)})")
     elif mode == "visits":
         text.append("actions taken from a cell, all 16 headings: ")
         for b, floor in enumerate(VISIT_FLOORS):

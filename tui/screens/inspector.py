@@ -500,12 +500,9 @@ class InspectorScreen(Screen[None]):
 
     def _show_legend(self) -> None:
         text = Text()
-        if self.playing:
-            text.append("▶ playing", style="bold reverse")
-        else:
-            text.append("⏸ paused", style="bold")
         speed = "as fast as it goes" if self.speed is None else f"{self.speed:,} steps/s"
-        text.append(f" {speed} (p, + -) · ")
+        text.append("▶ " if self.playing else "■ paused, ", style="bold")
+        text.append(f"{speed} (p + -) · ")
         if self.busy and self.mode != "none":
             text.append(f"v {overlay.TITLES[self.mode]}: drawn when the run ends")
         else:
