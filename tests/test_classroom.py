@@ -479,6 +479,39 @@ def test_resize_storms_on_training_while_it_runs_and_on_every_figure(lab):
     run(scenario())
 
 
+def test_resize_storms_on_the_inspectors_overlays_while_it_auto_steps(lab):
+    """The lesson's chapter 6 inspector, playing flat out, through every overlay: each
+    size drawn whole, and the overlay still the inspector's own after the storm."""
+    from hfdlab.tui import inspector_overlay as overlay
+    from hfdlab.tui.lessons import load_lesson
+    from hfdlab.tui.screens.inspector import InspectorScreen
+
+    async def scenario():
+        app = HfdLabApp(lab=lab, start=start_pose(lab), seed=3, speed=32.0,
+                        lesson=load_lesson())  # fmt: skip
+        async with app.run_test(size=(120, 40)) as pilot:
+            await settle(pilot)
+            while app.lesson.state.chapter_index != 5:
+                await pilot.press("pagedown")
+                await settle(pilot)
+            screen = app.screen
+            assert isinstance(screen, InspectorScreen) and screen.algorithm == "hfdaql"
+            await pilot.press("plus", "plus", "plus", "plus", "p")
+            for _ in overlay.MODES[1:]:
+                await pilot.press("v")
+                await resize_storm(pilot, f"inspector, {screen.mode}, playing", SIZES[:4])
+            await pilot.press("p")
+            await pilot.pause()
+            assert not screen.playing and screen.inspector.taken > 0
+            assert app.screen is screen
+            ins, p = screen.inspector, screen.experiment.params
+            want = overlay.build(screen.mode, lab, ins.q, ins.h, p.xi, p.eta, ins.visits,
+                                 screen.heading, (screen.record.state.i, screen.record.state.j))
+            assert screen.map.overlay_cells == want.cells
+
+    run(scenario())
+
+
 # -- item 17: the autosave -------------------------------------------------------------
 
 
