@@ -3,6 +3,7 @@
 import pytest
 
 from hfdlab.tui.lessons import (
+    KEY_PLACEHOLDERS,
     PLACEHOLDERS,
     SCREENS,
     LessonError,
@@ -71,7 +72,10 @@ def test_every_placeholder_of_the_built_in_lesson_is_known():
     for chapter in load_lesson().chapters:
         texts = [chapter.text, *chapter.equations, chapter.tried.say, chapter.tried.noticed]
         for name in (n for t in texts for n in placeholders(t)):
-            assert name in PLACEHOLDERS or name.removeprefix("was_") in PLACEHOLDERS
+            if name.startswith("key:"):  # a key of the key map (tests/test_lesson_keys.py)
+                assert name[4:] in KEY_PLACEHOLDERS
+            else:
+                assert name in PLACEHOLDERS or name.removeprefix("was_") in PLACEHOLDERS
 
 
 def _broken(tmp_path, text: str, name: str = "broken.toml"):

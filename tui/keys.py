@@ -77,6 +77,29 @@ BROWSER_NOTE = (
 
 BINDINGS = LAB_BINDINGS + APP_BINDINGS  # what the lab's help screen lists
 
+# A lesson's {key:name} (tui/lessons.py KEY_PLACEHOLDERS): the binding's action and the
+# key a terminal user presses, as the footer names it; in a browser, BROWSER_KEYS's
+# letter for that action where there is one (tests hold both to the bindings).
+LESSON_KEYS = {
+    "train": ("start", "F5"), "stop": ("stop", "F6"), "training": ("training", "T"),
+    "inspect": ("inspect", "i"), "help": ("help", "?"), "lesson": ("lesson", "L"),
+    "next_chapter": ("chapter(1)", "PgDn"), "previous_chapter": ("chapter(-1)", "PgUp"),
+    "back": ("back", "Esc"), "step": ("step", "space"), "finish": ("finish", "f"),
+    "next_episode": ("next_episode", "n"), "skip": ("skip(10)", "N"),
+    "overlay": ("overlay", "v"), "heading": ("heading(1)", ", ."), "play": ("play", "p"),
+    "faster": ("speed(1)", "+"), "slower": ("speed(-1)", "-"),
+    "figure3": ("figure('curves')", "1"), "figure4": ("figure('t')", "2"),
+    "figure5": ("figure('footprint')", "3"), "decides": ("decides", "d"),
+    "moving_mean": ("smooth", "m"), "zoom": ("zoom", "z"), "band": ("spread", "b"),
+    "teacher": ("teacher", "t"), "cells": ("cells", "c"),
+}  # fmt: skip
+
+
+def lesson_key_values(browser: bool = False) -> dict[str, str]:
+    """The values of a lesson's {key:name} placeholders: the keys in use."""
+    return {f"key:{name}": BROWSER_KEYS.get(action, key) if browser else key
+            for name, (action, key) in LESSON_KEYS.items()}  # fmt: skip
+
 KEY_NAMES = {"up": "↑", "left": "←", "right": "→", "down": "↓", "question_mark": "?",
              "plus": "+", "minus": "-", "equals_sign": "=", "underscore": "_", "comma": ",",
              "full_stop": ".", "less_than_sign": "<", "greater_than_sign": ">",

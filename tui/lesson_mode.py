@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING
 from textual.message import Message
 from textual.screen import ModalScreen, Screen
 
+from .keys import lesson_key_values
 from .lesson_state import LessonState, live_values
 from .lessons import Lesson
 from .messages import (
@@ -44,6 +45,17 @@ class LessonEvent(Message):
 
     what: str
     count: int = 1
+
+
+def lesson_takes(app, key: str) -> bool:
+    """Whether the lesson takes `key` now (its pane is open: PgDn and PgUp turn the
+    chapters), so that a screen's key hint does not offer it for something else."""
+    from .keys import LESSON_BINDINGS
+
+    lesson = getattr(app, "lesson", None)
+    if lesson is None or not lesson.pane_open:
+        return False
+    return any(key in b.key.split(",") for b in LESSON_BINDINGS)
 
 
 class LessonController:
@@ -118,11 +130,14 @@ class LessonController:
         training = getattr(app, "_training", None)
         if exp is None and training is not None:
             exp = training.experiment or training.base
-        return live_values(m.params, m.lab, coverage=m.coverage,
-                           demonstrations=[r.demonstration for r in m.demonstrations],
-                           pose=pose, h=m.h, results=m.results,
-                           episodes=exp.episodes if exp else 500,
-                           sessions=exp.sessions if exp else 10, seed=m.seed)  # fmt: skip
+        values = live_values(m.params, m.lab, coverage=m.coverage,
+                             demonstrations=[r.demonstration for r in m.demonstrations],
+                             pose=pose, h=m.h, results=m.results,
+                             episodes=exp.episodes if exp else 500,
+                             sessions=exp.sessions if exp else 10, seed=m.seed)  # fmt: skip
+        # {key:name}: the keys of this app, the letters where a browser keeps the F-keys.
+        values.update(lesson_key_values(getattr(app, "browser", False)))
+        return values
 
     # -- what the model and the screens say -----------------------------------------------
 

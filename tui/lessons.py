@@ -76,6 +76,39 @@ PLACEHOLDERS = {
     "last50_hfdaql": "HfDAQL's mean steps over the last 50 episodes",
 }
 
+# The keys a text can name, {key:name}: each is shown as the key in use, so that a
+# served lesson names the letter a browser leaves to the page (F5 → r); the labels come
+# from the app's key map (hfdlab.tui.keys.LESSON_KEYS).
+KEY_PLACEHOLDERS = {
+    "train": "the training screen: train (F5; r in a browser)",
+    "stop": "the training screen: stop a training (F6; s in a browser)",
+    "training": "the lab: open the training screen (T)",
+    "inspect": "the training screen: the one-step inspector (i)",
+    "help": "every key of the screen (?)",
+    "lesson": "open / close the lesson pane (L)",
+    "next_chapter": "the lesson's next chapter (PgDn)",
+    "previous_chapter": "the lesson's previous chapter (PgUp)",
+    "back": "back to the screen before (Esc)",
+    "step": "the inspector: one step (space)",
+    "finish": "the inspector: the rest of the episode (f)",
+    "next_episode": "the inspector: the next episode (n)",
+    "skip": "the inspector: ten episodes unseen (N)",
+    "overlay": "the inspector: the next map overlay (v)",
+    "heading": "the inspector and the policy: the heading shown (, .)",
+    "play": "the inspector: auto-step, play / pause (p)",
+    "faster": "the inspector: auto-step faster (+)",
+    "slower": "the inspector: auto-step slower (-)",
+    "figure3": "the training screen: Figure 3 (1)",
+    "figure4": "the training screen: Figure 4 (2)",
+    "figure5": "the training screen: Figure 5 (3)",
+    "decides": "the training screen: where H decides (d)",
+    "moving_mean": "Figure 3: moving mean / raw means (m)",
+    "zoom": "Figures 3 and 4: zoom on the first episodes (z)",
+    "band": "Figure 3: the spread band (b)",
+    "teacher": "the lab: the teacher's demonstrations (t)",
+    "cells": "the lab: the H inspector (c)",
+}
+
 SCREENS = {
     "lab": ("map", "heat", "sonar", "h-inspector"),
     "training": ("inspector", "curves", "t", "footprint", "summary", "policy", "decides"),
@@ -188,6 +221,8 @@ def placeholders(text: str) -> list[str]:
 
 
 def _known(name: str) -> bool:
+    if name.startswith("key:"):
+        return name[4:] in KEY_PLACEHOLDERS
     return name in PLACEHOLDERS or (name.startswith("was_") and name[4:] in PLACEHOLDERS)
 
 
@@ -283,6 +318,9 @@ class _Checker:
         for name in placeholders(value):
             if name in ("{", "}"):
                 raise self.fail(f"{label}: a lone {name!r} (write {{{{ or }}}} for a brace)")
+            if name.startswith("key:") and not _known(name):
+                raise self.fail(f"{label}: unknown key name {{{name}}} (choose from "
+                                f"{', '.join(KEY_PLACEHOLDERS)})")  # fmt: skip
             if not _known(name):
                 raise self.fail(f"{label}: unknown placeholder {{{name}}}")
         return value

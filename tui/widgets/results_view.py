@@ -48,6 +48,7 @@ from hfdlab.core.figures import (
 from hfdlab.sim.lab import Lab
 
 from .. import figures
+from ..lesson_mode import lesson_takes
 from ..safe_text import printable
 from ..train_view import statistics_lines, summary_cells, summary_table
 from ..workers import Latest
@@ -377,6 +378,12 @@ class ResultsView(Widget):
         self.footprints.show(self.results, self.session)
         self._footprint_info()
 
+    def on_resize(self) -> None:
+        # The lesson pane opening or closing resizes the view, and changes which keys
+        # the hint may offer (PgUp PgDn are the lesson's while it is open).
+        if self.results is not None and self.figure == "footprint":
+            self._footprint_info()
+
     def _footprint_info(self) -> None:
         results = self.results
         exp = results.experiment
@@ -389,7 +396,9 @@ class ResultsView(Widget):
             mean.append(f"{SHORT.get(name, name)} {stats.format_duration(value)} "
                         f"(paper {PAPER_FIRST_EPISODE[name]})  ")  # fmt: skip
         play = "p stop" if self.footprints.playing else "p play the first episodes"
-        keys = Text(f"[ ] session · {play} · ↑ ↓ PgUp PgDn scroll · f save", style="dim")
+        # With the lesson open PgUp PgDn turn its chapters: only the arrows scroll.
+        scroll = "↑ ↓" if lesson_takes(self.app, "pagedown") else "↑ ↓ PgUp PgDn"
+        keys = Text(f"[ ] session · {play} · {scroll} scroll · f save", style="dim")
         self.query_one("#results-footprint-info", Static).update(Group(mean, keys))
 
     def on_footprints_view_stopped(self, message: FootprintsView.Stopped) -> None:
