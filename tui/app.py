@@ -397,7 +397,7 @@ class HfdLabApp(App[None]):
             return True
         if action in ("save_session", "open_session"):
             return self._session_keys(action)
-        if action in ("lesson", "chapter"):
+        if action in ("lesson", "chapter", "lesson_scroll"):
             return self._lesson_keys(action)
         if self.screen is not self.lab_screen:  # the other screens have their own keys
             return False
@@ -425,6 +425,10 @@ class HfdLabApp(App[None]):
             self.lesson.attach()
         self.lesson.toggle()
 
+    def action_lesson_scroll(self, step: int) -> None:
+        if self.lesson is not None:
+            self.lesson.scroll(step)
+
     def action_chapter(self, step: int) -> None:
         if self.lesson is None:
             self.action_lesson()
@@ -438,8 +442,8 @@ class HfdLabApp(App[None]):
             return False  # a dialog or a value being typed has the keys
         if not self.ready:
             return None
-        # PgDn and PgUp scroll as usual while no lesson is shown.
-        return action != "chapter" or (self.lesson is not None and self.lesson.pane_open)
+        # PgDn and PgUp ({ and }) are the screen's while no lesson is shown.
+        return action == "lesson" or (self.lesson is not None and self.lesson.pane_open)
 
     def on_lesson_event(self, message: LessonEvent) -> None:
         if self.lesson is not None:

@@ -58,11 +58,18 @@ LESSON_BINDINGS = [
     Binding("L,f4", "lesson", "lesson", key_display="L", priority=True),
     Binding("pagedown,ctrl+n", "chapter(1)", "next chapter", show=False, priority=True),
     Binding("pageup,ctrl+p", "chapter(-1)", "previous chapter", show=False, priority=True),
+    # The pane's own scrolling: keys no screen uses ({ }, and ctrl+↑ ↓ where it reaches).
+    Binding("right_curly_bracket,ctrl+down", "lesson_scroll(1)", "scroll the lesson down",
+            show=False, priority=True),
+    Binding("left_curly_bracket,ctrl+up", "lesson_scroll(-1)", "scroll the lesson up",
+            show=False, priority=True),
 ]
 LESSON_ROWS = [
     ("L F4", "the lesson: open / close its pane, on any screen (hfdlab lesson opens it)"),
     ("PgDn ctrl+n", "the lesson's next chapter (it opens the screen the chapter shows)"),
     ("PgUp ctrl+p", "the lesson's previous chapter"),
+    ("} ctrl+↓", "scroll the lesson pane down (a chapter longer than the pane)"),
+    ("{ ctrl+↑", "scroll the lesson pane up"),
 ]
 APP_BINDINGS = [*APP_BINDINGS, *LESSON_BINDINGS]
 # What the footer shows in a browser (`hfdlab serve`): the letters, for every screen.
@@ -107,7 +114,8 @@ KEY_NAMES = {"up": "↑", "left": "←", "right": "→", "down": "↓", "questio
              "right_square_bracket": "]", "left_square_bracket": "[",
              "backspace": "Backspace", "enter": "Enter", "pageup": "PgUp",
              "pagedown": "PgDn", "shift+up": "shift+↑", "shift+down": "shift+↓", "f4": "F4",
-             "space": "space"}  # fmt: skip
+             "space": "space", "right_curly_bracket": "}", "left_curly_bracket": "{",
+             "ctrl+down": "ctrl+↓", "ctrl+up": "ctrl+↑"}  # fmt: skip
 
 LONG = {
     "drive('forward')": "FORWARD: drive until the cell changes",
@@ -138,6 +146,8 @@ LONG = {
     "lesson": LESSON_ROWS[0][1],
     "chapter(1)": LESSON_ROWS[1][1],
     "chapter(-1)": LESSON_ROWS[2][1],
+    "lesson_scroll(1)": LESSON_ROWS[3][1],
+    "lesson_scroll(-1)": LESSON_ROWS[4][1],
     "ask_quit": "quit, after a yes (the browser's way: ctrl+q may close the browser)",
 }
 

@@ -105,6 +105,11 @@ class LessonController:
         self.app.show_for_lesson(chapter)
         self._place()
 
+    def scroll(self, by: int) -> None:
+        """The pane on view a page down (1) or up (-1)."""
+        for pane in self.app.screen.query(LessonPane):
+            pane.scroll_page(by)
+
     def key(self, key: str) -> None:
         self._happened("key", key=key)
 

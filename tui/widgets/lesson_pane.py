@@ -15,6 +15,7 @@ from textual.widgets import Static
 from ..lesson_state import LessonState
 
 KEYS = "PgUp: back · L: close · ?: keys"
+SCROLL_KEYS = "{ } scroll"  # the pane's border says them
 
 
 class LessonPane(VerticalScroll, can_focus=False):
@@ -54,13 +55,50 @@ class LessonPane(VerticalScroll, can_focus=False):
         self._state = state
         self._draw()
 
+    def scroll_page(self, by: int) -> None:
+        """A page of the chapter down (1) or up (-1), less a line to keep the place."""
+        self.scroll_relative(y=by * max(self.scrollable_content_region.height - 1, 1),
+                             animate=False)  # fmt: skip
+
+    def on_resize(self) -> None:
+        self._draw()  # the equations wrap at the new width
+
     def _draw(self) -> None:
         bodies = self.query("#lesson-body")
+        narrow = self.has_class("-narrow")
+        self.border_subtitle = SCROLL_KEYS if narrow else ""
         if self._state is not None and bodies:
-            bodies.first(Static).update(render(self._state, self.has_class("-narrow")))
+            width = self.scrollable_content_region.width
+            bodies.first(Static).update(render(self._state, narrow, width))
 
 
-def render(state: LessonState, narrow: bool = False) -> Group:
+def wrap_equation(line: str, width: int) -> list[str]:
+    """The line cut to `width` only at a space beside an operator (+ − = ← · ≠ …), so
+    never inside a number or a name such as "max Q(s′,·)"; the lines after the first are
+    indented. A piece longer than the width stays whole (the pane folds it)."""
+    words = line.split(" ")
+    pieces = [words[0]]
+    for word in words[1:]:
+        before, after = pieces[-1], word
+        if (after[:1] in OPERATORS or before[-1:] in OPERATORS) and before.strip():
+            pieces.append(word)
+        else:
+            pieces[-1] += " " + word
+    if width <= 0:
+        return [" ".join(pieces)]
+    lines = [pieces[0]]
+    for piece in pieces[1:]:
+        if len(lines[-1]) + 1 + len(piece) <= width:
+            lines[-1] += " " + piece
+        else:
+            lines.append("  " + piece)
+    return lines
+
+
+OPERATORS = set("+−-=←→≠≤≥<>×·/")
+
+
+def render(state: LessonState, narrow: bool = False, width: int = 0) -> Group:
     """The chapter: its text, equations and thing to try. Narrow (a few lines over the
     map), the thing to try and the equations come first and the text follows."""
     chapter = state.chapter
@@ -69,7 +107,7 @@ def render(state: LessonState, narrow: bool = False) -> Group:
     if narrow:
         head = Text(f"{n}/{total} ", style="dim")
         head.append(chapter.title, style="bold reverse")
-        head.append(f"  {where} · L: close", style="dim")
+        head.append(f"  {where} · L: close · {SCROLL_KEYS}", style="dim")
     else:  # the lesson's title whole (it wraps), then the chapter's
         title = Text(f"chapter {n} of {total}: ", style="dim")
         title.append(chapter.title, style="bold reverse")
@@ -80,7 +118,8 @@ def render(state: LessonState, narrow: bool = False) -> Group:
         text.append(f"\n({unknown})", style="dim")
     eqs = Text()
     for line in chapter.equations:
-        eqs.append(state.fill(line) + "\n", style="bold cyan")
+        for part in wrap_equation(state.fill(line), width):
+            eqs.append(part + "\n", style="bold cyan")
     eqs.rstrip()
     tried = chapter.tried
     todo = None
@@ -103,5 +142,5 @@ def render(state: LessonState, narrow: bool = False) -> Group:
         parts += [Text(""), eqs]
     if todo is not None:
         parts += [Text(""), todo]
-    parts += [Text(""), Text(f"{where} · {KEYS}", style="dim")]
+    parts += [Text(""), Text(f"{where} · {KEYS} · {SCROLL_KEYS}", style="dim")]
     return Group(*parts)
