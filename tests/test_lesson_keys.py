@@ -61,6 +61,8 @@ def test_the_built_in_lesson_names_the_keys_of_the_key_set_in_use():
     assert "F5 to train" in terminal and "r to train" in browser
     assert not re.search(r"\bF\d\b", browser)
     assert "{key:" not in terminal + browser
+    seven = " ".join(fill(lesson.chapters[6].text, keys.lesson_key_values(False)).split())
+    assert all(f"{k} {w}" in seven for k, w in (("m", "switches"), ("z", "zooms"), ("b", "shows")))
 
 
 @pytest.mark.parametrize("browser, says", [(False, "F5 to train"), (True, "r to train")])
@@ -117,3 +119,25 @@ def test_figure_5_offers_no_key_the_lesson_takes(lab):
             assert not app.lesson.pane_open and "PgUp PgDn scroll" in text_of(info)
 
     asyncio.run(scenario())
+
+
+def test_chapters_3_and_5_say_what_the_code_does_and_what_is_the_papers(lab):
+    """Chapter 3 says the code tests q < ε (it does) where the paper writes q ≤ ε, and
+    why the two agree at ε = 0.2; it offers N for later episodes. Chapter 5 names the
+    paper's parts, the lab's reading and the alternatives with their measured effect."""
+    from fractions import Fraction
+
+    from hfdlab.core.inspector import Inspector
+    from hfdlab.core.params import Experiment
+
+    lesson = load_lesson()
+    three = " ".join(fill(lesson.chapters[2].text, keys.lesson_key_values(False)).split())
+    assert "q ≤ ε" in three and "q < ε" in three and "N first learns ten episodes" in three
+    ins = Inspector.for_session(lab, Experiment(), "q", 1, [])
+    for _ in range(300):
+        r = ins.step()
+        assert r.explored == (r.draw < r.epsilon)
+    assert (Fraction(0.2) * 2**53).denominator != 1  # no 53-bit draw equals ε = 0.2
+    five = "\n".join(lesson.chapters[4].equations)
+    assert "--spread-rule turn_back" in five and "--radius" in five and "×0.85" in five
+    assert "the paper's: η, τ, eq. (3)" in five and "same action" in five
