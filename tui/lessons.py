@@ -128,7 +128,8 @@ TRIES: dict[str, dict[str, type]] = {
 }
 TRY_TEXT = {"say": str, "noticed": str, "when": str}
 CHAPTER_KEYS = {"title": str, "screen": str, "show": str, "algorithm": str, "text": str,
-                "equations": list, "try": dict}  # fmt: skip
+                "equations": list, "try": dict, "minutes": int}  # fmt: skip
+MAX_MINUTES = 600  # a chapter's suggested time in class (the handout prints it)
 
 # The values that only a training gives (shown as "—" until then).
 AFTER_TRAINING = frozenset(n for n in PLACEHOLDERS if n.split("_")[0] in ("ep1", "time1",
@@ -189,6 +190,7 @@ class Chapter:
     algorithm: str = "hfdaql"
     equations: tuple[str, ...] = ()
     tried: Try | None = None
+    minutes: int | None = None  # the suggested time in class, if the lesson gives one
 
 
 @dataclass(frozen=True)
@@ -331,8 +333,9 @@ class _Checker:
             if kind is None:
                 raise self.fail(f"unknown key {key!r} (a chapter takes "
                                 f"{', '.join(CHAPTER_KEYS)})")  # fmt: skip
-            if not isinstance(value, kind):
-                raise self.fail(f"{key} must be {'a table' if kind is dict else 'a list'}"
+            if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+                raise self.fail(f"{key} must be a whole number of minutes" if kind is int
+                                else f"{key} must be {'a table' if kind is dict else 'a list'}"
                                 if kind is not str else f"{key} must be text")  # fmt: skip
         title = self.text(chapter, "title", required=True)
         self.where += f' ("{title if len(title) <= 50 else title[:49] + "…"}")'
@@ -353,7 +356,10 @@ class _Checker:
                 raise self.fail(f"equation {n} must be text")
             equations.append(self.checked(line, f"equation {n}").replace("\n", " "))
         tried = self.tried(chapter["try"]) if "try" in chapter else None
-        return Chapter(title, text, screen, show, algorithm, tuple(equations), tried)
+        minutes = chapter.get("minutes")
+        if minutes is not None and not 1 <= minutes <= MAX_MINUTES:
+            raise self.fail(f"minutes = {minutes} must be between 1 and {MAX_MINUTES}")
+        return Chapter(title, text, screen, show, algorithm, tuple(equations), tried, minutes)
 
     def tried(self, table: dict) -> Try:
         when = table.get("when")

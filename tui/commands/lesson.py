@@ -1,5 +1,6 @@
 """``hfdlab lesson [FILE]``: the app in lesson mode, on the built-in lesson or a lesson
-file (checked before the screen changes: a bad one is one line and exit 2)."""
+file (checked before the screen changes: a bad one is one line and exit 2); with
+``--handout DIR``, the lesson as a printable page instead (tui/handout.py)."""
 
 from __future__ import annotations
 
@@ -19,6 +20,9 @@ def add(commands) -> None:
     add_map(lesson)
     lesson.add_argument("--seed", type=seed, default=None,
                         help="the app's seed for start poses and the teacher (default 0)")
+    lesson.add_argument("--handout", metavar="DIR", default=None,
+                        help="write the lesson as a handout into DIR instead (HTML and "
+                        "Markdown, the figures as SVG; made if its parent exists)")
     lesson.set_defaults(run=run)
 
 
@@ -33,8 +37,33 @@ def run(args: argparse.Namespace) -> int:
     except LessonError as exc:
         raise UsageError(f"hfdlab lesson: {exc}") from None
     seed = args.seed if args.seed is not None else getattr(args, "app_seed", 0)
+    if args.handout is not None:
+        return _handout(args, lesson, seed)
     app = HfdLabApp(load_map(args.map), seed=seed, launched=args.launched, lesson=lesson)
     app.run()
     if app.error:
         raise MapError(app.error)
     return app.return_code or 0
+
+
+def _handout(args: argparse.Namespace, lesson, seed: int) -> int:
+    from hfdlab.core.params import Experiment
+    from hfdlab.saves.figures import FolderError, write_folder
+    from hfdlab.sim.lab import Lab
+    from hfdlab.sim.maps import load_map
+
+    from .. import handout
+    from ..safe_text import printable
+    from . import console
+
+    lab = Lab.from_map(load_map(args.map))
+    exp = Experiment(seed=seed)
+    try:
+        with console.status("training the seeded session and drawing the figures …"):
+            written = write_folder(args.handout,
+                                   lambda: handout.handout_files(lesson, lab, exp))  # fmt: skip
+    except FolderError as exc:
+        raise UsageError(f"hfdlab lesson --handout: {printable(str(exc))}") from None
+    for path in written:
+        console.print(printable(str(path)))
+    return 0
