@@ -183,17 +183,19 @@ def test_figures_are_built_off_the_event_loop_and_the_last_one_stays_until_the_n
             assert view.settled
             plot = app.query_one("#results-curves-plot", FigurePlot)
             mean = plot.text()
-            assert "mean over 3 sessions" in mean and "moving mean" not in mean.splitlines()[0]
+            # Figure 3 opens with the moving mean, its window in the title; m: raw means.
+            assert mean.splitlines()[0].startswith(
+                "Fig. 3: steps per episode, moving mean over 10 episodes")
             BUILDING.acquire()  # the builder is slow (a loaded machine): nothing lands
             try:
-                await pilot.press("m")  # Fig. 3 as a moving mean
+                await pilot.press("m")  # Fig. 3 as the raw means
                 for size in STORM[:4]:
                     await pilot.resize_terminal(*size)
                     await pilot.pause()
                 await pilot.resize_terminal(120, 40)
                 await pilot.pause()
                 # The keys answer, and the figure shown is the last one built.
-                assert view.curves_view.smooth and not view.settled
+                assert not view.curves_view.smooth and not view.settled
                 assert plot.text() == mean
                 await pilot.press("2", "1")
                 assert view.figure == "curves" and plot.text() == mean
@@ -204,7 +206,7 @@ def test_figures_are_built_off_the_event_loop_and_the_last_one_stays_until_the_n
                 if view.settled:
                     break
             title = plot.text().splitlines()[0]
-            assert title.startswith("Fig. 3: steps per episode, moving mean over 10 episodes")
+            assert title.startswith("Fig. 3: steps per episode, mean over 3 sessions")
             assert plot.current and plot.error == ""
             assert on_the_loop and not any(on_the_loop), "a figure was built on the event loop"
 
@@ -317,7 +319,8 @@ def test_the_three_heat_maps_look_different():
 
 
 @pytest.mark.parametrize("keys, no_color", [
-    (("1",), False), (("1", "m", "z", "b"), False), (("2",), False), (("2",), True),
+    # Figure 3 opens smoothed: m gives the raw means (the "fig3" snapshot).
+    (("1", "m"), False), (("1", "z", "b"), False), (("2",), False), (("2",), True),
     (("3",), False), (("3",), True),
 ], ids=["fig3", "fig3-smooth-zoom-band", "fig4", "fig4-no-color", "fig5",
         "fig5-no-color"])  # fmt: skip

@@ -112,7 +112,9 @@ class ResultsView(Widget):
         self._summary_asked = self._summary_landed = 0  # requests made, and landed
         self._summary_floor = 0  # summaries asked for up to this one are thrown away
         self._save_waits = False  # `f` waits for the figure on view to be drawn
-        self.curves_view = figures.CurvesView()
+        # Figure 3 opens with the moving mean (its window in the title): raw means of
+        # 10 sessions jump by an order of magnitude from episode to episode; m shows them.
+        self.curves_view = figures.CurvesView(smooth=True)
         self.algorithm = 0
         self.session = 0
         self.save_folder: Path | None = None  # where `f` saves (None: the current folder)
