@@ -58,11 +58,18 @@ LESSON_BINDINGS = [
     Binding("L,f4", "lesson", "lesson", key_display="L", priority=True),
     Binding("pagedown,ctrl+n", "chapter(1)", "next chapter", show=False, priority=True),
     Binding("pageup,ctrl+p", "chapter(-1)", "previous chapter", show=False, priority=True),
+    # The pane's own scrolling: keys no screen uses ({ }, and ctrl+↑ ↓ where it reaches).
+    Binding("right_curly_bracket,ctrl+down", "lesson_scroll(1)", "scroll the lesson down",
+            show=False, priority=True),
+    Binding("left_curly_bracket,ctrl+up", "lesson_scroll(-1)", "scroll the lesson up",
+            show=False, priority=True),
 ]
 LESSON_ROWS = [
     ("L F4", "the lesson: open / close its pane, on any screen (hfdlab lesson opens it)"),
     ("PgDn ctrl+n", "the lesson's next chapter (it opens the screen the chapter shows)"),
     ("PgUp ctrl+p", "the lesson's previous chapter"),
+    ("} ctrl+↓", "scroll the lesson pane down (a chapter longer than the pane)"),
+    ("{ ctrl+↑", "scroll the lesson pane up"),
 ]
 APP_BINDINGS = [*APP_BINDINGS, *LESSON_BINDINGS]
 # What the footer shows in a browser (`hfdlab serve`): the letters, for every screen.
@@ -77,6 +84,29 @@ BROWSER_NOTE = (
 
 BINDINGS = LAB_BINDINGS + APP_BINDINGS  # what the lab's help screen lists
 
+# A lesson's {key:name} (tui/lessons.py KEY_PLACEHOLDERS): the binding's action and the
+# key a terminal user presses, as the footer names it; in a browser, BROWSER_KEYS's
+# letter for that action where there is one (tests hold both to the bindings).
+LESSON_KEYS = {
+    "train": ("start", "F5"), "stop": ("stop", "F6"), "training": ("training", "T"),
+    "inspect": ("inspect", "i"), "help": ("help", "?"), "lesson": ("lesson", "L"),
+    "next_chapter": ("chapter(1)", "PgDn"), "previous_chapter": ("chapter(-1)", "PgUp"),
+    "back": ("back", "Esc"), "step": ("step", "space"), "finish": ("finish", "f"),
+    "next_episode": ("next_episode", "n"), "skip": ("skip(10)", "N"),
+    "overlay": ("overlay", "v"), "heading": ("heading(1)", ", ."), "play": ("play", "p"),
+    "faster": ("speed(1)", "+"), "slower": ("speed(-1)", "-"),
+    "figure3": ("figure('curves')", "1"), "figure4": ("figure('t')", "2"),
+    "figure5": ("figure('footprint')", "3"), "decides": ("decides", "d"),
+    "moving_mean": ("smooth", "m"), "zoom": ("zoom", "z"), "band": ("spread", "b"),
+    "teacher": ("teacher", "t"), "cells": ("cells", "c"),
+}  # fmt: skip
+
+
+def lesson_key_values(browser: bool = False) -> dict[str, str]:
+    """The values of a lesson's {key:name} placeholders: the keys in use."""
+    return {f"key:{name}": BROWSER_KEYS.get(action, key) if browser else key
+            for name, (action, key) in LESSON_KEYS.items()}  # fmt: skip
+
 KEY_NAMES = {"up": "↑", "left": "←", "right": "→", "down": "↓", "question_mark": "?",
              "plus": "+", "minus": "-", "equals_sign": "=", "underscore": "_", "comma": ",",
              "full_stop": ".", "less_than_sign": "<", "greater_than_sign": ">",
@@ -84,7 +114,8 @@ KEY_NAMES = {"up": "↑", "left": "←", "right": "→", "down": "↓", "questio
              "right_square_bracket": "]", "left_square_bracket": "[",
              "backspace": "Backspace", "enter": "Enter", "pageup": "PgUp",
              "pagedown": "PgDn", "shift+up": "shift+↑", "shift+down": "shift+↓", "f4": "F4",
-             "space": "space"}  # fmt: skip
+             "space": "space", "right_curly_bracket": "}", "left_curly_bracket": "{",
+             "ctrl+down": "ctrl+↓", "ctrl+up": "ctrl+↑"}  # fmt: skip
 
 LONG = {
     "drive('forward')": "FORWARD: drive until the cell changes",
@@ -115,6 +146,8 @@ LONG = {
     "lesson": LESSON_ROWS[0][1],
     "chapter(1)": LESSON_ROWS[1][1],
     "chapter(-1)": LESSON_ROWS[2][1],
+    "lesson_scroll(1)": LESSON_ROWS[3][1],
+    "lesson_scroll(-1)": LESSON_ROWS[4][1],
     "ask_quit": "quit, after a yes (the browser's way: ctrl+q may close the browser)",
 }
 

@@ -85,6 +85,39 @@ PLACEHOLDERS = {
     "last50_hfdaql": "HfDAQL's mean steps over the last 50 episodes",
 }
 
+# The keys a text can name, {key:name}: each is shown as the key in use, so that a
+# served lesson names the letter a browser leaves to the page (F5 → r); the labels come
+# from the app's key map (hfdlab.tui.keys.LESSON_KEYS).
+KEY_PLACEHOLDERS = {
+    "train": "the training screen: train (F5; r in a browser)",
+    "stop": "the training screen: stop a training (F6; s in a browser)",
+    "training": "the lab: open the training screen (T)",
+    "inspect": "the training screen: the one-step inspector (i)",
+    "help": "every key of the screen (?)",
+    "lesson": "open / close the lesson pane (L)",
+    "next_chapter": "the lesson's next chapter (PgDn)",
+    "previous_chapter": "the lesson's previous chapter (PgUp)",
+    "back": "back to the screen before (Esc)",
+    "step": "the inspector: one step (space)",
+    "finish": "the inspector: the rest of the episode (f)",
+    "next_episode": "the inspector: the next episode (n)",
+    "skip": "the inspector: ten episodes unseen (N)",
+    "overlay": "the inspector: the next map overlay (v)",
+    "heading": "the inspector and the policy: the heading shown (, .)",
+    "play": "the inspector: auto-step, play / pause (p)",
+    "faster": "the inspector: auto-step faster (+)",
+    "slower": "the inspector: auto-step slower (-)",
+    "figure3": "the training screen: Figure 3 (1)",
+    "figure4": "the training screen: Figure 4 (2)",
+    "figure5": "the training screen: Figure 5 (3)",
+    "decides": "the training screen: where H decides (d)",
+    "moving_mean": "Figure 3: moving mean / raw means (m)",
+    "zoom": "Figures 3 and 4: zoom on the first episodes (z)",
+    "band": "Figure 3: the spread band (b)",
+    "teacher": "the lab: the teacher's demonstrations (t)",
+    "cells": "the lab: the H inspector (c)",
+}
+
 SCREENS = {
     "lab": ("map", "heat", "sonar", "h-inspector"),
     "training": ("inspector", "curves", "t", "footprint", "summary", "policy", "decides"),
@@ -104,7 +137,8 @@ TRIES: dict[str, dict[str, type]] = {
 }
 TRY_TEXT = {"say": str, "noticed": str, "when": str}
 CHAPTER_KEYS = {"title": str, "screen": str, "show": str, "algorithm": str, "text": str,
-                "equations": list, "try": dict}  # fmt: skip
+                "equations": list, "try": dict, "minutes": int}  # fmt: skip
+MAX_MINUTES = 600  # a chapter's suggested time in class (the handout prints it)
 
 # The values that only a training gives (shown as "—" until then).
 AFTER_TRAINING = frozenset(n for n in PLACEHOLDERS if n.split("_")[0] in ("ep1", "time1",
@@ -165,6 +199,7 @@ class Chapter:
     algorithm: str = "hfdaql"
     equations: tuple[str, ...] = ()
     tried: Try | None = None
+    minutes: int | None = None  # the suggested time in class, if the lesson gives one
 
 
 @dataclass(frozen=True)
@@ -197,6 +232,8 @@ def placeholders(text: str) -> list[str]:
 
 
 def _known(name: str) -> bool:
+    if name.startswith("key:"):
+        return name[4:] in KEY_PLACEHOLDERS
     return name in PLACEHOLDERS or (name.startswith("was_") and name[4:] in PLACEHOLDERS)
 
 
@@ -312,6 +349,9 @@ class _Checker:
         for name in placeholders(value):
             if name in ("{", "}"):
                 raise self.fail(f"{label}: a lone {name!r} (write {{{{ or }}}} for a brace)")
+            if name.startswith("key:") and not _known(name):
+                raise self.fail(f"{label}: unknown key name {{{name}}} (choose from "
+                                f"{', '.join(KEY_PLACEHOLDERS)})")  # fmt: skip
             if not _known(name):
                 raise self.fail(f"{label}: unknown placeholder {{{name}}}")
         return value
@@ -322,8 +362,9 @@ class _Checker:
             if kind is None:
                 raise self.fail(f"unknown key {_shown(key)} (a chapter takes "
                                 f"{', '.join(CHAPTER_KEYS)})")  # fmt: skip
-            if not isinstance(value, kind):
-                raise self.fail(f"{key} must be {'a table' if kind is dict else 'a list'}"
+            if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
+                raise self.fail(f"{key} must be a whole number of minutes" if kind is int
+                                else f"{key} must be {'a table' if kind is dict else 'a list'}"
                                 if kind is not str else f"{key} must be text")  # fmt: skip
         title = self.text(chapter, "title", required=True)
         self.where += f' ("{title if len(title) <= 50 else title[:49] + "…"}")'
@@ -355,7 +396,10 @@ class _Checker:
         if count > MAX_PLACEHOLDERS:
             raise self.fail(f"{count:,} placeholders, more than the {MAX_PLACEHOLDERS} a "
                             f"chapter may have")  # fmt: skip
-        return Chapter(title, text, screen, show, algorithm, tuple(equations), tried)
+        minutes = chapter.get("minutes")
+        if minutes is not None and not 1 <= minutes <= MAX_MINUTES:
+            raise self.fail(f"minutes = {minutes} must be between 1 and {MAX_MINUTES}")
+        return Chapter(title, text, screen, show, algorithm, tuple(equations), tried, minutes)
 
     def tried(self, table: dict) -> Try:
         when = table.get("when")

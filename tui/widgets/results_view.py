@@ -48,6 +48,7 @@ from hfdlab.core.figures import (
 from hfdlab.sim.lab import Lab
 
 from .. import figures
+from ..lesson_mode import lesson_takes
 from ..safe_text import printable
 from ..train_view import statistics_lines, summary_cells, summary_table
 from ..workers import Latest
@@ -111,7 +112,9 @@ class ResultsView(Widget):
         self._summary_asked = self._summary_landed = 0  # requests made, and landed
         self._summary_floor = 0  # summaries asked for up to this one are thrown away
         self._save_waits = False  # `f` waits for the figure on view to be drawn
-        self.curves_view = figures.CurvesView()
+        # Figure 3 opens with the moving mean (its window in the title): raw means of
+        # 10 sessions jump by an order of magnitude from episode to episode; m shows them.
+        self.curves_view = figures.CurvesView(smooth=True)
         self.algorithm = 0
         self.session = 0
         self.save_folder: Path | None = None  # where `f` saves (None: the current folder)
@@ -377,6 +380,12 @@ class ResultsView(Widget):
         self.footprints.show(self.results, self.session)
         self._footprint_info()
 
+    def on_resize(self) -> None:
+        # The lesson pane opening or closing resizes the view, and changes which keys
+        # the hint may offer (PgUp PgDn are the lesson's while it is open).
+        if self.results is not None and self.figure == "footprint":
+            self._footprint_info()
+
     def _footprint_info(self) -> None:
         results = self.results
         exp = results.experiment
@@ -389,7 +398,9 @@ class ResultsView(Widget):
             mean.append(f"{SHORT.get(name, name)} {stats.format_duration(value)} "
                         f"(paper {PAPER_FIRST_EPISODE[name]})  ")  # fmt: skip
         play = "p stop" if self.footprints.playing else "p play the first episodes"
-        keys = Text(f"[ ] session · {play} · ↑ ↓ PgUp PgDn scroll · f save", style="dim")
+        # With the lesson open PgUp PgDn turn its chapters: only the arrows scroll.
+        scroll = "↑ ↓" if lesson_takes(self.app, "pagedown") else "↑ ↓ PgUp PgDn"
+        keys = Text(f"[ ] session · {play} · {scroll} scroll · f save", style="dim")
         self.query_one("#results-footprint-info", Static).update(Group(mean, keys))
 
     def on_footprints_view_stopped(self, message: FootprintsView.Stopped) -> None:
