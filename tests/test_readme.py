@@ -1,5 +1,5 @@
-"""The README's examples run as written: the Gymnasium and Minari section's commands
-and both of its Python programs."""
+"""The docs' examples run as written, wherever they are (the README or a page under
+docs/): the Gymnasium and Minari section's commands and both of its Python programs."""
 
 import os
 import re
@@ -10,16 +10,23 @@ from pathlib import Path
 
 from hfdlab.tui.cli import main
 
-README = Path(__file__).resolve().parent.parent / "README.md"
+ROOT = Path(__file__).resolve().parent.parent
+PAGES = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
 
 
 def blocks(section: str) -> list[tuple[str, str]]:
-    """(language, code) of every fenced block in one `## ` section of the README."""
-    text = README.read_text(encoding="utf-8")
-    start = text.index(f"## {section}\n")
-    end = text.find("\n## ", start + 1)
-    body = text[start:end if end > 0 else None]
-    return re.findall(r"```(\w+)\n(.*?)```", body, flags=re.S)
+    """(language, code) of every fenced block in the section titled `section` (a page's
+    `# ` title or a `## ` section), on whichever page holds it."""
+    for page in PAGES:
+        text = page.read_text(encoding="utf-8")
+        found = re.search(rf"^(#{{1,2}}) {re.escape(section)}\n", text, flags=re.M)
+        if found is None:
+            continue
+        level = len(found.group(1))
+        end = re.search(rf"^#{{1,{level}}} ", text[found.end():], flags=re.M)
+        body = text[found.start():found.end() + end.start() if end else None]
+        return re.findall(r"```(\w+)\n(.*?)```", body, flags=re.S)
+    raise AssertionError(f"no page has a section {section!r}")
 
 
 def test_the_gymnasium_and_minari_examples_run(tmp_path, monkeypatch, capsys):
