@@ -39,6 +39,25 @@ from .sweep import Cell, CellResult, OnSession, SweepError, run_cell, warm_up
 # A cell whose worker dies this many times is not tried again: it kills them.
 MAX_ATTEMPTS = 3
 STREAM_SECONDS = 0.2  # how often the pool takes the finished sessions in
+QUEUED = 1  # cells waiting at each worker of the local pool behind the one it runs
+
+
+# The relative time of an episode of each algorithm (a protocol's cells, benchmarks/
+# sweep.py): Q-learning, guided by nothing, wanders longest in its first episodes.
+COST = {"q": 4.0, "haql": 1.0, "hfdaql": 1.0}
+
+
+def largest_first(cells: Iterable[Cell], sessions: dict[str, tuple[int, ...]]) -> list[Cell]:
+    """The cells by their expected time, longest first (equal ones in their order), so
+    that the last to finish are short ones and no worker waits long for another: the
+    sessions to run × episodes × the algorithm's cost per episode."""
+
+    def cost(cell: Cell) -> float:
+        todo = sessions.get(cell.id)
+        n = cell.experiment.sessions if todo is None else len(todo)
+        return n * cell.experiment.episodes * COST.get(cell.algorithm, 1.0)
+
+    return sorted(cells, key=cost, reverse=True)
 
 
 class CellFailed(SweepError):
@@ -101,13 +120,14 @@ class LocalPool:
             on_session: OnSession | None = None) -> Iterator[CellResult]:  # fmt: skip
         """Each cell's result as it finishes (of a cell named in `sessions`, only those
         sessions are run); `on_session` gets each session as it finishes, before its
-        cell does. A cell whose process dies runs again, without the sessions that
-        had finished."""
+        cell does. The largest cells start first; each worker has its next cell waiting
+        while there are enough left for all. A cell whose process dies runs again,
+        without the sessions that had finished."""
         sessions = dict(sessions or {})
-        queue = deque(cells)
+        queue = deque(largest_first(cells, sessions))
         attempts: dict[str, int] = {}
-        running: dict[Future, tuple[int, Cell]] = {}
-        free = deque(range(self.workers))
+        running: dict[Future, tuple[int, Cell]] = {}  # -> its slot and its cell
+        at: list[deque[Future]] = [deque() for _ in range(self.workers)]  # each slot's, in order
         streamed: dict[str, set[int]] = {}
 
         def drain() -> None:
@@ -120,32 +140,57 @@ class LocalPool:
                 if on_session is not None:
                     on_session(cell_id, session, records)
 
+        def submit(slot: int) -> None:
+            cell = queue.popleft()
+            todo = sessions.get(cell.id)
+            if on_session is not None and cell.id in streamed:  # kept: not again
+                left = range(cell.experiment.sessions) if todo is None else todo
+                todo = tuple(s for s in left if s not in streamed[cell.id])
+            future = self._executor(slot).submit(_run_streamed, cell, the_map, todo)
+            running[future] = (slot, cell)
+            at[slot].append(future)
+
         while queue or running:
-            while queue and free:
-                slot, cell = free.popleft(), queue.popleft()
-                todo = sessions.get(cell.id)
-                if on_session is not None and cell.id in streamed:  # kept: not again
-                    left = range(cell.experiment.sessions) if todo is None else todo
-                    todo = tuple(s for s in left if s not in streamed[cell.id])
-                future = self._executor(slot).submit(_run_streamed, cell, the_map, todo)
-                running[future] = (slot, cell)
+            # A worker never waits for this process between two cells: its next one is
+            # already in its pipe. Near the end (fewer cells left than workers), a cell
+            # goes only to a worker that is free, so none is left idle behind another.
+            for depth in range(1, QUEUED + 2):
+                for slot in range(self.workers):
+                    enough = depth == 1 or len(queue) >= self.workers
+                    if queue and enough and len(at[slot]) < depth:
+                        submit(slot)
             finished, _ = wait(running, timeout=STREAM_SECONDS, return_when=FIRST_COMPLETED)
             drain()
             for future in finished:
-                slot, cell = running.pop(future)
-                free.append(slot)
+                if future not in running:  # requeued with a broken worker's other cells
+                    continue
+                slot, _ = running[future]
                 try:
                     result = future.result()
                 except BrokenProcessPool:
-                    self._discard(slot)
-                    attempts[cell.id] = attempts.get(cell.id, 0) + 1
-                    if attempts[cell.id] >= MAX_ATTEMPTS:
-                        raise CellFailed(f"{cell.label()}: its worker process died "
-                                         f"{MAX_ATTEMPTS} times") from None  # fmt: skip
-                    queue.appendleft(cell)
+                    self._requeue(slot, at[slot], running, queue, attempts)
                     continue
+                del running[future]
+                if future in at[slot]:  # not if its worker has died since
+                    at[slot].remove(future)
                 drain()  # its sessions, before the cell
                 yield result
+
+    def _requeue(self, slot: int, lost: deque[Future], running: dict[Future, tuple[int, Cell]],
+                 queue: deque[Cell], attempts: dict[str, int]) -> None:  # fmt: skip
+        """The worker of `slot` died: its cells go back to the front of the queue (one
+        it had finished stays, to be handed out). The first of them was the one it was
+        running (a worker runs its cells in order): it alone is charged with the death."""
+        self._discard(slot)
+        # A broken executor fails each of its cells at once (exception() waits for that).
+        cells = [running.pop(f)[1] for f in lost if isinstance(f.exception(), BrokenProcessPool)]
+        lost.clear()
+        culprit = cells[0]
+        attempts[culprit.id] = attempts.get(culprit.id, 0) + 1
+        if attempts[culprit.id] >= MAX_ATTEMPTS:
+            raise CellFailed(f"{culprit.label()}: its worker process died "
+                             f"{MAX_ATTEMPTS} times") from None  # fmt: skip
+        queue.extendleft(reversed(cells))
 
     def warm_up(self, the_map: Map) -> None:
         """Start every worker and load its compiled code before the first cell."""

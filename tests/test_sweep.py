@@ -220,6 +220,26 @@ def test_local_pool_and_dask_give_identical_stores_even_when_a_dask_worker_dies(
     assert stores["local"] == stores["dask"]  # the same files, byte for byte
 
 
+def test_the_pool_runs_the_longest_cells_first_and_each_as_it_runs_alone():
+    """Handed out longest first (Q-learning's cells, then the others; a cell partly
+    stored counts only its sessions left), streamed two at a time to each worker,
+    every cell holds what it holds run alone in this process, bit for bit."""
+    sweep = small_sweep("tau=0.25,0.5")
+    cells = sweep.cells()
+    haql = next(c for c in cells if c.algorithm == "haql")
+    sessions = {haql.id: (1,)}  # as if session 0 were stored already
+    with LocalPool(1) as pool:
+        order = [r.cell_id for r in pool.run(cells, sweep.map, sessions)]
+    assert [i.split("-")[0] for i in order] == ["q", "hfdaql", "hfdaql", "haql"]
+    with LocalPool(2) as pool:
+        pooled = {r.cell_id: r for r in pool.run(cells, sweep.map, sessions)}
+    assert sorted(pooled) == sorted(c.id for c in cells)
+    for cell in cells:
+        alone = run_cell(cell, sweep.map, sessions.get(cell.id))
+        assert np.array_equal(pooled[cell.id].records, alone.records)
+        assert pooled[cell.id].coverage == alone.coverage
+
+
 def _fill(folder: Path, sweep: Sweep, executor, after_first=None) -> dict[str, bytes]:
     store = Store.open(folder, sweep, resume=False)
     store.prepare()
