@@ -6,7 +6,10 @@
   the end of each episode (target ≥ 100 k steps/s), and the same unwrapped, and the
   sonar environment;
 - the vector environment, `gymnasium.make_vec(..., num_envs=1024)` (target ≥ 5 M
-  robot-steps/s), for both observations.
+  robot-steps/s), for both observations, beside Gymnasium's own vectorised CartPole
+  (`gymnasium.make_vec("CartPole-v1", num_envs=1024)`: its numpy CartPoleVectorEnv, or
+  SyncVectorEnv where the installed Gymnasium has none) at as many envs, and the ratio
+  of the two (target ≥ 1.0×).
 
 Actions are uniformly random, drawn before the clock starts; each figure is the best
 of three runs, by the wall clock and by the process's CPU time (on a machine shared
@@ -65,9 +68,10 @@ def single_rate(env, n: int) -> tuple[float, float]:
     return rates(n, best_of(3, work))
 
 
-def vector_rate(env_id: str, robots: int, steps: int) -> tuple[float, float]:
-    env = gym.make_vec(env_id, num_envs=robots, vectorization_mode="vector_entry_point")
-    actions = np.random.default_rng(0).integers(0, 3, (steps, robots))
+def vector_rate(env_id: str, robots: int, steps: int,
+                mode: str = "vector_entry_point") -> tuple[float, float]:  # fmt: skip
+    env = gym.make_vec(env_id, num_envs=robots, vectorization_mode=mode)
+    actions = np.random.default_rng(0).integers(0, env.single_action_space.n, (steps, robots))
     env.reset(seed=0)
 
     def work():
@@ -92,6 +96,9 @@ def main() -> None:
     sonar = single_rate(gym.make(lab_gym.SONAR_ENV_ID), args.steps // 3)
     vector = vector_rate(lab_gym.ENV_ID, args.robots, args.vector_steps)
     vector_sonar = vector_rate(lab_gym.SONAR_ENV_ID, args.robots, args.vector_steps // 3)
+    own_vector = gym.envs.registry["CartPole-v1"].vector_entry_point is not None
+    cartpole = vector_rate("CartPole-v1", args.robots, args.vector_steps,
+                           "vector_entry_point" if own_vector else "sync")  # fmt: skip
 
     def line(name: str, rate: tuple[float, float], target: float | None = None) -> None:
         (wall, cpu), (own_wall, own_cpu) = rate, own
@@ -110,6 +117,11 @@ def main() -> None:
     line("FEILabSonar-v0 env.step (gymnasium.make)", sonar)
     line(f"FEILab-v0 vector env, {args.robots:,} robots", vector, 5_000_000)
     line(f"FEILabSonar-v0 vector env, {args.robots:,} robots", vector_sonar)
+    kind = "CartPoleVectorEnv" if own_vector else "SyncVectorEnv"
+    line(f"CartPole-v1 {kind}, {args.robots:,} envs", cartpole)
+    print(f"FEILab-v0 vector env / CartPole-v1 {kind}: wall {vector[0] / cartpole[0]:.2f}×, "
+          f"cpu {vector[1] / cartpole[1]:.2f}×   target ≥ 1.0×; load average "
+          f"{os.getloadavg()[0]:.1f}")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -2,6 +2,16 @@
 per-cell overhead of each path, measured in one run.
 
     .venv/bin/python benchmarks/sweep.py [--points 20] [--tiny 300] [--skip-dask]
+    .venv/bin/python benchmarks/sweep.py --against OTHER/.venv/bin/python [--pairs 2]
+
+0. With `--against` (only this): the local pool of this checkout beside the pool of
+   another checkout (its own venv's python: the commit before a change), in turns,
+   on one sweep of `--points` protocols × 3 algorithms at `--sessions` × `--episodes`:
+   from the pool's start to its close, *busy*, the CPU time the workers got over
+   wall × cores, and the *fixed cost*, the time from the start to the first cell's
+   work plus from the last cell's result to the close, by the wall clock and by the
+   workers' CPU time before their first cell (on a loaded machine, the CPU figures
+   and their ratios say more; the load average is printed beside them).
 
 1. Throughput: a grid over α of `--points` values, so that every point is a whole
    protocol (3 algorithms × 10 sessions × 500 episodes: 3 protocol-sized cells, one
@@ -23,7 +33,11 @@ machine's load average is printed beside the figures: the machine may be shared.
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import statistics
+import subprocess
+import sys
 import time
 
 import psutil
@@ -58,6 +72,58 @@ def measure(executor, sweep: Sweep) -> dict:
             "workers": len(pids)}  # fmt: skip
 
 
+def pool_life(sweep: Sweep) -> dict:
+    """One whole life of a local pool over `sweep`: start, warm-up, every cell, close.
+    Uses only what every version of LocalPool has (run in another checkout too)."""
+    cores = os.cpu_count() or 1
+    start = time.perf_counter()
+    pool = LocalPool()
+    pool.warm_up(sweep.map)
+    procs = [psutil.Process(p) for p in pool.pids()]
+    warm_cpu = sum(sum(p.cpu_times()[:2]) for p in procs)
+    first = last = None
+    for result in pool.run(sweep.cells(), sweep.map):
+        last = time.perf_counter()
+        begun = last - result.seconds  # at the latest: the result travelled after
+        first = begun if first is None else min(first, begun)
+    cpu = sum(sum(p.cpu_times()[:2]) for p in procs)  # the workers' whole lives
+    pool.close()
+    end = time.perf_counter()
+    return {"wall": end - start, "busy": cpu / ((end - start) * cores),
+            "fixed": (first - start) + (end - last), "start": first - start, "end": end - last,
+            "fixed_cpu": warm_cpu / len(procs), "load": os.getloadavg()[0]}  # fmt: skip
+
+
+def compare(args: argparse.Namespace) -> None:
+    """Part 0: this checkout's pool beside another's, in turns, medians of `pairs`."""
+    me = [sys.executable, __file__, "--child", str(args.points), str(args.sessions),
+          str(args.episodes)]  # fmt: skip
+    runs: dict[str, list[dict]] = {"before": [], "now": []}
+    for _ in range(args.pairs):
+        for name, python in (("before", args.against), ("now", sys.executable)):
+            out = subprocess.run([python, *me[1:]], capture_output=True, text=True, check=True)
+            runs[name].append(json.loads(out.stdout.splitlines()[-1]))
+
+    def med(name: str, key: str) -> float:
+        return statistics.median(r[key] for r in runs[name])
+
+    cells = 3 * args.points
+    print(f"0. local pool, {cells} cells ({args.points} protocols of {args.sessions} sessions "
+          f"× {args.episodes} episodes), median of {args.pairs} runs each, in turns")  # fmt: skip
+    print(f"   {'':<28} {'before':>9} {'now':>9} {'now/before':>11}")
+    for key, label, unit in (("wall", "wall, start to close", "s"),
+                             ("busy", "busy (worker CPU/wall×cores)", "%"),
+                             ("fixed", "fixed cost, wall", "s"),
+                             ("start", "  start to first cell", "s"),
+                             ("end", "  last result to closed", "s"),
+                             ("fixed_cpu", "start-up CPU per worker", "s")):  # fmt: skip
+        b, n = med("before", key), med("now", key)
+        show = (lambda x: f"{x:9.1%}") if unit == "%" else (lambda x: f"{x:8.2f}s")
+        print(f"   {label:<28} {show(b)} {show(n)} {n / b if b else float('nan'):11.2f}")
+    loads = [r["load"] for rs in runs.values() for r in rs]
+    print(f"   load average during the runs: {min(loads):.1f} … {max(loads):.1f}; {load()}")
+
+
 def load() -> str:
     return "load average " + " ".join(f"{x:.1f}" for x in os.getloadavg())
 
@@ -67,7 +133,22 @@ def main() -> None:
     parser.add_argument("--points", type=int, default=20)
     parser.add_argument("--tiny", type=int, default=300)
     parser.add_argument("--skip-dask", action="store_true")
+    parser.add_argument("--against", metavar="PYTHON", help="part 0 only: beside this python's "
+                        "checkout (its venv's bin/python)")  # fmt: skip
+    parser.add_argument("--pairs", type=int, default=2)
+    parser.add_argument("--sessions", type=int, default=10)
+    parser.add_argument("--episodes", type=int, default=500)
+    parser.add_argument("--child", nargs=3, type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.child:
+        points, sessions, episodes = args.child
+        exp = Experiment(sessions=sessions, episodes=episodes)
+        print(json.dumps(pool_life(alpha_sweep(points, exp))))
+        return
+    if args.against:
+        print(f"{os.cpu_count()} cores; {load()}")
+        compare(args)
+        return
     cores = os.cpu_count() or 1
     protocol = alpha_sweep(args.points, Experiment())
     tiny = alpha_sweep(args.tiny, Experiment(algorithms=("haql",), episodes=1, sessions=1,

@@ -112,8 +112,7 @@ class LocalPool:
 
     def _discard(self, slot: int) -> None:
         executor, self._slots[slot] = self._slots[slot], None
-        if executor is not None:
-            _stop(executor)
+        _stop([executor])
 
     def run(self, cells: Iterable[Cell], the_map: Map,
             sessions: dict[str, tuple[int, ...]] | None = None,
@@ -208,8 +207,8 @@ class LocalPool:
         return out
 
     def close(self) -> None:
-        for slot in range(self.workers):
-            self._discard(slot)
+        executors, self._slots = self._slots, [None] * self.workers
+        _stop(executors)  # all at once: the sweep ends as soon as its slowest worker
 
     def __enter__(self) -> LocalPool:
         return self
@@ -218,10 +217,12 @@ class LocalPool:
         self.close()
 
 
-def _stop(executor: ProcessPoolExecutor) -> None:
-    """Stop an executor now: a cell under way is abandoned, not waited for."""
-    processes = list(getattr(executor, "_processes", {}).values())
-    executor.shutdown(wait=False, cancel_futures=True)
+def _stop(executors: list[ProcessPoolExecutor | None]) -> None:
+    """Stop executors now: a cell under way is abandoned, not waited for."""
+    processes = []
+    for executor in filter(None, executors):
+        processes += getattr(executor, "_processes", {}).values()
+        executor.shutdown(wait=False, cancel_futures=True)
     for process in processes:
         if process.is_alive():
             process.terminate()
