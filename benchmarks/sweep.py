@@ -55,6 +55,12 @@ def alpha_sweep(points: int, exp: Experiment) -> Sweep:
     return sweep
 
 
+def tiny_sweep(points: int) -> Sweep:
+    """Cells of one 100-action episode: what handing a cell out costs, little else."""
+    return alpha_sweep(points, Experiment(algorithms=("haql",), episodes=1, sessions=1,
+                                          params=Params(max_steps=100)))  # fmt: skip
+
+
 def measure(executor, sweep: Sweep) -> dict:
     """Run every cell once; wall time, time inside cells, and the workers' CPU time."""
     executor.warm_up(sweep.map)
@@ -72,9 +78,10 @@ def measure(executor, sweep: Sweep) -> dict:
             "workers": len(pids)}  # fmt: skip
 
 
-def pool_life(sweep: Sweep) -> dict:
-    """One whole life of a local pool over `sweep`: start, warm-up, every cell, close.
-    Uses only what every version of LocalPool has (run in another checkout too)."""
+def pool_life(sweep: Sweep, tiny: Sweep) -> dict:
+    """One whole life of a local pool over `sweep`: start, warm-up, every cell, close;
+    then, in another pool, `tiny`'s cells for the cost of handing out a cell. Uses only
+    what every version of LocalPool has (run in another checkout too)."""
     cores = os.cpu_count() or 1
     start = time.perf_counter()
     pool = LocalPool()
@@ -89,7 +96,9 @@ def pool_life(sweep: Sweep) -> dict:
     cpu = sum(sum(p.cpu_times()[:2]) for p in procs)  # the workers' whole lives
     pool.close()
     end = time.perf_counter()
-    return {"wall": end - start, "busy": cpu / ((end - start) * cores),
+    with LocalPool() as pool:
+        handing = _overhead(measure(pool, tiny))
+    return {"handing": handing, "wall": end - start, "busy": cpu / ((end - start) * cores),
             "fixed": (first - start) + (end - last), "start": first - start, "end": end - last,
             "fixed_cpu": warm_cpu / len(procs), "load": os.getloadavg()[0]}  # fmt: skip
 
@@ -116,10 +125,13 @@ def compare(args: argparse.Namespace) -> None:
                              ("fixed", "fixed cost, wall", "s"),
                              ("start", "  start to first cell", "s"),
                              ("end", "  last result to closed", "s"),
-                             ("fixed_cpu", "start-up CPU per worker", "s")):  # fmt: skip
+                             ("fixed_cpu", "start-up CPU per worker", "s"),
+                             ("handing", "per tiny cell (wall×workers", "ms")):  # fmt: skip
         b, n = med("before", key), med("now", key)
-        show = (lambda x: f"{x:9.1%}") if unit == "%" else (lambda x: f"{x:8.2f}s")
+        show = {"%": lambda x: f"{x:9.1%}", "s": lambda x: f"{x:8.2f}s",
+                "ms": lambda x: f"{x * 1e3:7.2f}ms"}[unit]  # fmt: skip
         print(f"   {label:<28} {show(b)} {show(n)} {n / b if b else float('nan'):11.2f}")
+    print(f"   {'  − inside cells) / cells':<28}")
     loads = [r["load"] for rs in runs.values() for r in rs]
     print(f"   load average during the runs: {min(loads):.1f} … {max(loads):.1f}; {load()}")
 
@@ -143,7 +155,7 @@ def main() -> None:
     if args.child:
         points, sessions, episodes = args.child
         exp = Experiment(sessions=sessions, episodes=episodes)
-        print(json.dumps(pool_life(alpha_sweep(points, exp))))
+        print(json.dumps(pool_life(alpha_sweep(points, exp), tiny_sweep(args.tiny))))
         return
     if args.against:
         print(f"{os.cpu_count()} cores; {load()}")
@@ -151,8 +163,7 @@ def main() -> None:
         return
     cores = os.cpu_count() or 1
     protocol = alpha_sweep(args.points, Experiment())
-    tiny = alpha_sweep(args.tiny, Experiment(algorithms=("haql",), episodes=1, sessions=1,
-                                             params=Params(max_steps=100)))
+    tiny = tiny_sweep(args.tiny)
     print(f"{cores} cores; {load()}")
 
     with LocalPool() as pool:
