@@ -68,11 +68,6 @@ def mean_curve(results: Results, field: str = "steps") -> np.ndarray:
     return results.field(field).mean(axis=1)
 
 
-def critical_t(sessions: int, alpha: float = SIGNIFICANCE) -> float:
-    """The two-sided critical value of Student's t for two groups of `sessions`."""
-    return float(stats.t.ppf(1.0 - alpha / 2.0, 2 * sessions - 2))
-
-
 def ttest(other: np.ndarray, hfdaql: np.ndarray, test: str = DEFAULT_TEST, axis: int = 0):
     """The t test `test` of `other` against HfDAQL along `axis` (the runs): positive when
     HfDAQL needs fewer steps. A scipy result with statistic, pvalue and df; NaN where

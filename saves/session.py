@@ -200,8 +200,9 @@ def _read(archive: Archive) -> Session:
 
 
 def _migrate(manifest: dict, schema: int, fail) -> dict:
-    """Bring an older manifest up to SCHEMA. Schema 1 lacks the open choices, the
-    demonstration sets and the evaluation: every missing key takes its default."""
+    """Check that an older manifest is of a schema hfdlab wrote. Nothing in it needs
+    rewriting: schema 1 lacks the open choices, the demonstration sets and the
+    evaluation, and the readers below take each missing key at its default."""
     if schema < 1:
         raise fail(f"schema {schema} is not a schema hfdlab ever wrote")
     return manifest

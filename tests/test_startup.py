@@ -52,6 +52,7 @@ LIGHT = {
     "hfdlab.sim.files": set(),  # the file rules, used before anything is parsed
     "hfdlab.sim.kernel_cache": set(),  # run at every start of the fast engine
     "hfdlab.core.warm": set(),  # make run checks it before opening the app
+    "hfdlab.core.sweep": set(),  # a sweep is checked before numba is loaded
     "hfdlab.tui.cli": {"numpy", "rich"},  # the parsers: --help and bad flags answer at once
 }
 HEAVY = {"numpy", "numba", "scipy", "textual", "textual_plotext", "plotext", "pyarrow",
