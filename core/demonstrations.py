@@ -20,10 +20,10 @@ import numpy as np
 
 from hfdlab.sim import engine
 from hfdlab.sim.compiled import njit
-from hfdlab.sim.engine import HEADINGS
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.rng import SplitMix64, below, derive_seed, seed_state
 from hfdlab.sim.robot import Action
+from hfdlab.sim.vocabulary import HEADINGS
 
 TEACHER_MAX_ACTIONS = 5_000
 LOOKAHEAD = 3  # the teacher aims at the cell this many steps down its path

@@ -11,6 +11,7 @@ bit. The minus sign is U+2212 (−), as in the paper; the operators are its `·`
 from __future__ import annotations
 
 from hfdlab.sim.robot import Action
+from hfdlab.sim.vocabulary import BIN_DEGREES
 
 from .inspector import EpisodeRecord, State, StepRecord
 
@@ -162,7 +163,7 @@ def step_block(r: StepRecord, exact: bool = False) -> list[str]:
     lines = [
         f"── episode {r.episode}, step {r.step} " + "─" * 40,
         f"s  = {state_text(r.state)}   index {index_text(r.state)}   "
-        f"(x {x:.3f} m, y {y:.3f} m, θ {r.state.k * 22.5:g}°)",
+        f"(x {x:.3f} m, y {y:.3f} m, θ {r.state.k * BIN_DEGREES:g}°)",
         choice_text(r, exact),
     ]
     head = ("", "Q(s,a)", "ξ·H(s,a)", "Q + ξH", "")

@@ -15,9 +15,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from hfdlab.sim.compiled import njit
-from hfdlab.sim.engine import HEADINGS, N_ACTIONS
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.robot import Action
+from hfdlab.sim.vocabulary import HEADINGS, N_ACTIONS
 
 from .params import ADHOC_READINGS, COVERAGE_RULES, SPREAD_RULES
 

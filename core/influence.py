@@ -15,9 +15,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hfdlab.sim.engine import HEADINGS, N_ACTIONS
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.rng import derive_seed, seed_state
+from hfdlab.sim.vocabulary import HEADINGS, N_ACTIONS
 
 from .experiment import STREAM_EXPLORE, STREAM_STARTS, Results, heuristic_for
 from .learning import run_episodes

@@ -17,9 +17,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from hfdlab.sim import engine
-from hfdlab.sim.engine import HEADINGS, N_ACTIONS
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.rng import SplitMix64, derive_seed, seed_state
+from hfdlab.sim.vocabulary import HEADINGS, N_ACTIONS
 
 from .demonstrations import Demonstration
 from .experiment import STREAM_EXPLORE, STREAM_STARTS, heuristic_for

@@ -20,8 +20,8 @@ import numpy as np
 from hfdlab.core.experiment import STREAM_EXPLORE, STREAM_STARTS, Results, heuristic_for
 from hfdlab.core.learning import run_episodes
 from hfdlab.core.params import RECORD_FIELDS
-from hfdlab.sim.engine import HEADINGS, N_ACTIONS
 from hfdlab.sim.rng import SplitMix64, derive_seed, seed_state
+from hfdlab.sim.vocabulary import HEADINGS, N_ACTIONS
 
 if TYPE_CHECKING:
     from hfdlab.sim.lab import Lab

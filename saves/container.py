@@ -25,9 +25,11 @@ from hfdlab.core.params import ALGORITHMS, RECORD_FIELDS
 from hfdlab.core.results import atomic_write
 from hfdlab.sim.files import NotARegularFile, open_regular, size_text
 from hfdlab.sim.maps import MAX_CELLS
+from hfdlab.sim.vocabulary import HEADINGS
+from hfdlab.sim.vocabulary import N_ACTIONS as ACTIONS
 
 MANIFEST = "manifest.json"
-HEADINGS, ACTIONS, POSE_BYTES = 16, 3, 3 * 8
+POSE_BYTES = 3 * 8
 MAX_MANIFEST_BYTES = 16 * 2**20  # the map's TOML (1 MiB at most, 2 escaped) and the rest
 _NPY_HEADER = 2**12  # an .npy header as numpy writes it, with room to spare
 # Members: three per demonstration, one per first episode, and five more.

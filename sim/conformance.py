@@ -30,9 +30,10 @@ import numpy as np
 from . import engine, robot
 from .geometry import disk_contact, ray_distance
 from .lab import Lab
-from .physics import BIN, HEADINGS, Outcome, PhysicsEngine, sonar_rays
+from .physics import Outcome, PhysicsEngine, sonar_rays
 from .rng import SplitMix64, derive_seed
 from .robot import Action
+from .vocabulary import BIN, BIN_DEGREES, HEADINGS
 
 TOLERANCE = 0.01  # metres: poses closer than this agree
 NEAR = 1e-3  # metres: "next to" a boundary, a threshold or an obstacle
@@ -72,7 +73,7 @@ class Case:
         s = self.sample
         lines = [
             f"{s.source} pose x={s.x!r} y={s.y!r} k={s.k} "
-            f"({s.k * 22.5:g}°), action {Action(s.action).name}",
+            f"({s.k * BIN_DEGREES:g}°), action {Action(s.action).name}",
             f"  fast    {_outcome_text(self.fast)}",
             f"  physics {_outcome_text(self.physics)}",
             f"  pose error {self.pose_error:.3g} m" + (f"; near {', '.join(self.where)}" if

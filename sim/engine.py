@@ -31,11 +31,12 @@ from collections import namedtuple
 
 import numpy as np
 
-from . import robot
+from . import robot, vocabulary
 from .compiled import njit
 from .geometry import INF, disk_contact, segment_hits_rect, sweep_interval
 from .rng import below
 from .robot import Action
+from .vocabulary import HEADINGS, N_ACTIONS, snap
 
 FastWorld = namedtuple(
     "FastWorld",
@@ -58,15 +59,12 @@ FastWorld = namedtuple(
 # (so no allocation inside), no GIL, cached on disk.
 hot_loop = njit(cache=True, nogil=True, _nrt=False)
 
-HEADINGS = 16
-N_ACTIONS = 3
 FORWARD = int(Action.FORWARD)
 TURN_CW = int(Action.TURN_CW)
 TURN_CCW = int(Action.TURN_CCW)
 
-REWARD_STEP = -1.0
-REWARD_BACKOFF = -50.0
-REWARD_GOAL = 1000.0
+# The vocabulary's reward rule, compiled into the callers.
+_reward = njit(cache=True, nogil=True, inline="always")(vocabulary.reward)
 
 # How far past a cell boundary a motion ends, so that the new cell is unambiguous.
 EPS = 1e-6
@@ -89,13 +87,6 @@ def heading_tables() -> tuple[np.ndarray, np.ndarray]:
 
     Components within 1e-12 of 0 or ±1 are snapped, so that axis-parallel rays
     are exactly axis-parallel."""
-
-    def snap(v: float) -> float:
-        for exact in (-1.0, 0.0, 1.0):
-            if abs(v - exact) < 1e-12:
-                return exact
-        return v
-
     dirs = np.empty((HEADINGS, 2))
     sensors = np.empty((HEADINGS, 8, 5))
     table = robot.trigger_sonars()
@@ -309,13 +300,7 @@ def step(world, x, y, k, action):
         y -= s * world.dirs[k, 1]
         seconds += s / robot.FORWARD_SPEED
     terminal = world.goal[cell_of(world, x, y)]
-    if terminal:
-        reward = REWARD_GOAL
-    elif backed_off:
-        reward = REWARD_BACKOFF
-    else:
-        reward = REWARD_STEP
-    return x, y, k, reward, backed_off, seconds, terminal
+    return x, y, k, _reward(terminal, backed_off), backed_off, seconds, terminal
 
 
 @njit(cache=True, nogil=True)

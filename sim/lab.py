@@ -18,8 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from . import engine
-from .engine import HEADINGS, FastWorld
+from .engine import FastWorld
 from .maps import Map, MapError, Rect, load_map
+from .vocabulary import HEADINGS, heading_bin
 
 WALL_THICKNESS = 1.0
 # Neighbour steps of the cell graph: 4 sides and 4 diagonals; a diagonal step
@@ -161,11 +162,6 @@ class Lab:
                     dist[nj, ni] = d + 1
                     queue.append((ni, nj))
         return dist
-
-
-def heading_bin(theta: float) -> int:
-    """The bin k whose centre k·22.5° is nearest to θ (radians)."""
-    return round(theta / (2.0 * math.pi / HEADINGS)) % HEADINGS
 
 
 def _near_lists(rects: np.ndarray, cell: float, nx: int, ny: int):

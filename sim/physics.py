@@ -43,19 +43,11 @@ import numpy as np
 import pymunk
 
 from . import robot
-from .engine import (
-    CONTACT_GAP,
-    EPS,
-    HEADINGS,
-    REWARD_BACKOFF,
-    REWARD_GOAL,
-    REWARD_STEP,
-    TURN_SECONDS,
-)
+from .engine import CONTACT_GAP, EPS, TURN_SECONDS
 from .lab import Lab
 from .robot import Action
+from .vocabulary import BIN, HEADINGS, reward, snap
 
-BIN = 2.0 * math.pi / HEADINGS
 TICK = 0.01  # robot seconds per physics step (3 mm of forward motion)
 
 # A motion ends this far past the point where its stopping rule first holds, so
@@ -110,17 +102,8 @@ class Frame:
     outcome: Outcome | None = None
 
 
-def _snap(v: float) -> float:
-    """Components within 1e-12 of 0 or ±1 made exact, so axis-parallel motion and
-    rays stay exactly axis-parallel."""
-    for exact in (-1.0, 0.0, 1.0):
-        if abs(v - exact) < 1e-12:
-            return exact
-    return v
-
-
 def _unit(theta: float) -> tuple[float, float]:
-    return _snap(math.cos(theta)), _snap(math.sin(theta))
+    return snap(math.cos(theta)), snap(math.sin(theta))
 
 
 _SONARS = [(sx, sy, math.radians(deg)) for sx, sy, deg in robot.SONARS.tolist()]
@@ -386,13 +369,8 @@ class PhysicsEngine:
         x, y, _ = self.pose
         i, j = self.lab.cell_of(x, y)
         terminal = bool(self.lab.goal[j, i])
-        if terminal:
-            reward = REWARD_GOAL
-        elif backed_off:
-            reward = REWARD_BACKOFF
-        else:
-            reward = REWARD_STEP
-        outcome = Outcome(x, y, self.k, reward, backed_off, self._clock, terminal)
+        outcome = Outcome(x, y, self.k, reward(terminal, backed_off), backed_off, self._clock,
+                          terminal)
         if frame_dt is not None:
             yield self._frame(phase, outcome)
         return outcome

@@ -44,20 +44,10 @@ from __future__ import annotations
 import math
 
 from . import engine, robot
-from .engine import (
-    CONTACT_GAP,
-    EPS,
-    FORWARD,
-    HEADINGS,
-    REWARD_BACKOFF,
-    REWARD_GOAL,
-    REWARD_STEP,
-    TURN_CCW,
-    TURN_CW,
-    TURN_SECONDS,
-)
+from .engine import CONTACT_GAP, EPS, FORWARD, TURN_CCW, TURN_CW, TURN_SECONDS
 from .lab import Lab
 from .rng import SplitMix64
+from .vocabulary import HEADINGS, reward, snap
 
 INF = math.inf
 # Slack when checking that a candidate contact time really puts the disk's centre
@@ -65,14 +55,6 @@ INF = math.inf
 _CONTACT_SLACK = 1e-9
 # Slack on the distance beyond which a rectangle cannot matter to a motion.
 _PRUNE_SLACK = 1e-3
-
-
-def _snap(v: float) -> float:
-    """Cosines and sines within 1e-12 of 0 or ±1 are made exact (as the engine does)."""
-    for exact in (-1.0, 0.0, 1.0):
-        if abs(v - exact) < 1e-12:
-            return exact
-    return v
 
 
 def point_rect_distance(px: float, py: float, rect: tuple[float, float, float, float]) -> float:
@@ -145,7 +127,7 @@ class ReferenceEngine:
                     sx, sy, sdeg = (float(v) for v in robot.SONARS[n])
                     sth = math.radians(sdeg)
                     ox, oy = c * sx - s * sy, s * sx + c * sy
-                    dx, dy = _snap(math.cos(th + sth)), _snap(math.sin(th + sth))
+                    dx, dy = snap(math.cos(th + sth)), snap(math.sin(th + sth))
                 row.append((ox, oy, dx, dy))
             self.sonars.append(row)
         # How far from the centre any trigger sonar can sense.
@@ -350,13 +332,7 @@ class ReferenceEngine:
             y -= s * hy
             seconds += s / robot.FORWARD_SPEED
         terminal = self.cell_of(x, y) in self.goal_cells
-        if terminal:
-            reward = REWARD_GOAL
-        elif backed_off:
-            reward = REWARD_BACKOFF
-        else:
-            reward = REWARD_STEP
-        return x, y, k, float(reward), bool(backed_off), float(seconds), bool(terminal)
+        return x, y, k, reward(terminal, backed_off), bool(backed_off), float(seconds), terminal
 
     def random_start(self, rng: SplitMix64) -> tuple[float, float, int]:
         """A start pose drawn as the engine draws it: the cell, then the heading."""

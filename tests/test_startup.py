@@ -51,6 +51,7 @@ LIGHT = {
     "hfdlab.core.params": set(),  # the parameters and open choices, read by the CLI
     "hfdlab.sim.files": set(),  # the file rules, used before anything is parsed
     "hfdlab.sim.kernel_cache": set(),  # run at every start of the fast engine
+    "hfdlab.sim.vocabulary": set(),  # the lab's words, read by engines, renderers and the CLI
     "hfdlab.core.warm": set(),  # make run checks it before opening the app
     "hfdlab.tui.cli": {"numpy", "rich"},  # the parsers: --help and bad flags answer at once
 }

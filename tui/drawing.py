@@ -5,39 +5,37 @@ from __future__ import annotations
 from rich.table import Table
 from rich.text import Text
 
+from hfdlab.sim import vocabulary
 from hfdlab.sim.lab import Lab
+from hfdlab.sim.vocabulary import LEGEND_KINDS, CellKind
 
 from .safe_text import safe_text
 
-# Glyph first, colour second: the map reads under NO_COLOR and on 16 colours.
-GLYPHS = {
-    "wall": ("█", "bright_white"),
-    "desk": ("▒", "yellow"),
-    "locker": ("▓", "magenta"),
-    "obstacle": ("▒", "white"),
-    "goal": ("G", "bold green"),
-    "free": ("·", "blue"),
-    "floor": (" ", ""),
-    "cut off": ("x", "red"),
+# Glyph first (the vocabulary's), colour second: the map reads under NO_COLOR and on
+# 16 colours.
+COLOURS = {
+    CellKind.WALL: "bright_white",
+    CellKind.DESK: "yellow",
+    CellKind.LOCKER: "magenta",
+    CellKind.OBSTACLE: "white",
+    CellKind.GOAL: "bold green",
+    CellKind.FREE: "blue",
+    CellKind.FLOOR: "",
+    CellKind.CUT_OFF: "red",
 }
+GLYPHS = {kind: (vocabulary.GLYPHS[kind], colour) for kind, colour in COLOURS.items()}
 
 
 def lab_text(lab: Lab) -> Text:
     """The grid, north up, one character per cell, with a wall around it."""
-    kinds = lab.cell_kinds()
+    kinds = vocabulary.cell_kinds(lab.cell_kinds(), lab.free, lab.reachable)
     text = Text()
-    wall, wall_style = GLYPHS["wall"]
+    wall, wall_style = GLYPHS[CellKind.WALL]
     text.append(wall * (lab.nx + 2) + "\n", wall_style)
     for j in range(lab.ny - 1, -1, -1):
         text.append(wall, wall_style)
         for i in range(lab.nx):
-            kind = kinds[j][i]
-            if not kind:
-                if lab.free[j, i]:
-                    kind = "free" if lab.reachable[j, i] else "cut off"
-                else:
-                    kind = "floor"
-            glyph, style = GLYPHS.get(kind, GLYPHS["obstacle"])
+            glyph, style = GLYPHS[kinds[j][i]]
             text.append(glyph, style)
         text.append(wall + "\n", wall_style)
     text.append(wall * (lab.nx + 2), wall_style)
@@ -46,7 +44,7 @@ def lab_text(lab: Lab) -> Text:
 
 def legend_text() -> Text:
     text = Text()
-    for kind in ("wall", "desk", "locker", "goal", "free", "cut off"):
+    for kind in LEGEND_KINDS:
         glyph, style = GLYPHS[kind]
         text.append(f" {glyph} ", style)
         text.append(f"{kind}  ")

@@ -26,6 +26,7 @@ from hfdlab.core.experiment import Results
 from hfdlab.core.figures import PAPER_FIRST_EPISODE, VISIT_BUCKETS, visit_buckets, visits
 from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
+from hfdlab.sim.vocabulary import CellKind, cell_kinds
 
 from . import glyphs
 
@@ -158,7 +159,7 @@ def _panel(lab: Lab, episode: Episode, shape: Layout, step: int | None) -> list[
         else:
             marks[lab.cell_of(float(x), float(y))] = (glyphs.arrow(float(k) * math.pi / 8),
                                                       glyphs.ROBOT)  # fmt: skip
-    kinds = lab.map.cell_kinds()
+    kinds = cell_kinds(lab.map.cell_kinds(), lab.free, lab.reachable)
     rows = [_rule("┌", "┐", top, inner, shape.walls, TITLE)]
     for j in range(lab.ny - 1, -1, -1):  # north up
         segments = [Segment("│", FRAME)] if shape.walls else []
@@ -192,19 +193,13 @@ def _rule(left: str, right: str, text: str, inner: int, walls: bool, style: Styl
                   Segment(line[head + len(label):], FRAME)], width)  # fmt: skip
 
 
-_ROOM_GLYPH = {kind: (look[0], look[1]) for kind, look in glyphs.ROOM.items()}
-
-
 def _cell(lab: Lab, kinds, buckets, marks, i: int, j: int, width: int) -> Segment:
     mark = marks.get((i, j))
     b = int(buckets[j, i])
     if b >= 0:
         text, style = glyphs.VISIT_GLYPHS[b] * width, glyphs.VISIT_STYLES[b]
     else:
-        kind = kinds[j][i]
-        if not kind:
-            kind = ("free" if lab.reachable[j, i] else "cut off") if lab.free[j, i] else "floor"
-        look, style = _ROOM_GLYPH.get(kind, _ROOM_GLYPH["obstacle"])
+        look, style = glyphs.ROOM[kinds[j][i]]
         text = look[:width]
     if mark is not None:
         text = mark[0] + text[1:]
@@ -226,7 +221,7 @@ def _legend(width: int) -> list[Strip]:
     entries.append(scale)
     entries.append([(glyphs.ARROWS[0], glyphs.ROBOT), (" start", Style())])
     entries.append([glyphs.FOOTPRINT_END, (" end", Style())])
-    for kind in ("desk", "locker", "goal", "free"):
+    for kind in (CellKind.DESK, CellKind.LOCKER, CellKind.GOAL, CellKind.FREE):
         look, style = glyphs.ROOM[kind]
         entries.append([(look[0], style), (f" {kind}", Style())])
     lines, current, used = [], [], 0

@@ -10,24 +10,28 @@ import math
 
 from rich.style import Style
 
+# The vocabulary's arrows, legend and trail glyph, read by the widgets from here.
+from hfdlab.sim.vocabulary import ARROWS, LEGEND_KINDS, CellKind, arrow  # noqa: F401
+from hfdlab.sim.vocabulary import TRAIL as TRAIL_GLYPH  # noqa: F401
+
 CELL_WIDTH = 2  # characters per map cell
 
-# Base layer: the room. Kinds are those of Map.cell_kinds plus the floor's three.
+# Base layer: the room, one look per kind of cell (the vocabulary's cell_kind rule),
+# two characters wide; the goal and the cut-off floor differ from the one-character
+# glyphs of the command line, so that they read at this width.
 ROOM = {
-    "wall": ("██", Style(color="bright_white")),
-    "desk": ("▒▒", Style(color="yellow")),
-    "locker": ("▓▓", Style(color="magenta")),
-    "obstacle": ("▒▒", Style(color="white")),
-    "goal": ("░░", Style(color="bright_green", bold=True)),
-    "free": ("· ", Style(color="blue")),
-    "cut off": ("~ ", Style(color="red")),
-    "floor": ("  ", Style()),
+    CellKind.WALL: ("██", Style(color="bright_white")),
+    CellKind.DESK: ("▒▒", Style(color="yellow")),
+    CellKind.LOCKER: ("▓▓", Style(color="magenta")),
+    CellKind.OBSTACLE: ("▒▒", Style(color="white")),
+    CellKind.GOAL: ("░░", Style(color="bright_green", bold=True)),
+    CellKind.FREE: ("· ", Style(color="blue")),
+    CellKind.CUT_OFF: ("~ ", Style(color="red")),
+    CellKind.FLOOR: ("  ", Style()),
 }
-LEGEND_KINDS = ("wall", "desk", "locker", "goal", "free", "cut off")
 
-# The robot: one arrow for each 45° (16 headings share 8 arrows; the status panel
-# gives the exact degrees), drawn in the half of its cell that holds its centre.
-ARROWS = "→↗↑↖←↙↓↘"
+# The robot: the vocabulary's ARROWS, one for each 45° (the status panel gives the
+# exact degrees), drawn in the half of its cell that holds its centre.
 ROBOT = Style(color="black", bgcolor="bright_white", bold=True)
 ROBOT_FLASH = Style(color="bright_white", bgcolor="red", bold=True)
 
@@ -39,7 +43,6 @@ RAY_HIT = ("××", Style(color="bright_red", bold=True))
 # Demonstration trails: the one being recorded, and the recorded ones, whose colour
 # cycles with their number.
 TRAIL_CURRENT = ("•", Style(color="bright_white", bold=True))
-TRAIL_GLYPH = "∘"
 TRAIL_COLOURS = ("bright_cyan", "bright_magenta", "bright_green", "orange1", "bright_blue",
                  "bright_red")  # fmt: skip
 TRAIL_STYLES = tuple(Style(color=c) for c in TRAIL_COLOURS)
@@ -92,11 +95,6 @@ def heat_floor(bucket: int, eta: float) -> float:
     if bucket <= 0:
         return 0.0
     return eta / 2 ** (HEAT_LEVELS - 1 - bucket)
-
-
-def arrow(theta: float) -> str:
-    """The arrow of the 45° sector holding θ (radians)."""
-    return ARROWS[math.floor(math.degrees(theta) / 45.0 + 0.5) % len(ARROWS)]
 
 
 def ray_glyph(dx: float, dy: float) -> str:

@@ -18,6 +18,7 @@ import numpy as np
 
 from hfdlab.core.params import Params
 from hfdlab.core.stats import format_duration
+from hfdlab.sim.vocabulary import BIN_DEGREES
 
 from .lessons import (
     AFTER_TRAINING,
@@ -71,7 +72,7 @@ def live_values(params: Params, lab: Lab | None = None, *, coverage: float | Non
             x, y, theta = pose
             s = lab.pose_state(x, y, theta)
             i, j, k = lab.decode(s)
-            v.update(i=str(i), j=str(j), k=str(k), theta=f"{k * 22.5:g}", state=f"{s:,}")
+            v.update(i=str(i), j=str(j), k=str(k), theta=f"{k * BIN_DEGREES:g}", state=f"{s:,}")
             if h is not None:
                 v.update(h_forward=f"{h[s, 0]:.3g}", h_cw=f"{h[s, 1]:.3g}",
                          h_ccw=f"{h[s, 2]:.3g}")  # fmt: skip

@@ -33,9 +33,10 @@ from hfdlab.sim.lab import Lab
 from hfdlab.sim.maps import parse_map
 from hfdlab.sim.rng import seed_state
 from hfdlab.sim.robot import Action
+from hfdlab.sim.vocabulary import BIN
 
 from . import kernels, render
-from .kernels import BACKED_OFF, BIN, OUTCOME, REWARD, SECONDS, STATE, TERMINAL, THETA, K, X, Y
+from .kernels import BACKED_OFF, OUTCOME, REWARD, SECONDS, STATE, TERMINAL, THETA, K, X, Y
 
 ENGINES = ("fast", "physics")
 # The experiment's cap on an episode (core.params.Params.max_steps; sim cannot import it).

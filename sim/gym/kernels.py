@@ -18,22 +18,15 @@ import numpy as np
 
 from hfdlab.sim import engine, robot
 from hfdlab.sim.compiled import njit
-from hfdlab.sim.engine import HEADINGS, FastWorld, hot_loop
+from hfdlab.sim.engine import FastWorld, hot_loop
+from hfdlab.sim.vocabulary import BIN, HEADINGS, snap
 
 N_SONARS = len(robot.SONARS)
 # Slots of the pose-and-outcome buffer that the single-robot kernels fill.
 X, Y, THETA, K, REWARD, BACKED_OFF, SECONDS, TERMINAL, STATE = range(9)
 OUTCOME = 9  # length of that buffer, before the readings
-BIN = 2.0 * math.pi / HEADINGS
 # The header of the packed integers: how long each packed array is.
 _HEADER = 6
-
-
-def _snap(v: float) -> float:
-    for exact in (-1.0, 0.0, 1.0):
-        if abs(v - exact) < 1e-12:
-            return exact
-    return v
 
 
 def sonar_table() -> np.ndarray:
@@ -53,7 +46,7 @@ def sonar_table() -> np.ndarray:
             sx, sy, sdeg = (float(v) for v in robot.SONARS[n])
             sth = math.radians(sdeg)
             table[k, n] = (c * sx - s * sy, s * sx + c * sy,
-                           _snap(math.cos(th + sth)), _snap(math.sin(th + sth)))  # fmt: skip
+                           snap(math.cos(th + sth)), snap(math.sin(th + sth)))  # fmt: skip
     return table
 
 

@@ -8,20 +8,16 @@ import math
 
 import numpy as np
 
-from hfdlab.sim import robot
+from hfdlab.sim import robot, vocabulary
 from hfdlab.sim.lab import Lab
-
-# The characters of `hfdlab lab` (tui/drawing.py): glyph per kind of cell.
-CHARS = {"wall": "█", "desk": "▒", "locker": "▓", "obstacle": "▒", "goal": "G", "free": "·",
-         "floor": " ", "cut off": "x"}  # fmt: skip
-ARROWS = "→↗↑↖←↙↓↘"  # one per 45°, as the app draws the robot
-TRAIL = "∘"
+from hfdlab.sim.vocabulary import GLYPHS, TRAIL, CellKind
 
 PIXELS_PER_CELL = 8
 COLOURS = {
-    "wall": (235, 235, 235), "desk": (214, 176, 46), "locker": (176, 64, 176),
-    "obstacle": (150, 150, 150), "goal": (46, 184, 76), "free": (34, 46, 84),
-    "floor": (22, 22, 26), "cut off": (110, 30, 30),
+    CellKind.WALL: (235, 235, 235), CellKind.DESK: (214, 176, 46),
+    CellKind.LOCKER: (176, 64, 176), CellKind.OBSTACLE: (150, 150, 150),
+    CellKind.GOAL: (46, 184, 76), CellKind.FREE: (34, 46, 84),
+    CellKind.FLOOR: (22, 22, 26), CellKind.CUT_OFF: (110, 30, 30),
 }  # fmt: skip
 TRAIL_COLOUR = (0, 200, 224)
 ROBOT_COLOUR = (255, 255, 255)
@@ -29,36 +25,24 @@ BACKED_OFF_COLOUR = (240, 50, 50)
 HEADING_COLOUR = (0, 0, 0)
 
 
-def cell_kinds(lab: Lab) -> list[list[str]]:
+def cell_kinds(lab: Lab) -> list[list[CellKind]]:
     """Per row j, per column i: the kind of the cell as `hfdlab lab` shows it."""
-    kinds = lab.cell_kinds()
-    out = []
-    for j, row in enumerate(kinds):
-        line = []
-        for i, kind in enumerate(row):
-            if not kind:
-                if lab.free[j, i]:
-                    kind = "free" if lab.reachable[j, i] else "cut off"
-                else:
-                    kind = "floor"
-            line.append(kind if kind in CHARS else "obstacle")
-        out.append(line)
-    return out
+    return vocabulary.cell_kinds(lab.cell_kinds(), lab.free, lab.reachable)
 
 
 def text(lab: Lab, kinds: list[list[str]], pose: tuple[float, float, float] | None,
          trail: list[tuple[float, float]], status: str = "") -> str:  # fmt: skip
     """The lab as lines of text with a wall around it, the cells of the trail and the
     robot's arrow; `status` is a last line below."""
-    grid = [[CHARS[kind] for kind in row] for row in kinds]
+    grid = [[GLYPHS[kind] for kind in row] for row in kinds]
     for x, y in trail:
         i, j = lab.cell_of(x, y)
         grid[j][i] = TRAIL
     if pose is not None:
         x, y, theta = pose
         i, j = lab.cell_of(x, y)
-        grid[j][i] = ARROWS[math.floor(math.degrees(theta) / 45.0 + 0.5) % len(ARROWS)]
-    wall = CHARS["wall"]
+        grid[j][i] = vocabulary.arrow(theta)
+    wall = GLYPHS[CellKind.WALL]
     lines = [wall * (lab.nx + 2)]
     lines += [wall + "".join(grid[j]) + wall for j in range(lab.ny - 1, -1, -1)]
     lines.append(wall * (lab.nx + 2))

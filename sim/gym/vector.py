@@ -28,7 +28,6 @@ runs here (the physics engine steps one robot at a time in Python).
 
 from __future__ import annotations
 
-import math
 from pathlib import Path
 from typing import Any
 
@@ -38,14 +37,14 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from hfdlab.sim.engine import HEADINGS, N_ACTIONS
+from hfdlab.sim.engine import N_ACTIONS
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.rng import seed_state
+from hfdlab.sim.vocabulary import BIN
 
 from . import kernels
 from .feilab import MAX_EPISODE_STEPS, make_lab, sonar_space
 
-BIN = 2.0 * math.pi / HEADINGS
 MAX_ENVS = 1 << 22
 
 

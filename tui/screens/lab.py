@@ -28,6 +28,7 @@ from textual.widgets import RichLog, Static
 from hfdlab.core import warm
 from hfdlab.core.params import Params
 from hfdlab.sim.robot import Action
+from hfdlab.sim.vocabulary import BIN_DEGREES, HEADINGS
 
 from .. import keys
 from .. import teleop as teleop_mod
@@ -59,7 +60,6 @@ if TYPE_CHECKING:
     from hfdlab.sim.lab import Lab
     from hfdlab.sim.physics import Frame, Outcome
 
-HEADINGS = 16
 TAU_STEP, ETA_STEP = 0.05, 1.0
 LOG_PER_FRAME = 5  # log lines written at once in a frame; more wait for its end
 LOG_BURST = 20  # of the lines waiting, the latest that are written
@@ -257,7 +257,7 @@ class LabScreen(SteadyKeys, Screen[None]):
         self.last_reward, self.backoff, self._frame = None, False, None
         self._readings = None  # read when drawn: once a frame in a flood of n
         self.write_log(f"demonstration {self.number}: start at x {x:.2f} m, y {y:.2f} m, "
-                       f"θ {k * 22.5:g}°")  # fmt: skip
+                       f"θ {k * BIN_DEGREES:g}°")  # fmt: skip
         self._later("robot", "trail")
 
     def _finish_demonstration(self) -> None:
@@ -414,7 +414,7 @@ class LabScreen(SteadyKeys, Screen[None]):
     def _heat_label(self) -> str:
         if self.heat_heading is None:
             return "max over θ, a"
-        return f"θ {self.heat_heading * 22.5:g}° (k {self.heat_heading}), max over a"
+        return f"θ {self.heat_heading * BIN_DEGREES:g}° (k {self.heat_heading}), max over a"
 
     def _show_heat(self) -> None:
         legend = self.query_one(Legend)
@@ -438,7 +438,7 @@ class LabScreen(SteadyKeys, Screen[None]):
         heading = self._marks_heading()
         self.map.show_marks(favoured_marks(self.model, heading))
         self.query_one(Legend).heat = (
-            f"{self._heat_label()}; → ↻ ↺ what H favours at θ {heading * 22.5:g}°; "
+            f"{self._heat_label()}; → ↻ ↺ what H favours at θ {heading * BIN_DEGREES:g}°; "
             f"scale: η = {HEAT_SCALE:g}, now η = {self.model.params.eta:g}")
 
     def _marks_heading(self) -> int:
@@ -521,7 +521,7 @@ class LabScreen(SteadyKeys, Screen[None]):
             d = r.demonstration
             x, y, k = d.poses[0]
             rows.append((r.number, f"{r.number:>3}  {d.source:<8} {len(d):>4} actions  from "
-                         f"x {x:.2f} y {y:.2f} θ {k * 22.5:g}°"))  # fmt: skip
+                         f"x {x:.2f} y {y:.2f} θ {k * BIN_DEGREES:g}°"))  # fmt: skip
         # Its deletions go up to the app, which hands them to the model.
         return DemosScreen(rows)
 

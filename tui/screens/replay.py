@@ -29,6 +29,7 @@ from textual.widgets import ContentSwitcher, OptionList, Static
 from textual.widgets.option_list import Option
 
 from hfdlab.sim.robot import Action
+from hfdlab.sim.vocabulary import BIN_DEGREES, HEADINGS
 
 from ..keys import KEY_NAMES
 from ..safe_text import printable
@@ -519,7 +520,7 @@ class ReplayScreen(Screen[None]):
             doing = f"at the start, {len(track):,} actions"
         x, y, theta = self._pose()
         i, j = self.session.lab.cell_of(x, y)
-        k = round(math.degrees(theta) / 22.5) % 16
+        k = round(math.degrees(theta) / BIN_DEGREES) % HEADINGS
         # Between actions the recorded pose there; during one, where it ended.
         rx, ry, rk = track.poses[r.position]
         recorded = "→ recorded" if moving else "recorded  "
@@ -533,7 +534,7 @@ class ReplayScreen(Screen[None]):
             f"{mode} at {self.speed:g}× robot time\n{printable(track.label)}\n{doing}\n"
             f"robot time {seconds:,.1f} s\n"
             f"physics   x {x:.3f} y {y:.3f} θ {math.degrees(theta) % 360:.1f}°\n"
-            f"{recorded}x {rx:.3f} y {ry:.3f} θ {rk * 22.5:.1f}°\n"
+            f"{recorded}x {rx:.3f} y {ry:.3f} θ {rk * BIN_DEGREES:.1f}°\n"
             f"state     i {i} j {j} k {k}"
         )  # fmt: skip
 

@@ -12,6 +12,7 @@ from rich.text import Text
 
 from hfdlab.core.heuristics import Source
 from hfdlab.sim.robot import Action
+from hfdlab.sim.vocabulary import BIN_DEGREES
 
 NAMES = tuple(a.name for a in Action)
 SHORT = ("FORWARD", "CW", "CCW")
@@ -34,7 +35,7 @@ def cell_table(sources: list[list[Source | None]], heading: int | None = None) -
         top = max(values)
         cells = [Text(_value(v), style="bold" if v == top and v > 0 else "") for v in values]
         style = "reverse" if k == heading else ""
-        table.add_row(Text(str(k), style=style), Text(f"{k * 22.5:g}°", style=style), *cells)
+        table.add_row(Text(str(k), style=style), Text(f"{k * BIN_DEGREES:g}°", style=style), *cells)
     return table
 
 
@@ -54,7 +55,7 @@ def render_cell(i: int, j: int, sources: list[list[Source | None]], heading: int
     """The panel for cell (i, j) at the heading shown."""
     head = Text(f"H at cell (i {i}, j {j})\n", style="bold")
     head.append(f"η {eta:g} · τ {tau:g} · radius {radius} · Enter: all sources", style="dim")
-    where = Text(f"k {heading} (θ {heading * 22.5:g}°) came from:", style="bold")
+    where = Text(f"k {heading} (θ {heading * BIN_DEGREES:g}°) came from:", style="bold")
     eta_line = Text(f"eq. (4) ranks Q + {xi:g}·H: H outweighs a difference in Q smaller than "
                     f"itself", style="dim")  # fmt: skip
     return Group(head, cell_table(sources, heading), where, *source_lines(sources, heading),

@@ -22,6 +22,7 @@ from textual.scroll_view import ScrollView
 from textual.strip import Strip
 
 from hfdlab.sim.maps import Map
+from hfdlab.sim.vocabulary import cell_kind
 
 from .. import glyphs
 from ..glyphs import CELL_WIDTH
@@ -250,13 +251,9 @@ class LabMap(ScrollView, can_focus=False):
         return chars
 
     def _room_look(self, i: int, j: int) -> tuple[str, Style]:
-        kind = self._kinds[j][i]
-        if not kind:
-            if self._free is None or not self._free[j, i]:
-                kind = "floor"
-            else:
-                kind = "free" if self._reachable[j, i] else "cut off"
-        return glyphs.ROOM.get(kind, glyphs.ROOM["obstacle"])
+        ready = self._free is not None
+        return glyphs.ROOM[cell_kind(self._kinds[j][i], ready and self._free[j, i],
+                                     ready and self._reachable[j, i])]
 
     # -- clicks -------------------------------------------------------------------------
 

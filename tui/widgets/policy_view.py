@@ -29,6 +29,7 @@ from hfdlab.core.experiment import Results
 from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.rng import derive_seed
+from hfdlab.sim.vocabulary import BIN_DEGREES
 
 from .. import glyphs
 from ..numbers import number
@@ -249,7 +250,7 @@ class PolicyView(Vertical):
         top = top if top > 0 else 1.0
         self.map.show_heat(np.nan_to_num(self.values, nan=0.0), top, glyphs.VALUE)
         legend.symbol, legend.eta, legend.look = "V = max Q", top, glyphs.VALUE
-        legend.heat = f"at θ {k * 22.5:g}°; blank: V ≤ 0"
+        legend.heat = f"at θ {k * BIN_DEGREES:g}°; blank: V ≤ 0"
 
     def _draw_decides(self, key: Key | None) -> None:
         """The cells where H decides the greedy action, at one checkpoint episode."""
@@ -287,7 +288,7 @@ class PolicyView(Vertical):
             style = "bold reverse" if n == self.checkpoint else "bold"
             text.append(f"{other.episode}: {other.share:.0%}", style=style)
             text.append(" · ")
-        text.append(f"d: next · arrows: H's pick at θ {k * 22.5:g}°", style="dim")
+        text.append(f"d: next · arrows: H's pick at θ {k * BIN_DEGREES:g}°", style="dim")
         if not all(other.reproduced for other in snaps):
             text.append("\nQ learned again, but NOT with the run's records: a bug",
                         style="bold red")  # fmt: skip
@@ -306,8 +307,8 @@ class PolicyView(Vertical):
         else:
             text.append(" · Q learned again, but NOT with the run's records: a bug\n",
                         style="bold red")  # fmt: skip
-        text.append(f"θ {self.heading * 22.5:g}° (, .) · {self.mode} (v) · → ↻ ↺ = argmax Q + "
-                    f"ξH; ")  # fmt: skip
+        text.append(f"θ {self.heading * BIN_DEGREES:g}° (, .) · {self.mode} (v) · "
+                    f"→ ↻ ↺ = argmax Q + ξH; ")  # fmt: skip
         text.append("dim: V ≤ 0, not learnt yet\n" if self.mode != "V" else "a, [ ]\n")
         run = self.greedy
         if run is None:

@@ -1,0 +1,57 @@
+"""The lab's vocabulary: one rule gives a cell its kind, and every renderer draws every
+kind (a kind without a look would be a crash on the first map that has it)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hfdlab.sim import vocabulary
+from hfdlab.sim.vocabulary import CellKind, cell_kind, cell_kinds, reward
+
+
+@pytest.mark.parametrize(("map_kind", "free", "reachable", "kind"), [
+    ("wall", True, True, CellKind.WALL),
+    ("desk", False, False, CellKind.DESK),
+    ("locker", True, False, CellKind.LOCKER),
+    ("bookcase", False, False, CellKind.OBSTACLE),  # a label of the map's own
+    ("goal", True, True, CellKind.GOAL),
+    ("", True, True, CellKind.FREE),
+    ("", True, False, CellKind.CUT_OFF),
+    ("", False, True, CellKind.FLOOR),
+    ("", None, False, CellKind.FLOOR),  # the lab not ready yet
+])  # fmt: skip
+def test_one_rule_gives_a_cell_its_kind(map_kind, free, reachable, kind):
+    assert cell_kind(map_kind, free, reachable) is kind
+
+
+def test_the_rule_over_a_grid_reads_the_masks_by_row_and_column():
+    kinds = [["", "desk"], ["", "goal"]]
+    free = np.array([[True, False], [False, True]])
+    reachable = np.array([[False, False], [False, True]])
+    assert cell_kinds(kinds, free, reachable) == [
+        [CellKind.CUT_OFF, CellKind.DESK], [CellKind.FLOOR, CellKind.GOAL]]
+    assert cell_kinds(kinds, None, None)[0][0] is CellKind.FLOOR
+
+
+def test_every_renderer_has_a_look_for_every_kind():
+    from hfdlab.sim.gym import render
+    from hfdlab.tui import drawing, glyphs
+
+    for table in (vocabulary.GLYPHS, render.COLOURS, drawing.GLYPHS, glyphs.ROOM):
+        assert set(table) == set(CellKind)
+    assert all(len(look) == glyphs.CELL_WIDTH for look, _ in glyphs.ROOM.values())
+    assert {len(g) for g in vocabulary.GLYPHS.values()} == {1}
+
+
+def test_the_rewards_are_the_papers():
+    assert (reward(True, True), reward(False, True), reward(False, False)) == (1000, -50, -1)
+
+
+def test_the_heading_bins_and_the_arrows_agree():
+    assert vocabulary.HEADINGS * vocabulary.BIN_DEGREES == 360.0
+    for k in range(vocabulary.HEADINGS):
+        theta = k * vocabulary.BIN
+        assert vocabulary.heading_bin(theta) == k
+        if k % 2 == 0:  # a bin on a 45° arrow (an odd bin lies on the line between two)
+            assert vocabulary.arrow(theta) == vocabulary.ARROWS[k // 2]
