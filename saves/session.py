@@ -14,7 +14,7 @@ evaluation; a schema-1 file loads with their defaults (one set, no evaluation).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -28,10 +28,10 @@ from hfdlab.core.heuristics import coverage_from_params
 from hfdlab.core.limits import MAX_DEMONSTRATIONS
 from hfdlab.core.params import ALGORITHMS, ENGINES, RECORD_FIELDS, Params
 from hfdlab.core.results import TargetError, check_target
-from hfdlab.sim.engine import HEADINGS
 from hfdlab.sim.files import size_text
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.maps import MAX_MAP_BYTES, MapError, parse_map
+from hfdlab.sim.vocabulary import HEADINGS
 
 from .container import Archive, SessionError, write_archive
 
@@ -111,14 +111,7 @@ def save_session(path: str | Path, session: Session) -> None:
         "schema": SCHEMA,
         "app_version": session.app_version,
         "map": session.lab.map.to_toml(),
-        "experiment": {
-            "algorithms": list(exp.algorithms), "episodes": exp.episodes,
-            "sessions": exp.sessions, "demos": exp.demos, "seed": exp.seed,
-            "engine": exp.engine, "demo_sets": exp.demo_sets,
-            "target_coverage": exp.target_coverage, "coverage_tolerance": exp.coverage_tolerance,
-            "eval_every": exp.eval_every, "eval_episodes": exp.eval_episodes,
-            "eval_max_steps": exp.eval_max_steps,
-        },  # fmt: skip
+        "experiment": {f.name: _plain(getattr(exp, f.name)) for f in _EXPERIMENT_FIELDS},
         "params": exp.params.to_dict(),
         "demonstrations": [d.source for d in session.demonstrations],
         # Each set takes the next `demonstrations` of the list above.
@@ -242,54 +235,56 @@ def _typed(table: dict, key: str, kind: type, fail):
     return value
 
 
+# The experiment's settings in the manifest: every field of Experiment but its Params
+# (a table of their own), in the order of the dataclass. Schema 1 had the first six;
+# a file that lacks a later one (an older file) takes its default.
+_EXPERIMENT_FIELDS = tuple(f for f in fields(Experiment) if f.name != "params")
+_SCHEMA_1 = ("algorithms", "episodes", "sessions", "demos", "seed", "engine")
+
+
+def _plain(value):
+    """A setting as JSON holds it (a tuple as a list)."""
+    return list(value) if isinstance(value, tuple) else value
+
+
+def _setting(table: dict, name: str, default, what: str, fail):
+    """The value of `name` in `table`, of the type of its default (an int where a float
+    is wanted is taken; a bool is never a number), or the default where it is missing."""
+    v = table.get(name, default)
+    kind = type(default)
+    if kind is float and isinstance(v, int) and not isinstance(v, bool):
+        try:
+            v = float(v)
+        except OverflowError:
+            raise fail(f"{what} {name!r} is out of range") from None
+    if not isinstance(v, kind) or (kind is not bool and isinstance(v, bool)):
+        raise fail(f"{what} {name!r} must be a {kind.__name__}")
+    return v
+
+
 def _experiment(m: dict, fail) -> Experiment:
     e = _typed(m, "experiment", dict, fail)
     p = _typed(m, "params", dict, fail)
     unknown = sorted(set(p) - set(Params.names()))
     if unknown:
         raise fail(f"unknown parameter {unknown[0]!r}")
-    values = {}
-    for name in Params.names():
-        default = getattr(Params(), name)  # a key the file lacks (an older one) takes it
-        kind = type(default)
-        v = p.get(name, default)
-        if kind is float and isinstance(v, int) and not isinstance(v, bool):
-            try:
-                v = float(v)
-            except OverflowError:
-                raise fail(f"parameter {name!r} is out of range") from None
-        if not isinstance(v, kind) or (kind is not bool and isinstance(v, bool)):
-            raise fail(f"parameter {name!r} must be a {kind.__name__}")
-        values[name] = v
-    algorithms = _typed(e, "algorithms", list, fail)
-    if not all(isinstance(a, str) and a in ALGORITHMS for a in algorithms):
+    values = {f.name: _setting(p, f.name, f.default, "parameter", fail) for f in fields(Params)}
+    settings = {}
+    for f in _EXPERIMENT_FIELDS:
+        default = f.default if f.default_factory is MISSING else f.default_factory()
+        if f.name in _SCHEMA_1:  # every file has these
+            kind = list if isinstance(default, tuple) else type(default)
+            settings[f.name] = _typed(e, f.name, kind, fail)
+        elif f.name == "target_coverage" and e.get(f.name, default) is None:
+            settings[f.name] = None  # every demonstration set as it comes
+        else:
+            settings[f.name] = _setting(e, f.name, default, "experiment", fail)
+    if not all(isinstance(a, str) and a in ALGORITHMS for a in settings["algorithms"]):
         raise fail(f"algorithms must be among {', '.join(ALGORITHMS)}")
-    engine = _typed(e, "engine", str, fail)
-    if engine not in ENGINES:
-        raise fail(f"unknown engine {engine!r}")
-    optional = {}
-    for name in ("demo_sets", "target_coverage", "coverage_tolerance", "eval_every",
-                 "eval_episodes", "eval_max_steps"):  # fmt: skip
-        if name not in e:
-            continue  # an older file: the default
-        v = e[name]
-        if name == "target_coverage" and v is None:
-            optional[name] = None
-            continue
-        kind = float if isinstance(getattr(Experiment(), name), float) else int
-        if kind is float and isinstance(v, int) and not isinstance(v, bool):
-            try:
-                v = float(v)
-            except OverflowError:
-                raise fail(f"experiment {name!r} is out of range") from None
-        if not isinstance(v, kind) or isinstance(v, bool):
-            raise fail(f"experiment {name!r} must be a {kind.__name__}")
-        optional[name] = v
-    exp = Experiment(
-        tuple(algorithms), _typed(e, "episodes", int, fail), _typed(e, "sessions", int, fail),
-        _typed(e, "demos", int, fail), _typed(e, "seed", int, fail), engine, Params(**values),
-        **optional,
-    )  # fmt: skip
+    if settings["engine"] not in ENGINES:
+        raise fail(f"unknown engine {settings['engine']!r}")
+    settings["algorithms"] = tuple(settings["algorithms"])
+    exp = Experiment(params=Params(**values), **settings)
     try:
         exp.check()
     except ValueError as exc:

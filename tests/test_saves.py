@@ -5,6 +5,7 @@ import io
 import json
 import pickle
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -451,3 +452,28 @@ def test_a_run_over_two_sets_with_an_evaluation_reruns_bit_for_bit(lab, tmp_path
     assert rerun(loaded).identical
     loaded.results.sets[1].heuristic[0, 0] += 1.0  # the second set's H, as if tampered
     assert "the heuristic differs" in rerun(loaded).differences
+
+
+# A session that hfdlab wrote before its Experiment was saved by iterating its fields
+# (save_session of commit e0944aa, on the test room): every setting away from its
+# default where the file can tell them apart, target_coverage None, an evaluation.
+WRITTEN_BEFORE = Path(__file__).parent / "data" / "session-schema2.hfd"
+WRITTEN_WITH = Experiment(
+    algorithms=("hfdaql", "q"), episodes=3, sessions=2, demos=2, seed=7, engine="fast",
+    params=Params(alpha=0.25, tau=0.4, radius=3, max_steps=400, q0=0.5, adhoc_reading="wide",
+                  spread_rule="turn_back", spread_blocked=True, coverage_rule="strong"),
+    demo_sets=1, target_coverage=None, coverage_tolerance=0.05, eval_every=1, eval_episodes=2,
+    eval_max_steps=50,
+)  # fmt: skip
+
+
+def test_a_session_written_by_the_previous_code_loads_reruns_and_saves_the_same(tmp_path):
+    loaded = load_session(WRITTEN_BEFORE)
+    assert loaded.experiment == WRITTEN_WITH
+    assert rerun(loaded).identical
+    again = tmp_path / "again.hfd"
+    save_session(again, loaded)
+    with zipfile.ZipFile(WRITTEN_BEFORE) as old, zipfile.ZipFile(again) as new:
+        assert new.namelist() == old.namelist()
+        for name in old.namelist():  # the manifest byte for byte: the format is unchanged
+            assert new.read(name) == old.read(name), name
