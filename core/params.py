@@ -13,49 +13,82 @@ ALGORITHMS = {"q": "Q-learning", "haql": "HAQL (ad hoc)", "hfdaql": "HfDAQL"}
 ENGINES = ("fast", "reference", "physics")
 # Columns of the per-episode record.
 RECORD_FIELDS = ("steps", "return", "backoffs", "robot_seconds", "truncated")
+PAPER_SETS = 20  # demonstration sets of the reproduction (hfdlab reproduce)
 
-# The open choices (SPEC §5): what the paper leaves open, each an option of Params.
+# The open choices (SPEC §5): what the paper leaves open, each a field of Params.
 # "east or south-east" for HAQL's ad hoc heuristic, as heading bins (k·22.5°):
 ADHOC_READINGS = {
     "arc": (14, 15, 0),  # the arc from south-east to east, both ends included (default)
     "points": (14, 0),  # exactly the two compass points
     "wide": (13, 14, 15, 0, 1),  # every bin within 22.5° of either point
 }
-# Which action a demonstrated pair's spread value goes to at the other headings:
-SPREAD_RULES = ("same_action", "turn_back")
-# What coverage counts: any H > 0 (default), ξ·H ≥ 1, or the cells demonstrated in.
-COVERAGE_RULES = ("any", "strong", "visited")
+# The one table of them: each choice's values, SPEC §5's reading (the default of
+# Params) first, then those the sweeps and the reproduction measure against it. A
+# choice among words takes no other value (Params.check, the flags' choices).
+OPEN_CHOICES: dict[str, tuple] = {
+    "q0": (0.0, -10.0),  # Q₀ (any number; -10 is the one measured)
+    "adhoc_reading": tuple(ADHOC_READINGS),
+    # Which action a demonstrated pair's spread value goes to at the other headings:
+    "spread_rule": ("same_action", "turn_back"),
+    "spread_blocked": (False, True),
+    # What coverage counts: any H > 0 (default), ξ·H ≥ 1, or the cells demonstrated in.
+    "coverage_rule": ("any", "strong", "visited"),
+}
+SPREAD_RULES = OPEN_CHOICES["spread_rule"]
+COVERAGE_RULES = OPEN_CHOICES["coverage_rule"]
+
+
+def _flag(default, text: str):
+    """A field with its command-line help (``{default}`` stands for the default); a
+    field without one has no flag."""
+    return field(default=default, metadata={"help": text})
+
+
+def _choice(name: str, text: str):
+    return _flag(OPEN_CHOICES[name][0], text)
 
 
 @dataclass(frozen=True)
 class Params:
-    """Hyper-parameters of Q-learning, HAQL and HfDAQL (the paper's section 6)."""
+    """Hyper-parameters of Q-learning, HAQL and HfDAQL (the paper's section 6). Each
+    field with a help text is a flag of ``train`` and ``explain`` (tui/commands/options)."""
 
-    alpha: float = 0.2  # learning rate α of eq. (1)
-    gamma: float = 0.9  # discount factor γ of eq. (1)
-    epsilon: float = 0.2  # exploration rate ε of eqs. (2) and (4)
-    xi: float = 1.0  # weight ξ of the heuristic in eq. (4)
-    eta: float = 10.0  # η: the heuristic given to each demonstrated pair
-    tau: float = 0.5  # similarity factor τ of eq. (3): σ = τⁿ
-    radius: int = 4  # spreading radius, in cells through free floor (see README)
+    alpha: float = _flag(0.2, "learning rate α (default {default})")  # α of eq. (1)
+    gamma: float = _flag(0.9, "discount factor γ (default {default})")  # γ of eq. (1)
+    epsilon: float = _flag(0.2, "exploration rate ε (default {default})")  # eqs. (2), (4)
+    xi: float = _flag(1.0, "weight ξ of the heuristic (default {default})")  # ξ of eq. (4)
+    eta: float = _flag(10.0, "heuristic η of a demonstrated pair (default {default})")
+    # similarity factor τ of eq. (3): σ = τⁿ
+    tau: float = _flag(0.5, "similarity factor τ of the spreading (default {default})")
+    # spreading radius, in cells through free floor (see README)
+    radius: int = _flag(4, "spreading radius in cells (default {default})")
     adhoc: float = 5.0  # HAQL's ad hoc heuristic for FORWARD towards east / south-east
-    max_steps: int = 100_000  # an episode is cut (truncated) after this many actions
+    # an episode is cut (truncated) after this many actions
+    max_steps: int = _flag(100_000, "actions after which an episode is truncated")
     # -- open choices: the paper leaves them open; the default is SPEC §5's reading --
     # Q₀: every Q(s, a) starts here ("Initialize Q(s, a) arbitrarily"; SPEC: 0).
-    q0: float = 0.0
+    q0: float = _choice("q0", "initial Q(s, a), Q₀ (default {default})")
     # Which bins "going to east or southeast" means for HAQL: a key of ADHOC_READINGS,
     # "arc" = 14, 15, 0 (SPEC), "points" = 14, 0, "wide" = 13, 14, 15, 0, 1.
-    adhoc_reading: str = "arc"
+    adhoc_reading: str = _choice(
+        "adhoc_reading", "which headings 'east or south-east' means for HAQL: arc = bins "
+        "14, 15, 0; points = 14, 0; wide = 13-1 (default {default})")
     # Which action heading k′ ≠ k of a demonstrated (k, a) gets: "same_action" (a, as
     # the paper's σ(s, a, x, u) with u = a reads; SPEC) or "turn_back" (the turn back
     # towards k, so that argmax H is the teacher's own choice).
-    spread_rule: str = "same_action"
+    spread_rule: str = _choice(
+        "spread_rule", "what the other headings of a demonstrated pair get: the same "
+        "action, or the turn back towards the demonstrated heading (default {default})")
     # Whether a pair demonstrated in a cell that is not free (the robot fits there only
     # at some headings) spreads into the free cells next to it; False: it keeps its own H.
-    spread_blocked: bool = False
+    spread_blocked: bool = _choice(
+        "spread_blocked", "let pairs demonstrated in cells that are not free spread into "
+        "the free cells beside them (default: they keep their own H)")
     # What coverage counts, of the free cells: "any" heading and action with H > 0
     # (SPEC), "strong" ξ·H ≥ 1 (worth one action's reward), "visited" a demonstrated pair.
-    coverage_rule: str = "any"
+    coverage_rule: str = _choice(
+        "coverage_rule", "what coverage counts: any H > 0, strong ξH ≥ 1, or the cells "
+        "visited by the demonstrations (default {default})")
 
     def check(self) -> None:
         """Raise ValueError naming the first parameter out of its range."""
@@ -81,9 +114,8 @@ class Params:
                              f"{limits.MAX_STEPS:,}")  # fmt: skip
         if not abs(self.q0) <= 1e6:
             raise ValueError(f"q0 = {self.q0} must be a number between -1e6 and 1e6")
-        for name, choices in (("adhoc_reading", ADHOC_READINGS), ("spread_rule", SPREAD_RULES),
-                              ("coverage_rule", COVERAGE_RULES)):  # fmt: skip
-            if getattr(self, name) not in choices:
+        for name, choices in OPEN_CHOICES.items():
+            if isinstance(choices[0], str) and getattr(self, name) not in choices:
                 raise ValueError(f"{name} = {getattr(self, name)!r} is not one of "
                                  f"{', '.join(choices)}")  # fmt: skip
         if not isinstance(self.spread_blocked, bool):

@@ -21,10 +21,9 @@ from . import stats
 from .demo_sets import DemoSet, make_set, stream_coverages
 from .demonstrations import goal_distances, teacher_policy
 from .experiment import Progress, Results, run_experiment
-from .params import ALGORITHMS, Experiment, Params
+from .params import ALGORITHMS, OPEN_CHOICES, PAPER_SETS, Experiment, Params
 from .study import demonstration_study
 
-PAPER_SETS = 20  # demonstration sets of the reproduction
 CHOICE_SETS = 5  # of them, the sets on which each open choice is measured
 STREAM_SETS = 200  # teacher sets measured, none skipped, for the coverage claim
 STUDY_SETS = 20  # sets per number of demonstrations in the study
@@ -288,14 +287,14 @@ def _choices(lab: Lab, base: Results, n_sets: int, test: str,
     choices = []
 
     status("measuring Q₀ = -10 …")
-    v = _variant(lab, base, replace(p, q0=-10.0), algs, n_sets)
+    v = _variant(lab, base, replace(p, q0=OPEN_CHOICES["q0"][1]), algs, n_sets)
     choices.append(Choice("Q₀, the initial Q", f"{p.q0:g} (SPEC §5)",
                           "\"Initialize Q(s, a) arbitrarily\"", "--q0 -10",
                           f"Q₀ = -10 {on}: {_effects(base, v)}"))
 
     if "haql" in algs:
         effects = []
-        for reading in ("points", "wide"):
+        for reading in OPEN_CHOICES["adhoc_reading"][1:]:
             status(f"measuring the ad hoc reading {reading!r} …")
             v = _variant(lab, base, replace(p, adhoc_reading=reading), ("haql",), n_sets)
             effects.append(f"{reading} {_effects(base, v)}")
@@ -312,7 +311,7 @@ def _choices(lab: Lab, base: Results, n_sets: int, test: str,
         other = "turn_back" if p.spread_rule == "same_action" else "same_action"
         v = _variant(lab, base, replace(p, spread_rule=other), ("hfdaql",), n_sets)
         agree = {rule: _teacher_agreement(lab, base.sets[:n_sets], replace(p, spread_rule=rule))
-                 for rule in ("same_action", "turn_back")}  # fmt: skip
+                 for rule in OPEN_CHOICES["spread_rule"]}  # fmt: skip
         choices.append(Choice(
             "Which action a pair spreads to at the other headings", p.spread_rule,
             "\"H(x, u) = H(s, a) σ(s, a, x, u)\", connectivity \"considering action a₀ₜ\"",
@@ -341,7 +340,7 @@ def _choices(lab: Lab, base: Results, n_sets: int, test: str,
 
         status("measuring the coverage rules …")
         by_rule = {}
-        for rule in ("any", "strong", "visited"):
+        for rule in OPEN_CHOICES["coverage_rule"]:
             q = replace(p, coverage_rule=rule)
             by_rule[rule] = np.mean([make_set(lab, q, s.demonstrations, s.index).coverage
                                      for s in base.sets])  # fmt: skip

@@ -40,6 +40,7 @@ from typing import TYPE_CHECKING
 from hfdlab.sim.maps import Map, parse_map
 
 from .params import ALGORITHMS, ENGINES, Experiment, Params
+from .params import OPEN_CHOICES as CHOICES
 
 if TYPE_CHECKING:
     import numpy as np
@@ -449,14 +450,9 @@ class Preset:
     target_coverage: float | None = 0.64
 
 
-# Each open choice (SPEC §5, issue 13) with its default first, then its other options.
-OPEN_CHOICES: tuple[Axes, ...] = (
-    (("q0", (0.0, -10.0)),),
-    (("adhoc_reading", ("arc", "points", "wide")),),
-    (("spread_rule", ("same_action", "turn_back")),),
-    (("spread_blocked", (False, True)),),
-    (("coverage_rule", ("any", "strong", "visited")),),
-)
+# Each open choice (SPEC §5, issue 13) with its default first, then its other options:
+# one design of one axis per row of params.OPEN_CHOICES.
+OPEN_CHOICES: tuple[Axes, ...] = tuple(((name, values),) for name, values in CHOICES.items())
 
 PRESETS: dict[str, Preset] = {
     p.name: p

@@ -5,14 +5,9 @@ statistics. Light to import: the defaults come from core.params alone."""
 from __future__ import annotations
 
 import argparse
+from dataclasses import fields
 
-from hfdlab.core.params import (
-    ADHOC_READINGS,
-    COVERAGE_RULES,
-    SPREAD_RULES,
-    Experiment,
-    Params,
-)
+from hfdlab.core.params import OPEN_CHOICES, Experiment, Params
 
 from . import UsageError
 
@@ -31,33 +26,20 @@ def coverage_target(text: str) -> float | None:
 
 
 def add_params(parser: argparse.ArgumentParser) -> None:
-    """The learning parameters and the open choices (Params)."""
-    p = Params()
-    for name, help_text in (("tau", "similarity factor τ of the spreading"),
-                            ("eta", "heuristic η of a demonstrated pair"),
-                            ("xi", "weight ξ of the heuristic"), ("alpha", "learning rate α"),
-                            ("gamma", "discount factor γ"), ("epsilon", "exploration rate ε"),
-                            ("q0", "initial Q(s, a), Q₀")):  # fmt: skip
-        parser.add_argument(f"--{name}", type=float, default=getattr(p, name),
-                            help=f"{help_text} (default {getattr(p, name)})")
-    parser.add_argument("--radius", type=int, default=p.radius,
-                        help=f"spreading radius in cells (default {p.radius})")
-    parser.add_argument("--max-steps", type=int, default=p.max_steps,
-                        help="actions after which an episode is truncated")
+    """The learning parameters and the open choices: a flag for each field of Params
+    that has a help text, its type, choices and default from the field."""
     choices = parser.add_argument_group("the paper's open choices (README: decision table)")
-    choices.add_argument("--adhoc-reading", choices=tuple(ADHOC_READINGS), default=p.adhoc_reading,
-                         help="which headings 'east or south-east' means for HAQL: arc = bins "
-                         "14, 15, 0; points = 14, 0; wide = 13-1 (default arc)")
-    choices.add_argument("--spread-rule", choices=SPREAD_RULES, default=p.spread_rule,
-                         help="what the other headings of a demonstrated pair get: the same "
-                         "action, or the turn back towards the demonstrated heading "
-                         "(default same_action)")
-    choices.add_argument("--spread-blocked", action="store_true",
-                         help="let pairs demonstrated in cells that are not free spread into "
-                         "the free cells beside them (default: they keep their own H)")
-    choices.add_argument("--coverage-rule", choices=COVERAGE_RULES, default=p.coverage_rule,
-                         help="what coverage counts: any H > 0, strong ξH ≥ 1, or the cells "
-                         "visited by the demonstrations (default any)")
+    for f in fields(Params):
+        if "help" not in f.metadata:
+            continue
+        flag, text = f"--{f.name.replace('_', '-')}", f.metadata["help"].format(default=f.default)
+        group = choices if f.name in OPEN_CHOICES else parser
+        if isinstance(f.default, bool):
+            group.add_argument(flag, action="store_true", help=text)
+        elif isinstance(f.default, str):
+            group.add_argument(flag, choices=OPEN_CHOICES[f.name], default=f.default, help=text)
+        else:
+            group.add_argument(flag, type=type(f.default), default=f.default, help=text)
 
 
 def add_demonstrations(parser: argparse.ArgumentParser) -> None:
@@ -103,23 +85,18 @@ def add_statistics(parser: argparse.ArgumentParser) -> None:
 
 
 def params_from(args: argparse.Namespace) -> Params:
-    return Params(alpha=args.alpha, gamma=args.gamma, epsilon=args.epsilon, xi=args.xi,
-                  eta=args.eta, tau=args.tau, radius=args.radius, max_steps=args.max_steps,
-                  q0=args.q0, adhoc_reading=args.adhoc_reading, spread_rule=args.spread_rule,
-                  spread_blocked=args.spread_blocked,
-                  coverage_rule=args.coverage_rule)  # fmt: skip
+    """The Params of the flags add_params made (a field without a flag: its default)."""
+    return Params(**{f.name: getattr(args, f.name) for f in fields(Params) if "help" in f.metadata})
 
 
 def experiment_from(args: argparse.Namespace, command: str, **overrides) -> Experiment:
     """The experiment the flags ask for, checked (a bad value is a UsageError)."""
-    settings = dict(
+    settings = {f.name: getattr(args, f.name) for f in fields(Experiment)
+                if f.name not in ("algorithms", "params")}  # fmt: skip
+    settings.update(
         algorithms=tuple(a.strip() for a in args.algorithms.split(",") if a.strip()),
-        episodes=args.episodes, sessions=args.sessions, demos=args.demos, seed=args.seed,
-        engine=args.engine, params=params_from(args), demo_sets=args.demo_sets,
-        target_coverage=args.target_coverage, coverage_tolerance=args.coverage_tolerance,
-        eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-        eval_max_steps=args.eval_max_steps,
-    )  # fmt: skip
+        params=params_from(args),
+    )
     settings.update(overrides)
     return checked(Experiment(**settings), command)
 

@@ -5,11 +5,9 @@ from __future__ import annotations
 
 import argparse
 
-from hfdlab.core.params import ALGORITHMS, Experiment
+from hfdlab.core.params import ALGORITHMS, PAPER_SETS, Experiment
 
 from . import UsageError, add_map, console, options, seed, whole
-
-PAPER_SETS = 20  # core.reproduce.PAPER_SETS, without importing scipy
 
 
 def add(commands) -> None:
