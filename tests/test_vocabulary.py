@@ -1,5 +1,7 @@
-"""The lab's vocabulary: one rule gives a cell its kind, and every renderer draws every
-kind (a kind without a look would be a crash on the first map that has it)."""
+"""One source per vocabulary. The lab's words: one rule gives a cell its kind, and every
+renderer draws every kind (a kind without a look would be a crash on the first map that
+has it). The open choices: one table gives Params its defaults, its check, the flags and
+the sweep preset."""
 
 from __future__ import annotations
 
@@ -55,3 +57,28 @@ def test_the_heading_bins_and_the_arrows_agree():
         assert vocabulary.heading_bin(theta) == k
         if k % 2 == 0:  # a bin on a 45° arrow (an odd bin lies on the line between two)
             assert vocabulary.arrow(theta) == vocabulary.ARROWS[k // 2]
+
+
+def test_the_open_choices_table_is_what_params_the_flags_and_the_sweep_preset_offer():
+    from dataclasses import fields
+
+    from hfdlab.core.params import OPEN_CHOICES, Params
+    from hfdlab.core.sweep import PRESETS
+    from hfdlab.tui.cli import build_parser
+    from hfdlab.tui.commands.options import params_from
+
+    train = build_parser().parse_args(["train"])
+    assert params_from(train) == Params()
+    for name, values in OPEN_CHOICES.items():
+        assert getattr(Params(), name) == values[0] == getattr(train, name), name
+        if isinstance(values[0], str):
+            flag = f"--{name.replace('_', '-')}"
+            for value in values:
+                assert getattr(build_parser().parse_args(["train", flag, value]), name) == value
+            with pytest.raises(ValueError, match=f"{name} = 'other' is not one of"):
+                Params(**{name: "other"}).check()
+    designs = [axes[0] for axes in PRESETS["open-choices"].designs]
+    assert designs == list(OPEN_CHOICES.items())
+    # Every parameter but HAQL's ad hoc value is a flag of its own name.
+    flagged = {f.name for f in fields(Params) if hasattr(train, f.name)}
+    assert flagged == set(Params.names()) - {"adhoc"}
