@@ -38,11 +38,11 @@ from hfdlab.core.demo_sets import MAX_SEARCH, teacher_seed
 from hfdlab.core.demonstrations import Demonstration
 from hfdlab.core.limits import MAX_DEMONSTRATION_ACTIONS, MAX_DEMONSTRATIONS
 from hfdlab.sim import engine
-from hfdlab.sim.engine import HEADINGS
 from hfdlab.sim.files import NotARegularFile, kind_problem, read_regular
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.maps import MapError, load_map, parse_map, same_room
 from hfdlab.sim.rng import seed_state
+from hfdlab.sim.vocabulary import BIN, HEADINGS
 
 ENV_ID = "hfdlab/FEILab-v0"  # hfdlab.sim.gym.ENV_ID, without importing Gymnasium
 ROOT_VARIABLE = "MINARI_DATASETS_PATH"  # the variable Minari reads for its root
@@ -54,7 +54,6 @@ MAX_STEPS = MAX_DEMONSTRATION_ACTIONS
 # The data file of at most MAX_STEPS steps: observations, actions, rewards, flags and
 # infos come to about 60 bytes a step in HDF5, so twice that is ample.
 MAX_DATA_BYTES = 120 * MAX_STEPS + 2**20
-BIN = 2.0 * np.pi / HEADINGS
 # Minari's own form of an id, with the version it needs: (namespace/)name-vN.
 _ID = re.compile(r"^(?:[-_\w][-_\w/]*[-_\w]+/)?[-_\w]+?-v\d+$")
 _SOURCES = {"teacher", "keyboard"}
