@@ -38,10 +38,10 @@ SPREAD_RULES = OPEN_CHOICES["spread_rule"]
 COVERAGE_RULES = OPEN_CHOICES["coverage_rule"]
 
 
-def _flag(default, text: str):
-    """A field with its command-line help (``{default}`` stands for the default); a
-    field without one has no flag."""
-    return field(default=default, metadata={"help": text})
+def _flag(default, text: str, **argparse):
+    """A field with its command-line help (``{default}`` stands for the default) and any
+    other argparse setting (metavar); a field without one has no flag of its own."""
+    return field(default=default, metadata={"help": text, **argparse})
 
 
 def _choice(name: str, text: str):
@@ -141,24 +141,31 @@ class Experiment:
     algorithms: tuple[str, ...] = ("q", "haql", "hfdaql")
     episodes: int = 500
     sessions: int = 10  # training sessions per demonstration set
-    demos: int = 5  # scripted teacher demonstrations in a set, when none are given
+    # scripted teacher demonstrations in a set, when none are given
+    demos: int = _flag(5, "scripted teacher demonstrations in a set (default {default})")
     seed: int = 0
     engine: str = "fast"
     params: Params = field(default_factory=Params)
     # Demonstration sets: the protocol runs once per set, each set with its own
     # sessions (seeds), so that no single draw of demonstrations decides the numbers.
-    demo_sets: int = 1
+    demo_sets: int = _flag(1, "run the protocol over N independent demonstration sets, each "
+                           "with sessions of its own (default {default})", metavar="N")
     # Teacher sets are taken from the teacher stream in order, skipping those whose
     # coverage lies outside target ± tolerance (the paper's 5 demonstrations covered
     # 64 %); None takes every set as it comes.
-    target_coverage: float | None = 0.64
-    coverage_tolerance: float = 0.02
+    target_coverage: float | None = _flag(
+        0.64, "take the teacher sets whose coverage lies within SHARE ± the tolerance, or "
+        "'any' for every set in order (default {default}, the paper's)", metavar="SHARE")
+    coverage_tolerance: float = _flag(0.02, "(default {default})", metavar="SHARE")
     # Greedy evaluation apart from training: every `eval_every` episodes (0: never) the
     # policy runs with ε = 0 and no learning from `eval_episodes` fixed seeded starts,
     # each cut after `eval_max_steps` actions.
-    eval_every: int = 0
-    eval_episodes: int = 10
-    eval_max_steps: int = 1_000
+    eval_every: int = _flag(0, "every N episodes, run the greedy policy (ε = 0, no learning) "
+                            "from fixed seeded starts (default {default}: never)", metavar="N")
+    eval_episodes: int = _flag(10, "greedy episodes per checkpoint (default {default})",
+                               metavar="N")
+    eval_max_steps: int = _flag(1_000, "a greedy episode is cut here (default {default:,})",
+                                metavar="N")
 
     @property
     def runs(self) -> int:

@@ -287,7 +287,7 @@ def _choices(lab: Lab, base: Results, n_sets: int, test: str,
     choices = []
 
     status("measuring Q₀ = -10 …")
-    v = _variant(lab, base, replace(p, q0=OPEN_CHOICES["q0"][1]), algs, n_sets)
+    v = _variant(lab, base, replace(p, q0=-10.0), algs, n_sets)
     choices.append(Choice("Q₀, the initial Q", f"{p.q0:g} (SPEC §5)",
                           "\"Initialize Q(s, a) arbitrarily\"", "--q0 -10",
                           f"Q₀ = -10 {on}: {_effects(base, v)}"))

@@ -25,52 +25,53 @@ def coverage_target(text: str) -> float | None:
     return value
 
 
+# Flags whose text is not read as a plain number.
+_TYPES = {"target_coverage": coverage_target}
+
+
+def _add_field(group, f) -> None:
+    """The flag of a dataclass field: named after it, its help and argparse settings
+    from its metadata, its type, choices and default from its default."""
+    flag = f"--{f.name.replace('_', '-')}"
+    settings = {k: v for k, v in f.metadata.items() if k != "help"}
+    settings["help"] = f.metadata["help"].format(default=f.default)
+    if isinstance(f.default, bool):
+        group.add_argument(flag, action="store_true", **settings)
+    elif isinstance(f.default, str):
+        group.add_argument(flag, choices=OPEN_CHOICES[f.name], default=f.default, **settings)
+    else:
+        kind = _TYPES.get(f.name, type(f.default))
+        group.add_argument(flag, type=kind, default=f.default, **settings)
+
+
 def add_params(parser: argparse.ArgumentParser) -> None:
     """The learning parameters and the open choices: a flag for each field of Params
-    that has a help text, its type, choices and default from the field."""
+    that has a help text."""
     choices = parser.add_argument_group("the paper's open choices (README: decision table)")
     for f in fields(Params):
-        if "help" not in f.metadata:
-            continue
-        flag, text = f"--{f.name.replace('_', '-')}", f.metadata["help"].format(default=f.default)
-        group = choices if f.name in OPEN_CHOICES else parser
-        if isinstance(f.default, bool):
-            group.add_argument(flag, action="store_true", help=text)
-        elif isinstance(f.default, str):
-            group.add_argument(flag, choices=OPEN_CHOICES[f.name], default=f.default, help=text)
-        else:
-            group.add_argument(flag, type=type(f.default), default=f.default, help=text)
+        if "help" in f.metadata:
+            _add_field(choices if f.name in OPEN_CHOICES else parser, f)
+
+
+def _experiment_flags(group, evaluation: bool) -> None:
+    """A flag for each field of Experiment that has a help text: those of the greedy
+    evaluation (eval_…), or the others."""
+    for f in fields(Experiment):
+        if "help" in f.metadata and f.name.startswith("eval_") == evaluation:
+            _add_field(group, f)
 
 
 def add_demonstrations(parser: argparse.ArgumentParser) -> None:
-    exp = Experiment()
     group = parser.add_argument_group("demonstration sets")
-    group.add_argument("--demos", type=int, default=exp.demos,
-                       help=f"scripted teacher demonstrations in a set (default {exp.demos})")
-    group.add_argument("--demo-sets", type=int, default=exp.demo_sets, metavar="N",
-                       help="run the protocol over N independent demonstration sets, each "
-                       "with sessions of its own (default 1)")
-    group.add_argument("--target-coverage", type=coverage_target, default=exp.target_coverage,
-                       metavar="SHARE", help="take the teacher sets whose coverage lies "
-                       "within SHARE ± the tolerance, or 'any' for every set in order "
-                       "(default 0.64, the paper's)")
-    group.add_argument("--coverage-tolerance", type=float, default=exp.coverage_tolerance,
-                       metavar="SHARE", help="(default 0.02)")
+    _experiment_flags(group, evaluation=False)
     group.add_argument("--demos-from", metavar="SOURCE",
                        help="HfDAQL's demonstrations from a saved session FILE.hfd or a "
                        "Minari dataset minari:DATASET_ID (instead of the teacher's)")
 
 
 def add_evaluation(parser: argparse.ArgumentParser) -> None:
-    exp = Experiment()
-    group = parser.add_argument_group("greedy evaluation apart from training")
-    group.add_argument("--eval-every", type=int, default=exp.eval_every, metavar="N",
-                       help="every N episodes, run the greedy policy (ε = 0, no learning) "
-                       "from fixed seeded starts (default 0: never)")
-    group.add_argument("--eval-episodes", type=int, default=exp.eval_episodes, metavar="N",
-                       help=f"greedy episodes per checkpoint (default {exp.eval_episodes})")
-    group.add_argument("--eval-max-steps", type=int, default=exp.eval_max_steps, metavar="N",
-                       help=f"a greedy episode is cut here (default {exp.eval_max_steps:,})")
+    _experiment_flags(parser.add_argument_group("greedy evaluation apart from training"),
+                      evaluation=True)
 
 
 def add_statistics(parser: argparse.ArgumentParser) -> None:
