@@ -59,16 +59,20 @@ def test_the_heading_bins_and_the_arrows_agree():
             assert vocabulary.arrow(theta) == vocabulary.ARROWS[k // 2]
 
 
-def test_the_open_choices_table_is_what_params_the_flags_and_the_sweep_preset_offer():
+def test_the_flags_and_the_sweep_preset_are_built_from_params_experiment_and_the_choices():
     from dataclasses import fields
 
-    from hfdlab.core.params import OPEN_CHOICES, Params
+    from hfdlab.core.params import OPEN_CHOICES, Experiment, Params
     from hfdlab.core.sweep import PRESETS
     from hfdlab.tui.cli import build_parser
-    from hfdlab.tui.commands.options import params_from
+    from hfdlab.tui.commands.options import experiment_from, params_from
 
     train = build_parser().parse_args(["train"])
     assert params_from(train) == Params()
+    assert experiment_from(train, "train") == Experiment()  # the flags' defaults are its own
+    assert experiment_from(build_parser().parse_args(
+        ["train", "--eval-every", "5", "--target-coverage", "any", "--demo-sets", "2"]),
+        "train") == Experiment(eval_every=5, target_coverage=None, demo_sets=2)  # fmt: skip
     for name, values in OPEN_CHOICES.items():
         assert getattr(Params(), name) == values[0] == getattr(train, name), name
         if isinstance(values[0], str):
