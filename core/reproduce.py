@@ -29,16 +29,15 @@ from .demo_sets import DemoSet, make_set, stream_coverages
 from .demonstrations import goal_distances, teacher_policy
 from .experiment import STREAM_STARTS, Progress, Results, run_experiment
 from .heuristics import covered_cells
-from .params import ALGORITHMS, Experiment, Params
+from .params import ALGORITHMS, OPEN_CHOICES, PAPER_SETS, Experiment, Params
 from .policy import reward_reach
 from .study import demonstration_study
 
-PAPER_SETS = 20  # demonstration sets of the reproduction
 CHOICE_SETS = 5  # of them, the sets on which each open choice is measured
 STREAM_SETS = 200  # teacher sets measured, none skipped, for the coverage claim
 STUDY_SETS = 20  # sets per number of demonstrations in the study
 SECOND_SEED_SETS = 10  # sets of the second seed's headline claims
-READINGS = (0.0, -10.0)  # Q₀: the default, and about −1/(1 − γ) (no action looks better untried)
+READINGS = OPEN_CHOICES["q0"]  # Q₀: the default, and about −1/(1 − γ) (no action looks better untried)
 CHECKPOINTS = (1, 10, 100, 500)  # the greedy evaluation, after this many episodes
 PAPER_SECONDS = {"q": 3.5 * 3600, "haql": 33 * 60, "hfdaql": 5 * 60}
 PAPER_TIMES = {"q": "3.5 h", "haql": "33 min", "hfdaql": "< 5 min"}
@@ -575,7 +574,7 @@ def _choices(lab: Lab, base: Results, n_sets: int, test: str, status: Callable[[
 
     if "haql" in algs:
         effects = []
-        for reading in ("points", "wide"):
+        for reading in OPEN_CHOICES["adhoc_reading"][1:]:
             status(f"measuring the ad hoc reading {reading!r} …")
             v = _variant(lab, base, replace(p, adhoc_reading=reading), ("haql",), n_sets)
             effects.append(f"{reading} {_effects(base, v)}")
@@ -592,7 +591,7 @@ def _choices(lab: Lab, base: Results, n_sets: int, test: str, status: Callable[[
         other = "turn_back" if p.spread_rule == "same_action" else "same_action"
         v = _variant(lab, base, replace(p, spread_rule=other), ("hfdaql",), n_sets)
         agree = {rule: _teacher_agreement(lab, base.sets[:n_sets], replace(p, spread_rule=rule))
-                 for rule in ("same_action", "turn_back")}  # fmt: skip
+                 for rule in OPEN_CHOICES["spread_rule"]}  # fmt: skip
         choices.append(Choice(
             "Which action a pair spreads to at the other headings", p.spread_rule,
             "\"H(x, u) = H(s, a) σ(s, a, x, u)\", connectivity \"considering action a₀ₜ\"",
@@ -621,7 +620,7 @@ def _choices(lab: Lab, base: Results, n_sets: int, test: str, status: Callable[[
 
         status("measuring the coverage rules …")
         by_rule = {}
-        for rule in ("any", "strong", "visited"):
+        for rule in OPEN_CHOICES["coverage_rule"]:
             q = replace(p, coverage_rule=rule)
             by_rule[rule] = np.mean([make_set(lab, q, s.demonstrations, s.index).coverage
                                      for s in base.sets])  # fmt: skip

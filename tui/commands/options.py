@@ -6,14 +6,9 @@ from __future__ import annotations
 
 import argparse
 import ipaddress
+from dataclasses import fields
 
-from hfdlab.core.params import (
-    ADHOC_READINGS,
-    COVERAGE_RULES,
-    SPREAD_RULES,
-    Experiment,
-    Params,
-)
+from hfdlab.core.params import OPEN_CHOICES, Experiment, Params
 
 from . import UsageError
 
@@ -58,65 +53,53 @@ def scheduler_address(text: str) -> str:
     return text
 
 
+# Flags whose text is not read as a plain number.
+_TYPES = {"target_coverage": coverage_target}
+
+
+def _add_field(group, f) -> None:
+    """The flag of a dataclass field: named after it, its help and argparse settings
+    from its metadata, its type, choices and default from its default."""
+    flag = f"--{f.name.replace('_', '-')}"
+    settings = {k: v for k, v in f.metadata.items() if k != "help"}
+    settings["help"] = f.metadata["help"].format(default=f.default)
+    if isinstance(f.default, bool):
+        group.add_argument(flag, action="store_true", **settings)
+    elif isinstance(f.default, str):
+        group.add_argument(flag, choices=OPEN_CHOICES[f.name], default=f.default, **settings)
+    else:
+        kind = _TYPES.get(f.name, type(f.default))
+        group.add_argument(flag, type=kind, default=f.default, **settings)
+
+
 def add_params(parser: argparse.ArgumentParser) -> None:
-    """The learning parameters and the open choices (Params)."""
-    p = Params()
-    for name, help_text in (("tau", "similarity factor τ of the spreading"),
-                            ("eta", "heuristic η of a demonstrated pair"),
-                            ("xi", "weight ξ of the heuristic"), ("alpha", "learning rate α"),
-                            ("gamma", "discount factor γ"), ("epsilon", "exploration rate ε"),
-                            ("q0", "initial Q(s, a), Q₀")):  # fmt: skip
-        parser.add_argument(f"--{name}", type=float, default=getattr(p, name),
-                            help=f"{help_text} (default {getattr(p, name)})")
-    parser.add_argument("--radius", type=int, default=p.radius,
-                        help=f"spreading radius in cells (default {p.radius})")
-    parser.add_argument("--max-steps", type=int, default=p.max_steps,
-                        help="actions after which an episode is truncated")
+    """The learning parameters and the open choices: a flag for each field of Params
+    that has a help text."""
     choices = parser.add_argument_group("the paper's open choices (README: decision table)")
-    choices.add_argument("--adhoc-reading", choices=tuple(ADHOC_READINGS), default=p.adhoc_reading,
-                         help="which headings 'east or south-east' means for HAQL: arc = bins "
-                         "14, 15, 0; points = 14, 0; wide = 13-1 (default arc)")
-    choices.add_argument("--spread-rule", choices=SPREAD_RULES, default=p.spread_rule,
-                         help="what the other headings of a demonstrated pair get: the same "
-                         "action, or the turn back towards the demonstrated heading "
-                         "(default same_action)")
-    choices.add_argument("--spread-blocked", action="store_true",
-                         help="let pairs demonstrated in cells that are not free spread into "
-                         "the free cells beside them (default: they keep their own H)")
-    choices.add_argument("--coverage-rule", choices=COVERAGE_RULES, default=p.coverage_rule,
-                         help="what coverage counts: any H > 0, strong ξH ≥ 1, or the cells "
-                         "visited by the demonstrations (default any)")
+    for f in fields(Params):
+        if "help" in f.metadata:
+            _add_field(choices if f.name in OPEN_CHOICES else parser, f)
+
+
+def _experiment_flags(group, evaluation: bool) -> None:
+    """A flag for each field of Experiment that has a help text: those of the greedy
+    evaluation (eval_…), or the others."""
+    for f in fields(Experiment):
+        if "help" in f.metadata and f.name.startswith("eval_") == evaluation:
+            _add_field(group, f)
 
 
 def add_demonstrations(parser: argparse.ArgumentParser) -> None:
-    exp = Experiment()
     group = parser.add_argument_group("demonstration sets")
-    group.add_argument("--demos", type=int, default=exp.demos,
-                       help=f"scripted teacher demonstrations in a set (default {exp.demos})")
-    group.add_argument("--demo-sets", type=int, default=exp.demo_sets, metavar="N",
-                       help="run the protocol over N independent demonstration sets, each "
-                       "with sessions of its own (default 1)")
-    group.add_argument("--target-coverage", type=coverage_target, default=exp.target_coverage,
-                       metavar="SHARE", help="take the teacher sets whose coverage lies "
-                       "within SHARE ± the tolerance, or 'any' for every set in order "
-                       "(default 0.64, the paper's)")
-    group.add_argument("--coverage-tolerance", type=float, default=exp.coverage_tolerance,
-                       metavar="SHARE", help="(default 0.02)")
+    _experiment_flags(group, evaluation=False)
     group.add_argument("--demos-from", metavar="SOURCE",
                        help="HfDAQL's demonstrations from a saved session FILE.hfd or a "
                        "Minari dataset minari:DATASET_ID (instead of the teacher's)")
 
 
 def add_evaluation(parser: argparse.ArgumentParser) -> None:
-    exp = Experiment()
-    group = parser.add_argument_group("greedy evaluation apart from training")
-    group.add_argument("--eval-every", type=int, default=exp.eval_every, metavar="N",
-                       help="every N episodes, run the greedy policy (ε = 0, no learning) "
-                       "from fixed seeded starts (default 0: never)")
-    group.add_argument("--eval-episodes", type=int, default=exp.eval_episodes, metavar="N",
-                       help=f"greedy episodes per checkpoint (default {exp.eval_episodes})")
-    group.add_argument("--eval-max-steps", type=int, default=exp.eval_max_steps, metavar="N",
-                       help=f"a greedy episode is cut here (default {exp.eval_max_steps:,})")
+    _experiment_flags(parser.add_argument_group("greedy evaluation apart from training"),
+                      evaluation=True)
 
 
 def add_statistics(parser: argparse.ArgumentParser) -> None:
@@ -133,23 +116,18 @@ def add_statistics(parser: argparse.ArgumentParser) -> None:
 
 
 def params_from(args: argparse.Namespace) -> Params:
-    return Params(alpha=args.alpha, gamma=args.gamma, epsilon=args.epsilon, xi=args.xi,
-                  eta=args.eta, tau=args.tau, radius=args.radius, max_steps=args.max_steps,
-                  q0=args.q0, adhoc_reading=args.adhoc_reading, spread_rule=args.spread_rule,
-                  spread_blocked=args.spread_blocked,
-                  coverage_rule=args.coverage_rule)  # fmt: skip
+    """The Params of the flags add_params made (a field without a flag: its default)."""
+    return Params(**{f.name: getattr(args, f.name) for f in fields(Params) if "help" in f.metadata})
 
 
 def experiment_from(args: argparse.Namespace, command: str, **overrides) -> Experiment:
     """The experiment the flags ask for, checked (a bad value is a UsageError)."""
-    settings = dict(
+    settings = {f.name: getattr(args, f.name) for f in fields(Experiment)
+                if f.name not in ("algorithms", "params")}  # fmt: skip
+    settings.update(
         algorithms=tuple(a.strip() for a in args.algorithms.split(",") if a.strip()),
-        episodes=args.episodes, sessions=args.sessions, demos=args.demos, seed=args.seed,
-        engine=args.engine, params=params_from(args), demo_sets=args.demo_sets,
-        target_coverage=args.target_coverage, coverage_tolerance=args.coverage_tolerance,
-        eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-        eval_max_steps=args.eval_max_steps,
-    )  # fmt: skip
+        params=params_from(args),
+    )
     settings.update(overrides)
     return checked(Experiment(**settings), command)
 
