@@ -37,7 +37,8 @@ CHOICE_SETS = 5  # of them, the sets on which each open choice is measured
 STREAM_SETS = 200  # teacher sets measured, none skipped, for the coverage claim
 STUDY_SETS = 20  # sets per number of demonstrations in the study
 SECOND_SEED_SETS = 10  # sets of the second seed's headline claims
-READINGS = OPEN_CHOICES["q0"]  # Q₀: the default, and about −1/(1 − γ) (no action looks better untried)
+# Q₀: the default, and about −1/(1 − γ) (no action looks better untried)
+READINGS = OPEN_CHOICES["q0"]
 CHECKPOINTS = (1, 10, 100, 500)  # the greedy evaluation, after this many episodes
 PAPER_SECONDS = {"q": 3.5 * 3600, "haql": 33 * 60, "hfdaql": 5 * 60}
 PAPER_TIMES = {"q": "3.5 h", "haql": "33 min", "hfdaql": "< 5 min"}
