@@ -1,7 +1,10 @@
-"""Statistics of an experiment (SPEC §7), all from scipy.
+"""Statistics of an experiment (SPEC §7): scipy.stats' methods, computed without
+importing scipy.stats (it costs a start half a second or more) — numpy, and
+``scipy.special``'s Student t distribution; tests/test_stats_light.py holds every
+number to scipy.stats' own.
 
 The design is paired: in a session every algorithm meets the same start poses, so the
-per-episode tests default to the paired t (``scipy.stats.ttest_rel``) over the runs
+per-episode tests default to the paired t (as ``scipy.stats.ttest_rel``) over the runs
 (sessions of every demonstration set); Welch's t (``ttest_ind(equal_var=False)``: the
 variances differ by an order of magnitude) and the paper's Student's t (pooled
 variance) are options. A t is positive when HfDAQL needs fewer steps. Over the
@@ -18,8 +21,8 @@ bootstrap has two stages: it draws demonstration sets with replacement, then ses
 with replacement within each drawn set (a two-stage cluster bootstrap), and the
 per-episode and early tests run on set means, paired across algorithms within a set.
 ``resample="sessions"`` keeps the sets fixed: sessions are resampled within their set
-(a stratified bootstrap, ``scipy.stats.bootstrap``) and the tests run over the
-sessions; such an interval is conditional on the sets drawn, as is every interval of
+(a stratified bootstrap, drawn as ``scipy.stats.bootstrap`` draws) and the tests run
+over the sessions; such an interval is conditional on the sets drawn, as is every interval of
 one set (see :func:`conditional`).
 """
 
@@ -29,9 +32,10 @@ import math
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
-from scipy import stats
+from scipy import special
 
 from .experiment import Results
 from .params import ALGORITHMS, RECORD_FIELDS
@@ -68,25 +72,75 @@ def mean_curve(results: Results, field: str = "steps") -> np.ndarray:
     return results.field(field).mean(axis=1)
 
 
-def ttest(other: np.ndarray, hfdaql: np.ndarray, test: str = DEFAULT_TEST, axis: int = 0):
+class TTest(NamedTuple):
+    """A t test's statistic, two-sided p-value and degrees of freedom (arrays)."""
+
+    statistic: np.ndarray
+    pvalue: np.ndarray
+    df: np.ndarray
+
+
+def _var(x: np.ndarray) -> np.ndarray:
+    """The sample variance along the last axis, computed as scipy.stats' t tests do."""
+    centred = x - x.mean(axis=-1, keepdims=True)
+    n = float(x.shape[-1])
+    return (centred**2).mean(axis=-1) * (n / (n - 1.0))
+
+
+def ttest(other: np.ndarray, hfdaql: np.ndarray, test: str = DEFAULT_TEST, axis: int = 0) -> TTest:
     """The t test `test` of `other` against HfDAQL along `axis` (the runs): positive when
-    HfDAQL needs fewer steps. A scipy result with statistic, pvalue and df; NaN where
-    both groups are constant and equal."""
+    HfDAQL needs fewer steps; NaN where both groups are constant and equal. The numbers
+    of ``scipy.stats.ttest_rel`` and ``ttest_ind`` (its operations in its order)."""
     _check_test(test)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
+    # scipy moves the tested axis last before it reduces; so do we (the same sums).
+    a = np.moveaxis(np.asarray(other, np.float64), axis, -1)
+    b = np.moveaxis(np.asarray(hfdaql, np.float64), axis, -1)
+    n1, n2 = a.shape[-1], b.shape[-1]
+    with np.errstate(divide="ignore", invalid="ignore"):
         if test == "paired":
-            return stats.ttest_rel(other, hfdaql, axis=axis)
-        return stats.ttest_ind(other, hfdaql, axis=axis, equal_var=test == "student")
+            d = a - b
+            df = np.float64(n1 - 1)
+            t = d.mean(axis=-1) / np.sqrt(_var(d) / n1)
+        else:
+            v1, v2 = _var(a), _var(b)
+            if test == "student":
+                v1, v2 = (np.where(n == 1, 0.0, v) for n, v in ((n1, v1), (n2, v2)))
+                df = np.float64(n1 + n2 - 2.0)
+                denom = np.sqrt((((n1 - 1) * v1 + (n2 - 1) * v2) / df) * (1.0 / n1 + 1.0 / n2))
+            else:  # Welch: NaN df only where both variances are 0, then any df will do
+                vn1, vn2 = v1 / n1, v2 / n2
+                df = (vn1 + vn2) ** 2 / (vn1**2 / (n1 - 1) + vn2**2 / (n2 - 1))
+                df = np.where(np.isnan(df), 1.0, df)
+                denom = np.sqrt(vn1 + vn2)
+            t = a.mean(axis=-1) - b.mean(axis=-1)
+            t = t / denom
+    p = 2 * special.stdtr(df, -np.abs(t))
+    return TTest(t[()], p[()], np.broadcast_to(df, np.shape(t))[()])
+
+
+def t_quantile(q: float, df) -> np.ndarray:
+    """The `q` quantile of Student's t at `df` degrees of freedom (``scipy.stats.t.ppf``):
+    NaN where df is not positive."""
+    df = np.asarray(df, np.float64)
+    with np.errstate(invalid="ignore"):
+        return np.where(df > 0, special.stdtrit(df, q), np.nan)[()]
 
 
 def _bh(p: np.ndarray) -> np.ndarray:
-    """Benjamini–Hochberg adjusted p-values; a NaN p (no difference at all) stays NaN
-    and counts as a hypothesis that was not rejected."""
+    """Benjamini–Hochberg adjusted p-values (``scipy.stats.false_discovery_control``'s
+    step-up); a NaN p (no difference at all) stays NaN and counts as a hypothesis that
+    was not rejected."""
     adjusted = np.full_like(p, np.nan)
     ok = np.isfinite(p)
     if ok.any():
-        adjusted[ok] = stats.false_discovery_control(p[ok], method="bh")
+        x = p[ok]
+        order = np.argsort(x, kind="stable")
+        m = len(x)
+        scaled = x[order] * (m / np.arange(1, m + 1, dtype=x.dtype))
+        scaled = np.minimum.accumulate(scaled[::-1])[::-1]  # reject all below the largest k
+        back = np.empty_like(scaled)
+        back[order] = scaled
+        adjusted[ok] = np.clip(back, 0.0, 1.0)
     return adjusted
 
 
@@ -172,8 +226,7 @@ def episode_tests(results: Results, test: str = DEFAULT_TEST, alpha: float = SIG
         r = ttest(steps[n], ref, test)
         t, p = np.asarray(r.statistic, float), np.asarray(r.pvalue, float)
         df = np.broadcast_to(np.asarray(r.df, float), t.shape)
-        with np.errstate(invalid="ignore"):
-            critical = np.where(np.isfinite(df), stats.t.ppf(1.0 - alpha / 2.0, df), np.nan)
+        critical = np.where(np.isfinite(df), t_quantile(1.0 - alpha / 2.0, df), np.nan)
         out[a] = EpisodeTests(a, test, t, p, _bh(p), critical, df, kind, steps.shape[1])
     return out
 
@@ -201,7 +254,7 @@ def critical_line(results: Results, test: str = DEFAULT_TEST, alpha: float = SIG
         return None
     df = next(iter(tests.values())).df
     median = float(np.nanmedian(df)) if np.isfinite(df).any() else math.nan
-    return float(stats.t.ppf(1.0 - alpha / 2.0, median)), median
+    return float(t_quantile(1.0 - alpha / 2.0, median)), median
 
 
 @dataclass(frozen=True)
@@ -259,8 +312,19 @@ def run_scores(results: Results, measure: str = "early") -> np.ndarray:
 
 
 def iqm(values: np.ndarray, axis: int | None = -1) -> np.ndarray:
-    """The interquartile mean: the mean of the middle 50 % (rliable's IQM)."""
-    return stats.trim_mean(values, 0.25, axis=axis)
+    """The interquartile mean: the mean of the middle 50 % (rliable's IQM), as
+    ``scipy.stats.trim_mean(values, 0.25, axis)`` computes it."""
+    a = np.asarray(values)
+    if a.size == 0:
+        return np.float64(np.nan)
+    if axis is None:
+        a, axis = a.ravel(), 0
+    n = a.shape[axis]
+    low = int(0.25 * n)
+    middle = np.partition(a, (low, n - low - 1), axis)  # the same partition: the same sum
+    kept = [slice(None)] * a.ndim
+    kept[axis] = slice(low, n - low)
+    return np.asarray(middle[tuple(kept)], np.float64).mean(axis=axis)
 
 
 STATISTICS: dict[str, Callable] = {"iqm": iqm, "mean": np.mean, "median": np.median}
@@ -322,10 +386,11 @@ def bootstrap_interval(statistic: Callable[[np.ndarray], np.ndarray], strata: np
     """The percentile interval of `statistic` over the runs: with `resample` "sets" and
     more than one stratum (demonstration set), the two-stage cluster bootstrap (sets,
     then sessions within each drawn set); else the stratified bootstrap (sessions
-    within their set, ``scipy.stats.bootstrap``), conditional on the sets. `statistic`
-    takes an integer array of run indices (..., n) and returns its statistics along the
-    last axis, shape (k, ...); `strata` gives each run's stratum (its demonstration
-    set). Returns (low, high), each of shape (k,); NaN where too few runs to resample."""
+    within their set, drawn as ``scipy.stats.bootstrap`` draws), conditional on the
+    sets. `statistic` takes an integer array of run indices (..., n) and returns its
+    statistics along the last axis, shape (k, ...); `strata` gives each run's stratum
+    (its demonstration set). Returns (low, high), each of shape (k,); NaN where too few
+    runs to resample."""
     if resample not in RESAMPLING:
         raise ValueError(f"unknown resampling {resample!r} (choose from {', '.join(RESAMPLING)})")
     groups = _groups(np.asarray(strata))
@@ -335,17 +400,35 @@ def bootstrap_interval(statistic: Callable[[np.ndarray], np.ndarray], strata: np
     if any(len(g) < 2 for g in groups):
         return np.full(k, np.nan), np.full(k, np.nan)
 
-    def func(*chosen, axis=-1):
-        return statistic(np.concatenate(chosen, axis=-1))
+    # scipy.stats.bootstrap's draws, in its order: per batch, each set's sessions in turn.
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    parts = []
+    for first in range(0, resamples, 1_000):
+        b = min(1_000, resamples - first)
+        idx = np.concatenate([g[rng.integers(0, len(g), (b, len(g)))] for g in groups], axis=-1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            parts.append(statistic(idx))
+    return _percentile_interval(np.concatenate(parts, axis=-1), confidence)
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # a degenerate distribution gives a point interval
-        result = stats.bootstrap(tuple(groups), func, n_resamples=resamples, vectorized=True,
-                                 method="percentile", confidence_level=confidence,
-                                 rng=np.random.default_rng(BOOTSTRAP_SEED),
-                                 batch=1_000)  # fmt: skip
-    ci = result.confidence_interval
-    return np.atleast_1d(ci.low).astype(float), np.atleast_1d(ci.high).astype(float)
+
+def _percentile_interval(draws: np.ndarray, confidence: float) -> tuple[np.ndarray, np.ndarray]:
+    """The percentile interval of bootstrap `draws` (k, resamples), as
+    ``scipy.stats.bootstrap`` takes it (``scipy.stats.quantile``'s "linear" method);
+    NaN in a row wherever a draw is NaN."""
+    draws = np.asarray(draws, np.float64)
+    y = np.sort(draws, axis=-1)
+    n = np.float64(y.shape[-1])
+    alpha = np.float64((1 - confidence) / 2)
+    ps = np.stack([alpha, 1 - alpha])
+    jg = ps * n + (1 - ps)
+    jp1 = jg // 1
+    j = jp1 - 1
+    g = np.where(j < 0, 0.0, jg % 1)
+    j, jp1 = (np.clip(v, 0.0, n - 1).astype(np.int64) for v in (j, jp1))
+    with np.errstate(invalid="ignore"):
+        ci = (1 - g) * y[..., j] + g * y[..., jp1]  # (k, 2)
+    ci[np.isnan(draws).any(axis=-1)] = np.nan
+    return np.atleast_1d(ci[..., 0]), np.atleast_1d(ci[..., 1])
 
 
 def _interval(estimate, low, high) -> Interval:

@@ -25,7 +25,6 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import stats
 
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.rng import derive_seed
@@ -59,6 +58,8 @@ def _pearson(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _spearman_matrix(y: np.ndarray, x: np.ndarray, z: np.ndarray):
     """ρ_yx, ρ_yz, ρ_xz along the last axis: Pearson's of the ranks
     (``scipy.stats.rankdata``, ties averaged), as Spearman's is."""
+    from scipy import stats  # here, not at import: `train` reaches this module, not this
+
     ry, rx, rz = (stats.rankdata(v, axis=-1) for v in (y, x, z))
     return _pearson(ry, rx), _pearson(ry, rz), _pearson(rx, rz)
 
@@ -122,6 +123,8 @@ class Study:
     def correlation(self, against: str) -> tuple[float, float]:
         """The marginal Spearman ρ (and its p) of early steps against "coverage" or
         "demos", over the sets (each set's mean over its sessions)."""
+        from scipy import stats
+
         by_set = self.by_set()
         x = [getattr(s, against) for s in by_set]
         with warnings.catch_warnings():
@@ -155,6 +158,8 @@ class Study:
                 float(partial_spearman(y, demos, coverage)))  # fmt: skip
 
     def verdict(self, resamples: int = RESAMPLES) -> Verdict:
+        from scipy import stats
+
         y, coverage, demos = self._columns()
         clusters = self.clusters()
         # Every set has the same number of sessions: a (sets, sessions) table of rows.
