@@ -1,6 +1,7 @@
 """Headless commands start without the terminal UI: `hfdlab train`, `sweep` and their
 reports import no UI library (Textual, textual-plotext, and plotext unless a figure
-is drawn), which would cost every run its import time."""
+is drawn), which would cost every run its import time; `train`'s summary imports no
+scipy.stats (half a second or more)."""
 
 import json
 import subprocess
@@ -13,7 +14,7 @@ import json, sys
 from hfdlab.tui.cli import main
 code = main(sys.argv[1:])
 ui = sorted({m.split(".")[0] for m in sys.modules} & {"textual", "textual_plotext", "plotext"})
-print(json.dumps({"code": code, "ui": ui}))
+print(json.dumps({"code": code, "ui": ui, "scipy.stats": "scipy.stats" in sys.modules}))
 """
 
 
@@ -22,6 +23,12 @@ def imported(*argv: str) -> dict:
                          text=True, timeout=600)  # fmt: skip
     assert out.returncode == 0, out.stderr
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_trains_summary_imports_no_scipy_stats():
+    probe = imported("train", "--episodes", "3", "--sessions", "2", "--quiet", "--no-plots")
+    assert probe["code"] == 0
+    assert not probe["scipy.stats"], "hfdlab train --quiet --no-plots imported scipy.stats"
 
 
 @pytest.mark.parametrize("argv", [
@@ -41,8 +48,9 @@ def test_a_sweep_and_its_report_import_no_ui_library(tmp_path):
     probe = imported("sweep", "--grid", "tau=0.25,0.5", "--episodes", "3", "--sessions", "2",
                      "--algorithms", "hfdaql", "--store", store, "--quiet", "--no-plots",
                      "--workers", "1")  # fmt: skip
-    assert probe == {"code": 0, "ui": []}
-    assert imported("sweep", "--report", store, "--no-plots") == {"code": 0, "ui": []}
+    assert (probe["code"], probe["ui"]) == (0, [])
+    report = imported("sweep", "--report", store, "--no-plots")
+    assert (report["code"], report["ui"]) == (0, [])
 
 
 LIGHT = {
