@@ -2,10 +2,11 @@
 that does not hold the GIL.
 
 ``hfdlab train`` spends most of its wall time waiting for the training threads, which
-run compiled (numba, ``nogil``) code; scipy.stats, which only the summary needs, takes
-over a second to import on a small machine. Imported meanwhile, it is ready when the
-summary asks for it: the main thread's own ``import`` waits for the one under way (the
-import lock) instead of starting again, and raises its error if it failed."""
+run compiled (numba, ``nogil``) code; the statistics of the summary (core.stats, with
+scipy.special's t distribution) take about a third of a second to import on a small
+machine. Imported meanwhile, they are ready when the summary asks for them: the main
+thread's own ``import`` waits for the one under way (the import lock) instead of
+starting again, and raises its error if it failed."""
 
 from __future__ import annotations
 

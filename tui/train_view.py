@@ -57,7 +57,7 @@ def summary_cells(results: Results, resample: str = "sets"
     the app shows. One column per algorithm, one row per figure: episode 1's median
     [least, most] over the runs; the early and the late episodes' IQM and mean over
     the runs with 95 % bootstrap intervals."""
-    from hfdlab.core import stats  # scipy: loaded when the statistics are printed
+    from hfdlab.core import stats  # scipy.special: loaded when the statistics are printed
 
     exp = results.experiment
     early, late = min(stats.EARLY_EPISODES, exp.episodes), min(stats.LATE_EPISODES, exp.episodes)
