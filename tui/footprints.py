@@ -229,6 +229,11 @@ def _legend(width: int) -> list[Strip]:
     for kind in ("desk", "locker", "goal", "free"):
         look, style = glyphs.ROOM[kind]
         entries.append([(look[0], style), (f" {kind}", Style())])
+    return _lines(entries, width)
+
+
+def _lines(entries: list[list[tuple[str, Style]]], width: int) -> list[Strip]:
+    """Legend entries packed into lines of `width`, two spaces apart; none is split."""
     lines, current, used = [], [], 0
     for entry in entries:
         size = sum(len(t) for t, _ in entry)
@@ -243,3 +248,150 @@ def _legend(width: int) -> list[Strip]:
     if current:
         lines.append(Strip([Segment(t, s) for t, s in current]))
     return lines
+
+
+# -- the three paths on one map -------------------------------------------------------------
+#
+# Where three rooms do not fit side by side (the lesson open at 120 columns), the
+# first episodes are drawn on one room: each path its own shape (glyphs.PATH_GLYPHS),
+# a cell two paths share both shapes, all three a "3"; so the class compares the
+# paths without scrolling from one room to the next.
+
+
+def path_cells(lab: Lab, path: np.ndarray) -> set[tuple[int, int]]:
+    """The cells (i, j) the robot stood in along `path`, its last pose included."""
+    i = np.clip(np.floor(path[:, 0] / lab.cell).astype(np.int64), 0, lab.nx - 1)
+    j = np.clip(np.floor(path[:, 1] / lab.cell).astype(np.int64), 0, lab.ny - 1)
+    return set(zip(i.tolist(), j.tolist(), strict=True))
+
+
+def one_map_cell(width: int, nx: int) -> int:
+    """Characters a cell on the one map `width` columns wide: 2 (square) if they fit."""
+    return 2 if 2 * nx <= width else 1
+
+
+def prefers_one_map(width: int, panels: int, nx: int) -> bool:
+    """The one map is the better view where the rooms do not fit side by side and it
+    can have square cells (two characters); elsewhere the panels are."""
+    return not layout(width, panels, nx).side_by_side and one_map_cell(width, nx) == 2
+
+
+def draw_one_map(lab: Lab, episodes: list[Episode], width: int,
+                 step: int | None = None) -> list[Strip]:  # fmt: skip
+    """Every episode's path on one room `width` columns wide, then a legend naming each
+    algorithm's glyph with its steps and robot time. With `step`, each path is drawn up
+    to its `step`-th action, the robots where they were then (in reverse video)."""
+    cell = one_map_cell(width, lab.nx)
+    walls = lab.nx * cell + 2 <= width
+    inner = lab.nx * cell
+    owners: dict[tuple[int, int], list[int]] = {}
+    ends: set[tuple[int, int]] = set()
+    for n, e in enumerate(episodes):
+        if e.path is None:
+            continue
+        shown = e.steps if step is None else min(step, e.steps)
+        for c in path_cells(lab, e.path[: shown + 1]):
+            owners.setdefault(c, []).append(n)
+        for x, y, _ in (e.path[0], e.path[shown]):
+            ends.add(lab.cell_of(float(x), float(y)))
+    paper = " · ".join(f"{_short(e.algorithm)} {PAPER_FIRST_EPISODE.get(e.algorithm, '')}"
+                       for e in episodes)  # fmt: skip
+    # The legend's times are robot time: the bottom line says so, beside the paper's.
+    bottom = _fit([f"robot time; the paper's: {paper}", f"paper: {paper}", paper], inner - 2)
+    kinds = lab.map.cell_kinds()
+    none = np.full((lab.ny, lab.nx), -1)
+    # The legend on top, where it stays in view when the room is scrolled; no title
+    # (the tab names the figure): room and legend fit the 32 rows the lesson leaves.
+    rows = _one_map_legend(episodes, width, cell, step)
+    if walls:
+        rows.append(_rule("┌", "┐", "", inner, walls, TITLE))
+    for j in range(lab.ny - 1, -1, -1):  # north up
+        segments = [Segment("│", FRAME)] if walls else []
+        for i in range(lab.nx):
+            mine = owners.get((i, j))
+            if mine is None:
+                segments.append(_cell(lab, kinds, none, {}, i, j, cell))
+            else:
+                segments.extend(_path_cell(mine, cell, (i, j) in ends))
+        if walls:
+            segments.append(Segment("│", FRAME))
+        rows.append(Strip(segments).simplify())
+    rows.append(_rule("└", "┘", bottom, inner, walls, Style()))
+    return rows
+
+
+def one_map_height(lab: Lab, episodes: list[Episode], width: int) -> int:
+    """How many lines `draw_one_map` gives."""
+    cell = one_map_cell(width, lab.nx)
+    walls = lab.nx * cell + 2 <= width
+    return lab.ny + 1 + walls + len(_one_map_legend(episodes, width, cell, None))
+
+
+def read_one_map(lab: Lab, lines: list[str], width: int) -> dict[tuple[int, int], set[int]]:
+    """What the one map's text (`draw_one_map`'s lines) says: for each cell a path
+    marks, the indices of the episodes whose paths it names; {-2} for "two paths" at
+    one character a cell (the inverse of the drawing, for whoever reads it)."""
+    cell = one_map_cell(width, lab.nx)
+    walls = lab.nx * cell + 2 <= width
+    top = len(lines) - lab.ny - 1  # the room's first line: above it the legend and rule
+    out: dict[tuple[int, int], set[int]] = {}
+    for row, line in enumerate(lines[top: top + lab.ny]):
+        j = lab.ny - 1 - row
+        for i in range(lab.nx):
+            text = line[walls + i * cell: walls + (i + 1) * cell]
+            if text[:1] == glyphs.PATHS_THREE[0]:
+                out[(i, j)] = {0, 1, 2}
+            elif text[:1] == glyphs.PATHS_TWO[0]:
+                out[(i, j)] = {-2}  # two paths, which two not said at one character a cell
+            else:
+                named = {glyphs.PATH_GLYPHS.index(c) for c in text if c in glyphs.PATH_GLYPHS}
+                if named:
+                    out[(i, j)] = named
+    return out
+
+
+def _short(name: str) -> str:
+    return {"q": "Q", "haql": "HAQL", "hfdaql": "HfDAQL"}.get(name, name)
+
+
+def _path_cell(mine: list[int], cell: int, end: bool) -> list[Segment]:
+    """A cell on one or more paths: their shapes, or how many they are."""
+    def look(style: Style) -> Style:
+        return style + glyphs.PATH_ENDS if end else style
+
+    if len(mine) == 1:
+        n = mine[0]
+        return [Segment(glyphs.PATH_GLYPHS[n] * cell, look(glyphs.PATH_STYLES[n]))]
+    if len(mine) == 2 and cell == 2:
+        return [Segment(glyphs.PATH_GLYPHS[n], look(glyphs.PATH_STYLES[n])) for n in mine]
+    text, style = glyphs.PATHS_TWO if len(mine) == 2 else glyphs.PATHS_THREE
+    return [Segment(text * cell, look(style))]
+
+
+def _one_map_legend(episodes: list[Episode], width: int, cell: int,
+                    step: int | None) -> list[Strip]:  # fmt: skip
+    """Each algorithm's glyph, steps and robot time; then what shared cells look like."""
+    entries: list[list[tuple[str, Style]]] = []
+    for n, e in enumerate(episodes):
+        name = ALGORITHMS[e.algorithm]
+        if e.path is None:
+            said = "did not run"
+        else:
+            steps = f"{e.steps:,} steps" + (", cut" if e.truncated else "")
+            if step is not None:
+                steps = f"step {min(step, e.steps):,} of {e.steps:,}"
+            said = f"{steps}, {stats.format_duration(e.seconds)}"
+            if cell == 1:  # the bottom line is too short to say it is robot time
+                said += " robot time"
+        entries.append([(glyphs.PATH_GLYPHS[n] * cell, glyphs.PATH_STYLES[n]),
+                        (f" {name} {said}", Style())])  # fmt: skip
+    if cell == 2:
+        two = [(glyphs.PATH_GLYPHS[0], glyphs.PATH_STYLES[0]),
+               (glyphs.PATH_GLYPHS[1], glyphs.PATH_STYLES[1]), (" two paths", Style())]
+    else:
+        two = [glyphs.PATHS_TWO, (" two paths", Style())]
+    entries.append(two)
+    entries.append([(glyphs.PATHS_THREE[0] * cell, glyphs.PATHS_THREE[1]), (" all three", Style())])
+    entries.append([(" " * cell, glyphs.PATH_ENDS),
+                    (" start, end" if step is None else " start, robots", Style())])
+    return _lines(entries, width)

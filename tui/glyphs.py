@@ -115,3 +115,14 @@ VISIT_STYLES = tuple(
     Style(color=fg, bgcolor=bg) for fg, bg in zip(VISIT_FOREGROUND, VISIT_COLOURS, strict=True)
 )
 FOOTPRINT_END = ("●", Style(color="black", bgcolor="bright_white", bold=True))
+
+# Figure 5 on one map: each algorithm's path its own shape and colour (Q-learning,
+# HAQL, HfDAQL); a cell two paths share shows both shapes (one character a cell: "2"),
+# a cell all three share "3". Start and end cells are in reverse video, which stays
+# under NO_COLOR.
+PATH_GLYPHS = ("○", "△", "◆")
+PATH_COLOURS = ("#e69f00", "#56b4e9", "#cc79a7")  # Okabe-Ito: apart for colour-blind eyes
+PATH_STYLES = tuple(Style(color=c, bold=True) for c in PATH_COLOURS)
+PATHS_TWO = ("2", Style(color="bright_white", bold=True))
+PATHS_THREE = ("3", Style(color="bright_white", bold=True))
+PATH_ENDS = Style(reverse=True, bold=True)

@@ -85,6 +85,7 @@ class TrainingScreen(SteadyKeys, Screen[None]):
         Binding("pageup", "scroll('pageup')", "scroll", show=False),
         Binding("pagedown", "scroll('pagedown')", "scroll", show=False),
         Binding("a", "algorithm(1)", "algorithm", show=False),
+        Binding("o", "one_map", "one map", show=False),
         Binding("left_square_bracket", "session(-1)", "previous session", show=False),
         Binding("right_square_bracket", "session(1)", "next session", show=False),
         Binding("comma,less_than_sign", "heading(-1)", "previous heading", show=False),
@@ -114,6 +115,7 @@ class TrainingScreen(SteadyKeys, Screen[None]):
         "scroll('pageup')": "scroll the figure shown (↑ ↓ too, once a figure has the keys)",
         "scroll('pagedown')": "scroll the figure shown",
         "algorithm(1)": "Figure 5 one under the other, and the policy: the next algorithm",
+        "one_map": "Figure 5: the three first episodes on one map, or one room each",
         "session(-1)": "Figure 5 and the policy: the previous session",
         "session(1)": "Figure 5 and the policy: the next session",
         "heading(-1)": "the policy: the previous heading",
@@ -556,6 +558,9 @@ class TrainingScreen(SteadyKeys, Screen[None]):
 
     def action_scroll(self, key: str) -> None:
         self.view.action_scroll(key)
+
+    def action_one_map(self) -> None:
+        self.view.action_one_map()
 
     def action_algorithm(self, step: int) -> None:
         if self.view.figure == "policy":

@@ -1,7 +1,9 @@
 """Figure 5 on screen: the first episode of each algorithm in one session, side by side
-when the pane is wide enough (else one under the other), as `tui.footprints` draws
-it; it scrolls with ↑ ↓ PageUp PageDown, and `play` animates the three episodes
-together, step by step, with their step counters.
+when the pane is wide enough (else one under the other), or the three paths on one
+map (`toggle_one_map`; the view it opens with where the rooms do not fit side by side
+and the map has square cells), as `tui.footprints` draws it; it scrolls with ↑ ↓
+PageUp PageDown, and `play` animates the three episodes together, step by step, with
+their step counters.
 
     view = FootprintsView(lab)
     view.show(results, session=0)
@@ -39,6 +41,9 @@ class FootprintsView(ScrollView, can_focus=True):
     class Stopped(Message):
         """The animation ended or was stopped."""
 
+    class Switched(Message):
+        """The view went from the one map to a room each, or back (the keys differ)."""
+
     def __init__(self, lab: Lab, **kwargs):
         super().__init__(**kwargs)
         self.lab = lab
@@ -46,6 +51,10 @@ class FootprintsView(ScrollView, can_focus=True):
         self.session = 0
         self.step: int | None = None  # None: the whole episodes; else the animation's step
         self.error = ""
+        # The three paths on one map (True), one panel each (False), or None: the one
+        # map where the rooms do not fit side by side and it has square cells.
+        self.one_map: bool | None = None
+        self.combined = False  # what is drawn now
         self._strips: list[Strip] = []
         self._width = 0
         self._drawn_for: tuple | None = None
@@ -94,12 +103,18 @@ class FootprintsView(ScrollView, can_focus=True):
             self._invalidate()
             self.post_message(self.Stopped())
 
+    def toggle_one_map(self) -> None:
+        """From the one map to a panel each, or back."""
+        self._ensure()
+        self.one_map = not self.combined
+        self._invalidate()
+
     def scroll_to_panel(self, n: int) -> None:
         """Bring the n-th panel's top into view (one under the other; side by side they
         are all in view)."""
         self._ensure()
         shape = footprints.layout(self._width, len(self.episodes), self.lab.nx)
-        if not shape.side_by_side:
+        if not shape.side_by_side and not self.combined:
             self.scroll_to(y=n * (self.lab.ny + 3), animate=False)
 
     @property
@@ -131,7 +146,7 @@ class FootprintsView(ScrollView, can_focus=True):
         # scrollbar shows, which depends on the layout. If the figure is taller than
         # the pane, the scrollbar takes its column and the figure is drawn narrower.
         full, rows = max(self.region.width, 1), self.region.height
-        key = (full, rows, self.step, id(self.lab), len(self.episodes))
+        key = (full, rows, self.step, id(self.lab), len(self.episodes), self.one_map)
         if self._drawn_for == key:
             return
         self._drawn_for = key
@@ -139,11 +154,26 @@ class FootprintsView(ScrollView, can_focus=True):
             self._strips = []
         else:
             try:
-                width = full
-                if footprints.height(self.lab, len(self.episodes), width) > rows:
-                    width = max(full - self.styles.scrollbar_size_vertical, 1)
+                bar = self.styles.scrollbar_size_vertical
+                one = full
+                if footprints.one_map_height(self.lab, self.episodes, one) > rows:
+                    one = max(full - bar, 1)
+                combined = self.one_map
+                if combined is None:
+                    combined = footprints.prefers_one_map(one, len(self.episodes), self.lab.nx)
+                if combined != self.combined:
+                    self.combined = combined
+                    self.post_message(self.Switched())
+                if combined:
+                    width = one
+                    self._strips = footprints.draw_one_map(self.lab, self.episodes, width,
+                                                           self.step)  # fmt: skip
+                else:
+                    width = full
+                    if footprints.height(self.lab, len(self.episodes), width) > rows:
+                        width = max(full - bar, 1)
+                    self._strips = footprints.draw(self.lab, self.episodes, width, self.step)
                 self._width = width
-                self._strips = footprints.draw(self.lab, self.episodes, width, self.step)
                 self.error = ""
             except Exception as exc:  # a figure must never take the app down with it
                 self.error = f"{type(exc).__name__}: {exc}"

@@ -79,6 +79,7 @@ class ResultsView(Widget):
         Binding("z", "zoom", "zoom", show=False),
         Binding("p", "play", "play first episodes", show=False),
         Binding("a", "algorithm(1)", "algorithm", show=False),
+        Binding("o", "one_map", "one map", show=False),
         Binding("left_square_bracket", "session(-1)", "previous session", show=False),
         Binding("right_square_bracket", "session(1)", "next session", show=False),
         Binding("f", "save_figure", "save figure", show=False),
@@ -94,6 +95,7 @@ class ResultsView(Widget):
         ("p", "Figure 5: play the first episodes together, step by step (again: stop)"),
         ("[ ]", "Figure 5: the previous / next session"),
         ("a", "Figure 5, one under the other: the next algorithm"),
+        ("o", "Figure 5: the three paths on one map, or one room each"),
         ("f", "save the figure shown: SVG of the screen; PNG and PDF with matplotlib"),
         ("↑ ↓ PgUp PgDn", "scroll the figure shown"),
     )
@@ -240,8 +242,15 @@ class ResultsView(Widget):
         self.footprints.play()
         self._footprint_info()
 
+    def action_one_map(self) -> None:
+        self.action_figure("footprint")
+        self.footprints.toggle_one_map()
+        self._footprint_info()
+
     def action_algorithm(self, step: int) -> None:
         if self.shown is not None:
+            if self.footprints.combined:  # the next algorithm is a room of its own
+                self.footprints.one_map = False
             self.algorithm = (self.algorithm + step) % len(self.shown.experiment.algorithms)
             self.footprints.scroll_to_panel(self.algorithm)
         self.action_figure("footprint")
@@ -400,12 +409,18 @@ class ResultsView(Widget):
         play = "p stop" if self.footprints.playing else "p play the first episodes"
         # With the lesson open PgUp PgDn turn its chapters: only the arrows scroll.
         scroll = "↑ ↓" if lesson_takes(self.app, "pagedown") else "↑ ↓ PgUp PgDn"
-        keys = Text(f"[ ] session · {play} · {scroll} scroll · f save", style="dim")
+        one = "o a room each" if self.footprints.combined else "o one map"
+        keys = Text(f"[ ] session · {play} · {one} · {scroll} scroll · f save", style="dim")
         self.query_one("#results-footprint-info", Static).update(Group(mean, keys))
 
     def on_footprints_view_stopped(self, message: FootprintsView.Stopped) -> None:
         message.stop()
         self._footprint_info()
+
+    def on_footprints_view_switched(self, message: FootprintsView.Switched) -> None:
+        message.stop()
+        if self.results is not None:
+            self._footprint_info()
 
     @dataclass
     class Summarised(Message):
