@@ -111,6 +111,8 @@ def test_at_80x24_o_puts_the_three_paths_on_one_map(session_file):  # noqa: F811
             await pilot.press("o")
             await pilot.pause()
             check_one_map(view, session.results)
+            hint = str(view.query_one("#results-footprint-info").content.renderables[-1])
+            assert "o a room each" in hint
             await pilot.press("right_square_bracket")  # the next session, still one map
             await pilot.pause()
             check_one_map(view, session.results, session=1)

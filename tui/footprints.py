@@ -271,8 +271,9 @@ def one_map_cell(width: int, nx: int) -> int:
 
 
 def prefers_one_map(width: int, panels: int, nx: int) -> bool:
-    """The one map is the better view where the rooms do not fit side by side and it
-    can have square cells (two characters); elsewhere the panels are."""
+    """Whether the one map reads better than a room each in `width` (when a room each
+    cannot be paged through: the lesson open): the rooms do not fit side by side and
+    the map has square cells (two characters)."""
     return not layout(width, panels, nx).side_by_side and one_map_cell(width, nx) == 2
 
 

@@ -1,9 +1,9 @@
 """Figure 5 on screen: the first episode of each algorithm in one session, side by side
 when the pane is wide enough (else one under the other), or the three paths on one
-map (`toggle_one_map`; the view it opens with where the rooms do not fit side by side
-and the map has square cells), as `tui.footprints` draws it; it scrolls with ↑ ↓
-PageUp PageDown, and `play` animates the three episodes together, step by step, with
-their step counters.
+map (`toggle_one_map`; the view it opens with while the lesson is open, where the
+rooms do not fit side by side and the map has square cells), as `tui.footprints`
+draws it; it scrolls with ↑ ↓ PageUp PageDown, and `play` animates the three
+episodes together, step by step, with their step counters.
 
     view = FootprintsView(lab)
     view.show(results, session=0)
@@ -52,8 +52,11 @@ class FootprintsView(ScrollView, can_focus=True):
         self.step: int | None = None  # None: the whole episodes; else the animation's step
         self.error = ""
         # The three paths on one map (True), one panel each (False), or None: the one
-        # map where the rooms do not fit side by side and it has square cells.
+        # map while the lesson is open (its pane takes the width, and PgUp PgDn, which
+        # a room each needs), where the rooms do not fit side by side but it has
+        # square cells.
         self.one_map: bool | None = None
+        self.lesson_open = False
         self.combined = False  # what is drawn now
         self._strips: list[Strip] = []
         self._width = 0
@@ -103,6 +106,11 @@ class FootprintsView(ScrollView, can_focus=True):
             self._invalidate()
             self.post_message(self.Stopped())
 
+    def set_lesson_open(self, lesson_open: bool) -> None:
+        if lesson_open != self.lesson_open:
+            self.lesson_open = lesson_open
+            self._invalidate()
+
     def toggle_one_map(self) -> None:
         """From the one map to a panel each, or back."""
         self._ensure()
@@ -146,7 +154,8 @@ class FootprintsView(ScrollView, can_focus=True):
         # scrollbar shows, which depends on the layout. If the figure is taller than
         # the pane, the scrollbar takes its column and the figure is drawn narrower.
         full, rows = max(self.region.width, 1), self.region.height
-        key = (full, rows, self.step, id(self.lab), len(self.episodes), self.one_map)
+        key = (full, rows, self.step, id(self.lab), len(self.episodes), self.one_map,
+               self.lesson_open)  # fmt: skip
         if self._drawn_for == key:
             return
         self._drawn_for = key
@@ -160,7 +169,8 @@ class FootprintsView(ScrollView, can_focus=True):
                     one = max(full - bar, 1)
                 combined = self.one_map
                 if combined is None:
-                    combined = footprints.prefers_one_map(one, len(self.episodes), self.lab.nx)
+                    combined = self.lesson_open and footprints.prefers_one_map(
+                        one, len(self.episodes), self.lab.nx)  # fmt: skip
                 if combined != self.combined:
                     self.combined = combined
                     self.post_message(self.Switched())

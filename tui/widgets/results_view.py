@@ -386,12 +386,15 @@ class ResultsView(Widget):
         self.query_one("#results-t-plot", FigurePlot).draw_with(draw)
 
     def _draw_footprint(self) -> None:
+        self.footprints.set_lesson_open(lesson_takes(self.app, "pagedown"))
         self.footprints.show(self.results, self.session)
         self._footprint_info()
 
     def on_resize(self) -> None:
         # The lesson pane opening or closing resizes the view, and changes which keys
-        # the hint may offer (PgUp PgDn are the lesson's while it is open).
+        # the hint may offer (PgUp PgDn are the lesson's while it is open), and
+        # whether Figure 5 opens on one map.
+        self.footprints.set_lesson_open(lesson_takes(self.app, "pagedown"))
         if self.results is not None and self.figure == "footprint":
             self._footprint_info()
 
@@ -409,8 +412,14 @@ class ResultsView(Widget):
         play = "p stop" if self.footprints.playing else "p play the first episodes"
         # With the lesson open PgUp PgDn turn its chapters: only the arrows scroll.
         scroll = "↑ ↓" if lesson_takes(self.app, "pagedown") else "↑ ↓ PgUp PgDn"
-        one = "o a room each" if self.footprints.combined else "o one map"
-        keys = Text(f"[ ] session · {play} · {one} · {scroll} scroll · f save", style="dim")
+        # o: named where the one map is shown or is the lesson's view; elsewhere (the
+        # help screens list it) the hint stays as it was, which the snapshots hold.
+        one = ""
+        if self.footprints.combined:
+            one = "o a room each · "
+        elif lesson_takes(self.app, "pagedown"):
+            one = "o one map · "
+        keys = Text(f"[ ] session · {play} · {one}{scroll} scroll · f save", style="dim")
         self.query_one("#results-footprint-info", Static).update(Group(mean, keys))
 
     def on_footprints_view_stopped(self, message: FootprintsView.Stopped) -> None:
