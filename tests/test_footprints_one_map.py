@@ -17,7 +17,7 @@ from hfdlab.tui.app import HfdLabApp
 from hfdlab.tui.lessons import load_lesson
 from hfdlab.tui.screens.training import TrainingScreen
 
-from .test_figures_app import open_results, session_file  # noqa: F401 (a fixture)
+from .test_figures_app import STORM, open_results, session_file  # noqa: F401 (a fixture)
 from .test_lesson_app import quiet, to_chapter
 from .test_training import trained
 
@@ -94,6 +94,12 @@ def test_at_120x40_with_the_lesson_open_figure_5_opens_on_one_map(lab, monkeypat
             check_one_map(view, app.model.results)
             if SHOTS and not no_color:
                 app.save_screenshot("figure5-one-map-120x40.svg", path=str(Path(SHOTS)))
+            for size in STORM:  # a resize storm on the one map never ends the app
+                await pilot.resize_terminal(*size)
+                await pilot.pause()
+                assert app.is_running and view.footprints.error == ""
+            await quiet(pilot)
+            check_one_map(view, app.model.results)
 
     run(scenario())
 
