@@ -294,7 +294,7 @@ def draw_one_map(lab: Lab, episodes: list[Episode], width: int,
                        for e in episodes)  # fmt: skip
     # The legend's times are robot time: the bottom line says so, beside the paper's.
     bottom = _fit([f"robot time; the paper's: {paper}", f"paper: {paper}", paper], inner - 2)
-    kinds = lab.map.cell_kinds()
+    kinds = cell_kinds(lab.map.cell_kinds(), lab.free, lab.reachable)
     none = np.full((lab.ny, lab.nx), -1)
     # The legend on top, where it stays in view when the room is scrolled; no title
     # (the tab names the figure): room and legend fit the 32 rows the lesson leaves.
