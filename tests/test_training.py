@@ -75,10 +75,21 @@ async def press_while_training(pilot, key: str, done) -> None:
     raise AssertionError(f"{key} had no effect")
 
 
+def drawn_means(view: ResultsView, results) -> np.ndarray:
+    """Figure 3's curves as core computes them: the mean steps per episode, through
+    core's moving mean while the figure shows it (it opens so; `m` the raw means)."""
+    curves = stats.mean_curve(results)
+    if view.curves_view.smooth:
+        from hfdlab.core.figures import moving_mean
+
+        curves = np.array([moving_mean(c) for c in curves])
+    return curves
+
+
 def assert_shows(view: ResultsView, results) -> None:
     """The figures and the table hold exactly what core computes from `results`."""
     exp = results.experiment
-    curves = stats.mean_curve(results)
+    curves = drawn_means(view, results)
     assert list(view.curves) == list(exp.algorithms)
     for a, name in enumerate(exp.algorithms):
         np.testing.assert_array_equal(view.curves[name], curves[a])
@@ -176,7 +187,7 @@ def test_the_figures_and_the_table_are_exactly_the_experiments_results(lab, monk
             await pilot.press("b")
             assert view.curves_view.band == "q" and view.figure == "curves"
             assert screen.query_one("#train-side").display, "the settings come back"
-            np.testing.assert_array_equal(view.curves["hfdaql"], stats.mean_curve(expected)[2])
+            np.testing.assert_array_equal(view.curves["hfdaql"], drawn_means(view, expected)[2])
             await pilot.press("b", "b", "b")
             assert view.curves_view.band is None
 
