@@ -196,13 +196,20 @@ def test_the_issues_sweep_killed_ten_times_at_random_leaves_nothing(tmp_path):
     moment whatever the load.)"""
     argv = [str(HFDLAB), "sweep", "--grid", "tau=0.25,0.5,0.75", "--episodes", "300",
             "--sessions", "4", "--store", "st", "--no-plots", "--quiet"]  # fmt: skip
+    killed = 0
     for n, delay in enumerate(random.Random(28).sample(range(100, 3001), 10)):
         folder = tmp_path / f"run{n}"
         folder.mkdir()
         sweep = Family(argv, folder)
         start = time.monotonic()
-        sweep.wait_for(lambda s=start, d=delay: time.monotonic() - s >= d / 1000, "the delay")
+        # On idle cores with a warm cache the whole sweep can end within its delay:
+        # then there is nothing to kill, and still nothing of it may be left.
+        while time.monotonic() - start < delay / 1000 and sweep.process.poll() is None:
+            sweep.look()
+            time.sleep(LOOK)
+        killed += sweep.process.poll() is None
         _kill_and_hold(sweep)
+    assert killed, "every run had ended before its delay: nothing was killed"
 
 
 def test_a_sweep_on_dask_starts_no_process_and_leaves_none(tmp_path):

@@ -121,7 +121,8 @@ def test_a_browser_tab_drives_the_lab_and_the_server_stops_cleanly(tmp_path):
             page.keyboard.press("Enter")
             terminal.wait_for(lambda t: "saved the session to session.hfd" in t, BOUND,
                               "the save")  # fmt: skip
-            assert [p.name for p in saves.iterdir()] == ["session.hfd"]
+            # Beside it only the tabs' own autosave folder (tui/tab.py).
+            assert [p.name for p in saves.iterdir() if p.name != ".autosave"] == ["session.hfd"]
             assert len(load_session(saves / "session.hfd").demonstrations) == 5
             page.keyboard.press("o")  # the heat map, for the screenshot
             terminal.wait_for(lambda t: "##" in t, BOUND, "the heat map")
@@ -160,6 +161,8 @@ def test_a_browser_tab_drives_the_lab_and_the_server_stops_cleanly(tmp_path):
     assert "server stopped" in server.lines
     alive = [p.pid for p in tab_processes if _running(p)]
     assert alive == [], f"tab processes left running: {alive}"
+    # Every tab's work was saved or empty: no autosave is left to offer.
+    assert not list((saves / ".autosave").glob("autosave-*.hfd"))
 
 
 def _a_free_cell_far_from_the_robot(lines: list[str]) -> tuple[int, int]:
