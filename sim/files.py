@@ -390,7 +390,7 @@ def open_dir_within(root: str | Path, relative: str | Path = ".", *,
                     raise
                 os.mkdir(part, 0o777, dir_fd=fd)
                 nxt = os.open(part, _DIR_FLAGS, dir_fd=fd)
-            except (NotADirectoryError, OSError) as error:
+            except OSError as error:  # a link (ELOOP), not a folder (ENOTDIR), …
                 _refuse_component(fd, part, "/".join(done), error)
                 raise
             os.close(fd)
@@ -571,28 +571,22 @@ def write_within(root: str | Path, relative: str | Path,
 def unlink_within(root: str | Path, relative: str | Path) -> None:
     """Remove the file (or link: never what it names) `root`/`relative`, reached
     without following a link below `root`; nothing if it is not there."""
-    parts = _parts(relative)
-    try:
-        parent = _parent_within(root, parts, False)
-    except FileNotFoundError:
-        return
-    try:
-        os.unlink(parts[-1], dir_fd=parent)
-    except FileNotFoundError:
-        pass
-    finally:
-        os.close(parent)
+    _remove_within(root, relative, os.unlink)
 
 
 def rmdir_within(root: str | Path, relative: str | Path) -> None:
     """Remove the empty folder `root`/`relative` (see :func:`unlink_within`)."""
+    _remove_within(root, relative, os.rmdir)
+
+
+def _remove_within(root: str | Path, relative: str | Path, remove) -> None:
     parts = _parts(relative)
     try:
         parent = _parent_within(root, parts, False)
     except FileNotFoundError:
         return
     try:
-        os.rmdir(parts[-1], dir_fd=parent)
+        remove(parts[-1], dir_fd=parent)
     except FileNotFoundError:
         pass
     finally:
