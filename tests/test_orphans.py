@@ -217,15 +217,11 @@ def test_a_sweep_on_dask_starts_no_process_and_leaves_none(tmp_path):
     once connected has started no process of its own (the cluster's workers are its
     owner's, here threads of the test). The Client's report of its system runs
     ``uname -p`` (Python's platform module), which ends by itself at once."""
-    from distributed import LocalCluster
+    from .dask_local import listening_beyond_loopback, loopback_cluster
 
-    # Every server of it on 127.0.0.1 (its HTTP routes would listen everywhere).
-    cluster = LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
-                           protocol="tcp://", host="127.0.0.1", dashboard_address=None,
-                           scheduler_kwargs={"dashboard_address": "127.0.0.1:0",
-                                             "dashboard": False},
-                           worker_dashboard_address="127.0.0.1:0")  # fmt: skip
+    cluster = loopback_cluster(1, processes=False)
     with cluster:
+        assert listening_beyond_loopback() == []
         argv = [*SHORT_SWEEP[:-2], "--scheduler", cluster.scheduler_address]
         sweep = Family(argv, tmp_path)
         argv_seen = sweep.parent.cmdline()

@@ -201,17 +201,17 @@ def test_chunks_end_at_the_checkpoints_and_runs_run_alone(lab):
 
 
 def test_local_pool_and_dask_give_identical_stores_even_when_a_dask_worker_dies(tmp_path):
-    from distributed import LocalCluster
+    from .dask_local import listening_beyond_loopback, loopback_cluster
 
     exp = replace(SMALL, episodes=30, sessions=3, params=Params(max_steps=50_000))
     sweep = small_sweep("tau=0.25,0.5", demo_sets=2, exp=exp)
     stores = {}
     with LocalPool(2) as pool:
         stores["local"] = _fill(tmp_path / "local", sweep, pool)
-    cluster = LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1",
-                           dashboard_address=None, processes=True)  # fmt: skip
-    with cluster, DaskCluster(cluster.scheduler_address, timeout=30) as dask:
+    with loopback_cluster(2, processes=True) as cluster, \
+            DaskCluster(cluster.scheduler_address, timeout=30) as dask:
         assert "2 workers" in dask.describe()
+        assert listening_beyond_loopback() == []
         victim = dask.pids()[0]
         stores["dask"] = _fill(tmp_path / "dask", sweep, dask,
                                after_first=lambda: os.kill(victim, signal.SIGKILL))
