@@ -75,6 +75,10 @@ class Terminal:
             return True
         return not since and needle.decode(errors="replace") in "\n".join(self.screen.display)
 
+    def shown(self) -> str:
+        """What the terminal shows now, line by line (for a failing test's message)."""
+        return "\n".join(line.rstrip() for line in self.screen.display)
+
     def drain(self, quiet: float = 0.3, timeout: float = 30.0) -> None:
         """Read until nothing has been written for `quiet` seconds (at most `timeout`)."""
         end = time.monotonic() + timeout

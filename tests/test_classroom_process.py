@@ -48,9 +48,9 @@ def lab_ready(term: Terminal) -> None:
 def training(term: Terminal) -> None:
     """Open the training screen and start a run far too long to end by itself."""
     term.send(b"T")
-    assert term.read_until(b"Training settings", 60)
+    assert term.read_until(b"Training settings", 60), term.shown()
     term.send(b"r")  # F5's letter
-    assert term.read_until(b"F6 stops", 60), "the training never started"
+    assert term.read_until(b"F6 stops", 60), "the training never started:\n" + term.shown()
 
 
 def test_ctrl_q_ends_the_app_with_status_0_while_training_runs(terminal):
