@@ -386,8 +386,12 @@ class Store:
             return
         data = np.ascontiguousarray(records, dtype=np.float64)
         relative = f"{PARTIAL}/{cell_id}/s{session}.npy"
+        # Through Python's file writes: numpy writing to a real file on a full disk says
+        # "N requested and M written", where the system's error says the disk is full.
+        npy = io.BytesIO()
+        np.save(npy, data, allow_pickle=False)
         with _refusals(self.folder, relative, "cannot write"):
-            write_within(self.folder, relative, lambda f: np.save(f, data), create=True)
+            write_within(self.folder, relative, lambda f: f.write(npy.getbuffer()), create=True)
 
     def _partial_cells(self) -> list[str]:
         """The cells with a folder under partial/ (StoreError for anything else there)."""
