@@ -163,6 +163,67 @@ Progress = Callable[[str, int, int], None]  # (algorithm, session, episodes done
 OnChunk = Callable[[int, int, int, np.ndarray], None]
 
 
+class LiveRecords:
+    """A run's records gathered as run_experiment hands them out (its `on_chunk`): what
+    a screen draws, a progress bar counts or a sweep stores while the run goes on.
+
+    It may be called from every session thread at once. It promises:
+
+    - the chunks of each (algorithm, run) come in their order, each beginning where
+      the last ended (ValueError otherwise); the runs may interleave in any way;
+    - once every chunk has come, whatever their sizes, :meth:`results` holds records
+      and episodes done equal bit for bit to those of the Results run_experiment
+      returns (not its first-episode paths nor its greedy evaluation: they are not in
+      the chunks); before that, what has not come holds zeros and 0 episodes done, as
+      the Results of a stopped run do;
+    - `finished`, if given, gets (algorithm index, run g, a copy of its records) once,
+      when the last chunk of that run comes, in the thread that handed it over.
+    """
+
+    def __init__(self, exp: Experiment, sets: Sequence[DemoSet] = (),
+                 finished: Callable[[int, int, np.ndarray], None] | None = None):  # fmt: skip
+        self.experiment = exp
+        self.sets = list(sets)
+        self.total = len(exp.algorithms) * exp.runs * exp.episodes  # episodes, when all ran
+        self._records = np.zeros((len(exp.algorithms), exp.runs, exp.episodes,
+                                  len(RECORD_FIELDS)))  # fmt: skip
+        self._done = np.zeros((len(exp.algorithms), exp.runs), dtype=np.int64)
+        self._finished = finished
+        self._lock = threading.Lock()
+
+    def __call__(self, a: int, g: int, first: int, records: np.ndarray) -> None:
+        end = first + len(records)
+        with self._lock:
+            if first != self._done[a, g]:
+                raise ValueError(f"a chunk of run {g} from episode {first}, after "
+                                 f"{self._done[a, g]} episodes")  # fmt: skip
+            self._records[a, g, first:end] = records
+            self._done[a, g] = end
+            whole = end == self.experiment.episodes
+            run = self._records[a, g].copy() if whole and self._finished else None
+        if run is not None:
+            self._finished(a, g, run)
+
+    def episodes(self, algorithm: str | None = None) -> int:
+        """Episodes done so far, of every algorithm or of one."""
+        with self._lock:
+            if algorithm is None:
+                return int(self._done.sum())
+            return int(self._done[self.experiment.algorithms.index(algorithm)].sum())
+
+    def by_algorithm(self) -> dict[str, int]:
+        """Episodes done so far, per algorithm."""
+        with self._lock:
+            return {a: int(self._done[n].sum()) for n, a in enumerate(self.experiment.algorithms)}
+
+    def results(self) -> Results:
+        """A copy of what has come so far, with the demonstration sets given; no paths,
+        no greedy evaluation."""
+        with self._lock:
+            records, done = self._records.copy(), self._done.copy()
+        return Results(self.experiment, records, done, {}, self.sets)
+
+
 def demonstration_sets(lab: Lab, exp: Experiment,
                        demonstrations: Sequence[Demonstration] | None = None,
                        sets: Sequence[DemoSet] | None = None) -> list[DemoSet]:  # fmt: skip

@@ -472,7 +472,7 @@ def run_cell(cell: Cell, the_map: Map, sessions: tuple[int, ...] | None = None,
     import time
 
     from .demo_sets import DemoSet, NoSetError, make_set
-    from .experiment import run_experiment
+    from .experiment import LiveRecords, run_experiment
 
     start = time.perf_counter()
     lab = _lab_for(the_map)
@@ -492,20 +492,9 @@ def run_cell(cell: Cell, the_map: Map, sessions: tuple[int, ...] | None = None,
     runs = [m * n + s for s in (range(n) if sessions is None else sessions)]
     on_chunk = None
     if on_session is not None:
-        import numpy as np
-
-        from .params import RECORD_FIELDS
-
-        gathered: dict[int, np.ndarray] = {}
-
-        def on_chunk(a: int, g: int, first: int, records) -> None:
-            session = g - m * n
-            if session not in gathered:
-                gathered[session] = np.zeros((exp.episodes, len(RECORD_FIELDS)))
-            gathered[session][first:first + len(records)] = records
-            if first + len(records) == exp.episodes:
-                on_session(cell.id, session, gathered.pop(session))
-
+        # Each session of the cell to `on_session` as soon as its last chunk is there.
+        on_chunk = LiveRecords(exp, finished=lambda a, g, records:
+                               on_session(cell.id, g - m * n, records))  # fmt: skip
     results = run_experiment(lab, exp, workers=1, sets=sets, runs=runs, on_chunk=on_chunk)
     return CellResult(cell.id, results.records[0, m * n:], demo_set.coverage,
                       tuple(len(d) for d in demo_set.demonstrations),

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from hfdlab.core.demo_sets import make_set
-from hfdlab.core.experiment import Progress, Results, run_experiment
+from hfdlab.core.experiment import OnChunk, Results, run_experiment
 
 from .session import Session
 
@@ -22,10 +22,11 @@ class Reproduction:
     differences: tuple[str, ...]
 
 
-def rerun(session: Session, progress: Progress | None = None,
+def rerun(session: Session, on_chunk: OnChunk | None = None,
           cancel: threading.Event | None = None) -> Reproduction:  # fmt: skip
     """Run the session's experiment again on its lab and demonstrations and compare the
-    outcome with the saved results; a set `cancel` stops it early (then it differs)."""
+    outcome with the saved results; `on_chunk` gets each chunk of records as it ends
+    (run_experiment's); a set `cancel` stops it early (then it differs)."""
     if session.results is None:
         raise ValueError("this session holds no results to reproduce")
     saved, exp = session.results, session.experiment
@@ -33,7 +34,7 @@ def rerun(session: Session, progress: Progress | None = None,
     # saved one is what the re-run is compared with).
     sets = [make_set(session.lab, exp.params, s.demonstrations, s.index, s.origin,
                      "hfdaql" in exp.algorithms) for s in saved.sets]  # fmt: skip
-    again = run_experiment(session.lab, exp, progress=progress, cancel=cancel, sets=sets)
+    again = run_experiment(session.lab, exp, on_chunk=on_chunk, cancel=cancel, sets=sets)
     diffs = []
     if not np.array_equal(again.records, saved.records):
         cells = int((again.records != saved.records).sum())

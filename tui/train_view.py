@@ -12,7 +12,7 @@ from rich.table import Table
 from rich.text import Text
 
 from hfdlab.core.demo_sets import DemoSet, describe_sets
-from hfdlab.core.experiment import Experiment, Results, run_experiment
+from hfdlab.core.experiment import Experiment, LiveRecords, Results, run_experiment
 from hfdlab.core.params import ALGORITHMS
 from hfdlab.sim.lab import Lab
 
@@ -32,15 +32,15 @@ def run_with_progress(console: Console, lab: Lab, exp: Experiment, quiet: bool =
     with Progress(*columns, console=console, transient=False) as bars:
         tasks = {a: bars.add_task(ALGORITHMS[a], total=exp.runs * exp.episodes)
                  for a in exp.algorithms}  # fmt: skip
-        done: dict[tuple[str, int], int] = {}
+        live = LiveRecords(exp)
 
-        def progress(algorithm: str, session: int, episodes: int) -> None:
-            done[(algorithm, session)] = episodes
-            total = sum(v for (a, _), v in done.items() if a == algorithm)
-            bars.update(tasks[algorithm], completed=total)
+        def on_chunk(a: int, g: int, first: int, records) -> None:
+            live(a, g, first, records)
+            algorithm = exp.algorithms[a]
+            bars.update(tasks[algorithm], completed=live.episodes(algorithm))
 
         start = time.perf_counter()
-        results = run_experiment(lab, exp, progress=progress, sets=sets)
+        results = run_experiment(lab, exp, on_chunk=on_chunk, sets=sets)
     sets_text = f"{exp.demo_sets} demonstration sets × " if exp.demo_sets > 1 else ""
     console.print(f"[dim]{sets_text}{exp.sessions} sessions × {exp.episodes} episodes in "
                   f"{time.perf_counter() - start:.1f} s on the {exp.engine} engine[/]")

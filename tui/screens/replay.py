@@ -410,28 +410,24 @@ class ReplayScreen(Screen[None]):
         exp = self.session.experiment
         self.rerun_state = "running"
         self.reproduction = None
-        self._rerun_progress = (0, len(exp.algorithms) * exp.sessions * exp.episodes)
+        self._rerun_progress = (0, len(exp.algorithms) * exp.runs * exp.episodes)
         self.refresh_bindings()
         self._rerun()
         self._redraw.request()
 
     @work(thread=True, exclusive=True, group="rerun")
     def _rerun(self) -> None:
+        from hfdlab.core.experiment import LiveRecords
         from hfdlab.saves.rerun import rerun
 
-        exp = self.session.experiment
-        total = len(exp.algorithms) * exp.sessions * exp.episodes
-        done: dict[tuple[str, int], int] = {}
-        lock = threading.Lock()
+        live = LiveRecords(self.session.experiment)
 
-        def progress(algorithm: str, session: int, episodes: int) -> None:
-            with lock:
-                done[(algorithm, session)] = episodes
-                count = sum(done.values())
-            self.post_message(self.RerunProgress(count, total))
+        def on_chunk(a: int, g: int, first: int, records) -> None:
+            live(a, g, first, records)
+            self.post_message(self.RerunProgress(live.episodes(), live.total))
 
         started = time.perf_counter()
-        outcome = rerun(self.session, progress, self._cancel)
+        outcome = rerun(self.session, on_chunk, self._cancel)
         if not self._cancel.is_set():
             self.post_message(self.RerunDone(outcome, time.perf_counter() - started))
 

@@ -33,7 +33,7 @@ from textual.screen import Screen
 from textual.widgets import Static, TabPane
 from textual.worker import Worker
 
-from hfdlab.core.experiment import Experiment, Results, run_experiment
+from hfdlab.core.experiment import Experiment, LiveRecords, Results, run_experiment
 from hfdlab.core.params import ALGORITHMS, Params
 
 from ..safe_text import printable
@@ -685,24 +685,19 @@ class TrainingScreen(SteadyKeys, Screen[None]):
 
 
 class _Live:
-    """run_experiment's `on_chunk`, called from the session threads: gathers the chunks
-    into records of its own, and posts the episodes done at most every PROGRESS_EVERY
+    """run_experiment's `on_chunk`, called from the session threads: core's LiveRecords
+    gathers the chunks; this posts the episodes done at most every PROGRESS_EVERY
     seconds and a copy of the records so far at most every REDRAW seconds."""
 
     def __init__(self, screen: TrainingScreen, run: int, exp: Experiment, sets: list):
-        from hfdlab.core.params import RECORD_FIELDS
-
-        self.screen, self.run, self.exp, self.sets = screen, run, exp, sets
-        self.records = np.zeros((len(exp.algorithms), exp.runs, exp.episodes,
-                                 len(RECORD_FIELDS)))  # fmt: skip
-        self.done = np.zeros((len(exp.algorithms), exp.runs), dtype=np.int64)
-        self.lock = threading.Lock()
+        self.screen, self.run = screen, run
+        self.records = LiveRecords(exp, sets)
+        self.lock = threading.Lock()  # of the two times below
         self.posted = self.sent = 0.0
 
     def __call__(self, a: int, g: int, first: int, records: np.ndarray) -> None:
+        self.records(a, g, first, records)
         with self.lock:
-            self.records[a, g, first:first + len(records)] = records
-            self.done[a, g] = first + len(records)
             now = time.perf_counter()
             progress, snapshot = now - self.posted >= PROGRESS_EVERY, now - self.sent >= REDRAW
             if progress:
@@ -712,20 +707,12 @@ class _Live:
         if progress:
             self._post_progress()
         if snapshot:
-            self._post_records()
+            # Records and the demonstration sets: the paths and the greedy evaluation
+            # come with the results.
+            self.screen.post_message(TrainingScreen.Live(self.run, self.records.results()))
 
     def flush(self) -> None:
         self._post_progress()
 
     def _post_progress(self) -> None:
-        with self.lock:
-            done = {a: int(self.done[n].sum()) for n, a in enumerate(self.exp.algorithms)}
-        self.screen.post_message(TrainingScreen.Progress(self.run, done))
-
-    def _post_records(self) -> None:
-        with self.lock:
-            records, done = self.records.copy(), self.done.copy()
-        # Records and the demonstration sets: the paths and the greedy evaluation come
-        # with the results.
-        results = Results(self.exp, records, done, {}, self.sets)
-        self.screen.post_message(TrainingScreen.Live(self.run, results))
+        self.screen.post_message(TrainingScreen.Progress(self.run, self.records.by_algorithm()))
