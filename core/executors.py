@@ -35,29 +35,12 @@ from hfdlab.sim.maps import Map
 
 from . import lifeline
 from .sweep import Cell, CellResult, OnSession, SweepError, run_cell, warm_up
+from .sweep_plan import largest_first
 
 # A cell whose worker dies this many times is not tried again: it kills them.
 MAX_ATTEMPTS = 3
 STREAM_SECONDS = 0.2  # how often the pool takes the finished sessions in
 QUEUED = 1  # cells waiting at each worker of the local pool behind the one it runs
-
-
-# The relative time of an episode of each algorithm (a protocol's cells, benchmarks/
-# sweep.py): Q-learning, guided by nothing, wanders longest in its first episodes.
-COST = {"q": 4.0, "haql": 1.0, "hfdaql": 1.0}
-
-
-def largest_first(cells: Iterable[Cell], sessions: dict[str, tuple[int, ...]]) -> list[Cell]:
-    """The cells by their expected time, longest first (equal ones in their order), so
-    that the last to finish are short ones and no worker waits long for another: the
-    sessions to run × episodes × the algorithm's cost per episode."""
-
-    def cost(cell: Cell) -> float:
-        todo = sessions.get(cell.id)
-        n = cell.experiment.sessions if todo is None else len(todo)
-        return n * cell.experiment.episodes * COST.get(cell.algorithm, 1.0)
-
-    return sorted(cells, key=cost, reverse=True)
 
 
 class CellFailed(SweepError):

@@ -31,6 +31,7 @@ from hfdlab.core.sweep import (
     point_experiment,
     run_cell,
 )
+from hfdlab.core.sweep_plan import plan, plan_store, run_plan
 from hfdlab.core.sweep_report import PointRecords, report
 from hfdlab.core.sweep_store import Store
 from hfdlab.sim.maps import load_map
@@ -250,6 +251,38 @@ def _fill(folder: Path, sweep: Sweep, executor, after_first=None) -> dict[str, b
             if n == 0 and after_first is not None:
                 after_first()
     return snapshot(folder)
+
+
+def test_a_store_plans_exactly_what_is_left_largest_first_and_resumes_bit_for_bit(tmp_path):
+    """A store holding a whole cell and some sessions of two others plans every other
+    cell and, of those two, every other session, the largest first; run, the plan
+    leaves the store exactly as a sweep run straight through does, byte for byte."""
+    sweep = small_sweep("tau=0.25,0.5", exp=replace(SMALL, sessions=3))
+    q, haql, hfdaql, other = sweep.cells()
+    with LocalPool(1) as pool:
+        with Store.open(tmp_path / "straight", sweep, resume=False) as store:
+            store.prepare()
+            assert plan_store(store).todo == tuple(sweep.cells())
+            list(run_plan(store, pool, plan_store(store)))
+        straight = snapshot(tmp_path / "straight")
+        with Store.open(tmp_path / "resumed", sweep, resume=False) as store:
+            store.prepare()
+            store.write(hfdaql, run_cell(hfdaql, sweep.map))
+            for cell, sessions in ((q, (1,)), (haql, (0, 2))):
+                part = run_cell(cell, sweep.map, sessions)
+                for s in sessions:
+                    store.write_session(cell.id, s, part.records[s])
+        with Store.open(tmp_path / "resumed", sweep, resume=True) as store:
+            store.prepare()
+            todo = plan_store(store)
+            # q: 2 sessions × 4 (its cost) > the other HfDAQL cell's 3 > HAQL's 1.
+            assert todo.todo == (q, other, haql) and todo.stored == {hfdaql.id}
+            assert todo.sessions == {q.id: (0, 2), haql.id: (1,)} and todo.cells == 4
+            assert plan(sweep, {hfdaql.id}, {q.id: [1], haql.id: [0, 2]}) == todo
+            assert sorted(r.cell_id for r in run_plan(store, pool, todo)) == \
+                sorted(c.id for c in (q, other, haql))
+            assert not plan_store(store).todo
+    assert snapshot(tmp_path / "resumed") == straight
 
 
 def test_a_worker_that_dies_mid_cell_costs_only_that_cell(tmp_path):

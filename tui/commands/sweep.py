@@ -4,6 +4,7 @@ cluster, stored cell by cell so that an interrupted sweep resumes."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 
 from hfdlab.core.params import ALGORITHMS, ENGINES, Experiment
 
@@ -154,6 +155,7 @@ def _run(store, executor, args: argparse.Namespace) -> int:
     from rich.text import Text
 
     from hfdlab.core.sweep import SweepError
+    from hfdlab.core.sweep_plan import plan_store, run_plan
 
     from ..prefetch import prefetch
     from ..sweep_view import describe_cells, progress_bar
@@ -161,48 +163,36 @@ def _run(store, executor, args: argparse.Namespace) -> int:
     sweep = store.sweep
     try:
         store.prepare()  # the lock: one sweep writes a store at a time
+        todo = plan_store(store)
     except SweepError as exc:
         raise UsageError(f"hfdlab sweep: --store {exc}") from None
-    done = store.done()
-    todo = [c for c in sweep.cells() if c.id not in done]
-    # Of a cell that was under way, only the sessions that had not finished.
-    sessions = {}
-    for c in todo:
-        kept = store.sessions_of(c.id)
-        if kept:
-            sessions[c.id] = tuple(s for s in range(sweep.experiment.sessions) if s not in kept)
-    partly = f" ({len(sessions)} of them partly stored)" if sessions else ""
-    console.print(Text(f"{sweep.name}: {describe_cells(sweep)}; {len(done)} stored, "
-                       f"{len(todo)} to run{partly} on {executor.describe()} → "
+    partly = f" ({todo.partly} of them partly stored)" if todo.partly else ""
+    console.print(Text(f"{sweep.name}: {describe_cells(sweep)}; {len(todo.stored)} stored, "
+                       f"{len(todo.todo)} to run{partly} on {executor.describe()} → "
                        f"{store.folder}"))  # fmt: skip
-    by_id = {c.id: c for c in todo}
     stored = 0
     try:
-        if todo:
+        if todo.todo:
             with console.status("starting the workers (each loads the compiled engine) ..."):
                 executor.warm_up(sweep.map)
             prefetch("hfdlab.core.stats")  # for the summary, while the workers run
         start = time.perf_counter()
-        if args.quiet:
-            for result in executor.run(todo, sweep.map, sessions, store.write_session):
-                store.write(by_id[result.cell_id], result, sessions.get(result.cell_id))
+        with contextlib.nullcontext() if args.quiet else progress_bar(console) as bar:
+            task = None if bar is None else bar.add_task("sweep", total=todo.cells,
+                                                         completed=len(todo.stored))
+            for _ in run_plan(store, executor, todo):
                 stored += 1
-        else:
-            with progress_bar(console) as bar:
-                task = bar.add_task("sweep", total=len(sweep.cells()), completed=len(done))
-                for result in executor.run(todo, sweep.map, sessions, store.write_session):
-                    store.write(by_id[result.cell_id], result, sessions.get(result.cell_id))
-                    stored += 1
+                if bar is not None:
                     bar.advance(task)
     except KeyboardInterrupt:
-        err_console.print(Text(f"interrupted: {len(done) + stored} of {len(sweep.cells())} "
+        err_console.print(Text(f"interrupted: {len(todo.stored) + stored} of {todo.cells} "
                                f"cells stored; hfdlab sweep --resume --store {store.folder} "
                                "completes the sweep"))  # fmt: skip
         return 130
     except SweepError as exc:
         raise UsageError(f"hfdlab sweep: {exc}") from None
     elapsed = time.perf_counter() - start
-    if todo:
+    if todo.todo:
         console.print(Text(f"{stored} cells in {elapsed:.1f} s "
                            f"({stored / elapsed * 60:,.0f} cells/min)"))  # fmt: skip
     _print_report(store, args, "hfdlab sweep")
