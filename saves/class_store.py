@@ -28,6 +28,7 @@ import time
 import unicodedata
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
+from enum import StrEnum
 from pathlib import Path
 
 import numpy as np
@@ -43,7 +44,19 @@ POOLED_NAME = "\x7fpooled"
 POOLED_LABEL = "(the whole class, pooled)"
 BUSY_MS = 30_000  # how long a writer waits for another's transaction
 
-STATUSES = ("queued", "running", "done", "failed")
+
+class JobStatus(StrEnum):
+    """A class-table row's status (Row.status): its job's, as the jobs table stores it
+    (the values are the stored strings), or NO_SET for a student with no set."""
+
+    QUEUED = "queued"
+    RUNNING = "running"
+    DONE = "done"
+    FAILED = "failed"
+    NO_SET = "no set"
+
+
+STATUSES = tuple(s.value for s in JobStatus if s is not JobStatus.NO_SET)  # a job's
 
 # Each entry takes the schema from version n to n + 1, in one transaction.
 MIGRATIONS = [

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from hfdlab.saves.class_store import ClassStore, Row
+from hfdlab.saves.class_store import ClassStore, JobStatus, Row
 
 HEADERS = ("student", "demos", "actions", "coverage", "HfDAQL early steps", "HAQL early",
            "Q early", "HAQL ÷ HfDAQL", "rank", "status")  # fmt: skip
@@ -33,12 +33,12 @@ def _interval(values: list[float], spec: str = ",.0f") -> str:
 
 
 def status(row: Row, store: ClassStore | None = None) -> str:
-    if row.status == "queued" and store is not None and row.job is not None:
+    if row.status == JobStatus.QUEUED and store is not None and row.job is not None:
         ahead = store.queue_position(row.job)
         return "queued" + (f" ({ahead} ahead)" if ahead else " (next)")
-    if row.status == "running":
+    if row.status == JobStatus.RUNNING:
         return f"training {row.progress:.0%}"
-    if row.status == "failed":
+    if row.status == JobStatus.FAILED:
         return "failed: " + (row.error or "")[:60]
     return row.status
 

@@ -15,6 +15,7 @@ import math
 import threading
 import time
 from dataclasses import dataclass
+from enum import Enum
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -45,6 +46,17 @@ if TYPE_CHECKING:
     from hfdlab.saves.rerun import Reproduction
     from hfdlab.saves.session import Session
     from hfdlab.sim.physics import Frame
+
+
+class Rerun(Enum):
+    """Where the re-run of the file's experiment is (r starts it)."""
+
+    NO_RESULTS = "no results"  # the file holds none: nothing to re-run
+    NOT_RUN = "not run"
+    RUNNING = "running"
+    REPRODUCED = "reproduced"  # bit for bit
+    DIFFERS = "differs"
+
 
 SPEEDS = (0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0, 256.0, 512.0, 1024.0)
 DEFAULT_SPEED = 4.0
@@ -138,7 +150,7 @@ class ReplayScreen(Screen[None]):
         self._frame: Frame | None = None
         self._warned = False  # a disagreement was announced for this track
         self.reproduction: Reproduction | None = None
-        self.rerun_state = "" if session.results is not None else "none"
+        self.rerun_state = Rerun.NOT_RUN if session.results is not None else Rerun.NO_RESULTS
         self._rerun_progress = (0, 0)
         self._rerun_seconds = 0.0
         self._cancel = threading.Event()
@@ -408,7 +420,7 @@ class ReplayScreen(Screen[None]):
 
     def action_rerun(self) -> None:
         exp = self.session.experiment
-        self.rerun_state = "running"
+        self.rerun_state = Rerun.RUNNING
         self.reproduction = None
         self._rerun_progress = (0, len(exp.algorithms) * exp.runs * exp.episodes)
         self.refresh_bindings()
@@ -432,30 +444,30 @@ class ReplayScreen(Screen[None]):
             self.post_message(self.RerunDone(outcome, time.perf_counter() - started))
 
     def on_replay_screen_rerun_progress(self, message: RerunProgress) -> None:
-        if self.rerun_state == "running":
+        if self.rerun_state is Rerun.RUNNING:
             self._rerun_progress = (message.done, message.total)
             self._redraw.request()
 
     def on_replay_screen_rerun_done(self, message: RerunDone) -> None:
         self.reproduction = message.reproduction
-        self.rerun_state = "reproduced" if message.reproduction.identical else "differs"
+        self.rerun_state = Rerun.REPRODUCED if message.reproduction.identical else Rerun.DIFFERS
         self._rerun_seconds = message.seconds
         self.refresh_bindings()
         self._redraw.request()
 
     def rerun_text(self) -> Text:
         exp = self.session.experiment
-        if self.rerun_state == "none":
+        if self.rerun_state is Rerun.NO_RESULTS:
             return Text("no results in this file to re-run", style="dim")
-        if self.rerun_state == "running":
+        if self.rerun_state is Rerun.RUNNING:
             done, total = self._rerun_progress
             return Text(f"re-running … {done:,} of {total:,} episodes")
-        if self.rerun_state == "reproduced" and self.compact:
+        if self.rerun_state is Rerun.REPRODUCED and self.compact:
             return Text(f"✓ reproduced bit for bit ({self._rerun_seconds:.1f} s)", style="bold")
-        if self.rerun_state == "reproduced":
+        if self.rerun_state is Rerun.REPRODUCED:
             return Text(f"✓ reproduced: the re-run equals the saved results bit for bit "
                         f"({self._rerun_seconds:.1f} s)", style="bold")  # fmt: skip
-        if self.rerun_state == "differs":
+        if self.rerun_state is Rerun.DIFFERS:
             why = "; ".join(self.reproduction.differences)
             return Text(f"✗ not reproduced: {why}", style="bold")
         if self.compact:
@@ -607,7 +619,7 @@ class ReplayScreen(Screen[None]):
         if action in ("play", "step", "restart"):
             return True if self.reanimation is not None else None
         if action == "rerun":
-            if self.rerun_state == "none":
+            if self.rerun_state is Rerun.NO_RESULTS:
                 return False  # no results in the file
-            return True if self.rerun_state != "running" else None
+            return True if self.rerun_state is not Rerun.RUNNING else None
         return True

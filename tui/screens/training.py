@@ -4,7 +4,7 @@ then read the paper's figures, the greedy policy and a greedy episode.
 
 Training is core.experiment.run_experiment in a thread worker, with a cancel event
 of its own, so the screen stays live and a stop lands between chunks of 25 episodes.
-Start and stop are a small state machine (idle → running → stopping → idle) that
+Start and stop are a small state machine (RunState: idle → running → stopping → idle) that
 only the worker's last message, or the worker's end, takes back to idle: however
 fast F5 and F6 come, it cannot stay "stopping".
 
@@ -19,6 +19,7 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass, replace
+from enum import Enum
 from functools import partial
 from typing import TYPE_CHECKING
 
@@ -62,6 +63,15 @@ ABOUT = (
     "the tabs show the paper's Figures 3, 4 and 5, the summary of `hfdlab train`, and "
     "the greedy policy learned in one session, which the robot can follow."
 )
+
+
+class RunState(Enum):
+    """Where the screen's training run is: idle → running → stopping → idle. Only the
+    worker's last message, or the worker's end, takes a run back to idle."""
+
+    IDLE = "idle"
+    RUNNING = "running"
+    STOPPING = "stopping"  # F6 asked: the run ends at the end of its chunk
 
 
 class TrainingScreen(SteadyKeys, Screen[None]):
@@ -179,7 +189,7 @@ class TrainingScreen(SteadyKeys, Screen[None]):
         self.problem = ""
         self.demonstrations: list[Demonstration] = []  # the lab's, set by the app
         self.lab_params = self.base.params  # the lab's τ, η, radius last taken over
-        self.state = "idle"  # "idle" | "running" | "stopping"
+        self.state = RunState.IDLE
         self._cancel = threading.Event()  # of the run under way
         self.run = 0  # number of the latest training run
         self.error = ""  # why the last run failed, if it did
@@ -311,23 +321,23 @@ class TrainingScreen(SteadyKeys, Screen[None]):
     @property
     def running(self) -> bool:
         """A run is under way (or stopping)."""
-        return self.state != "idle"
+        return self.state is not RunState.IDLE
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         if action == "start":
-            return (self.state == "idle" and self.experiment is not None) or None
+            return (self.state is RunState.IDLE and self.experiment is not None) or None
         if action == "stop":
-            return self.state == "running" or None
+            return self.state is RunState.RUNNING or None
         if action in ("greedy", "heading", "mode", "decides", "save_figure", "play"):
             return self.results is not None or None
         return True
 
     def action_start(self) -> None:
         exp = self.experiment
-        if exp is None or self.state != "idle":
+        if exp is None or self.state is not RunState.IDLE:
             return
         self.run += 1
-        self.state = "running"
+        self.state = RunState.RUNNING
         self._cancel = threading.Event()
         self.error = ""
         self.training = exp
@@ -388,7 +398,7 @@ class TrainingScreen(SteadyKeys, Screen[None]):
         worker = event.worker
         if worker.group != "training" or not worker.is_finished:
             return
-        if worker.name == f"training {self.run}" and self.state != "idle":
+        if worker.name == f"training {self.run}" and self.state is not RunState.IDLE:
             self._ended(None, True, None, f"its worker ended ({worker.state.name.lower()}) "
                         f"before its last message")  # fmt: skip
 
@@ -439,14 +449,14 @@ class TrainingScreen(SteadyKeys, Screen[None]):
         self._show_status()
 
     def on_training_screen_trained(self, message: Trained) -> None:
-        if message.run != self.run or self.state == "idle":
+        if message.run != self.run or self.state is RunState.IDLE:
             return  # an older run, replaced by this one
         self._ended(message.results, message.stopped, message.seconds, message.error,
                     message.refused)  # fmt: skip
 
     def _ended(self, results: Results | None, stopped: bool, seconds: float | None,
                error: str = "", refused: str = "") -> None:  # fmt: skip
-        self.state = "idle"
+        self.state = RunState.IDLE
         self.seconds = seconds
         self.error = error
         self._pending = None
@@ -468,8 +478,8 @@ class TrainingScreen(SteadyKeys, Screen[None]):
         self.refresh_bindings()
 
     def action_stop(self) -> None:
-        if self.state == "running":
-            self.state = "stopping"
+        if self.state is RunState.RUNNING:
+            self.state = RunState.STOPPING
             self._cancel.set()
             self._show_status()
             self.refresh_bindings()
@@ -515,7 +525,7 @@ class TrainingScreen(SteadyKeys, Screen[None]):
                         style="italic")  # fmt: skip
         else:
             shape = f"{len(exp.algorithms)} × {exp.sessions} sessions × {exp.episodes} episodes"
-            if self.state == "stopping":
+            if self.state is RunState.STOPPING:
                 state = f"stopping {shape} … at the end of its chunk of episodes"
             elif self.running:
                 done = sum(self.done.values())
