@@ -3,6 +3,7 @@ screen, `hfdlab train`'s progress bars, the replay's re-run and a sweep's cells 
 gather their chunks with: whatever sizes and interleaving the chunks come in, it
 holds what run_experiment returns, bit for bit."""
 
+import io
 import threading
 
 import numpy as np
@@ -77,3 +78,18 @@ def test_a_chunk_out_of_its_runs_order_is_refused(whole):
     live(0, 0, 0, whole.records[0, 0, :1])
     with pytest.raises(ValueError, match="from episode 5, after 1 episodes"):
         live(0, 0, 5, whole.records[0, 0, 5:10])
+
+
+def test_hfdlab_trains_bars_count_every_run_of_every_set_and_give_run_experiments_results(lab):
+    """`hfdlab train`'s progress bars count through the accumulator: each reaches all
+    the runs (sessions × demonstration sets) × episodes; the results are unchanged."""
+    from rich.console import Console
+
+    from hfdlab.tui.train_view import run_with_progress
+
+    out = io.StringIO()
+    exp = Experiment(episodes=30, sessions=2, demo_sets=2, params=Params(max_steps=3000))
+    results = run_with_progress(Console(file=out, width=100), lab, exp)
+    bars = [line.split() for line in out.getvalue().splitlines() if "episodes" in line][:3]
+    assert [b[-3] for b in bars] == ["120/120"] * 3
+    assert np.array_equal(results.records, run_experiment(lab, exp, workers=2).records)

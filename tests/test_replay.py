@@ -355,6 +355,27 @@ def test_rerun_reproduces_a_trained_file_and_not_one_whose_records_were_altered(
     run(scenario())
 
 
+def test_a_reruns_progress_counts_to_its_total_over_every_demonstration_set(tmp_path):
+    """A file of two demonstration sets: the re-run's "… of N episodes" counts every
+    set's runs, and its count ends at N (it went to 2N of N)."""
+    path = tmp_path / "two-sets.hfd"
+    assert main(["train", "--episodes", "3", "--sessions", "2", "--demo-sets", "2", "--quiet",
+                 "--no-plots", "--max-steps", "20000", "--save", str(path)]) == 0
+
+    async def scenario():
+        session = load_session(path)
+        app = HfdLabApp(lab=session.lab, session=session, session_path=path, speed=32.0)
+        async with app.run_test(size=(120, 40)) as pilot:
+            screen = await replaying(pilot)
+            await pilot.press("r")
+            screen = await replaying(pilot)
+            assert screen.reproduction.identical
+            # The count and total the progress line showed last, before "✓ reproduced".
+            assert screen._rerun_progress == (3 * 2 * 2 * 3, 3 * 2 * 2 * 3)
+
+    run(scenario())
+
+
 # -- the command line ------------------------------------------------------------------------
 
 
