@@ -24,9 +24,11 @@ depends only on some parameters (Q-learning not on τ, η or the radius; HAQL no
 the demonstrations), so the cells of points that differ only elsewhere are one
 cell, run once: a sweep over HfDAQL's parameters trains its baselines once per set.
 
-This module is plain data and planning; it imports nothing compiled, so the command
-line can check a sweep before loading numba. :func:`run_cell` runs one cell in a
-worker process (of the local pool or of a Dask cluster).
+This module is plain data: the sweep, its cells and their definition; it imports
+nothing compiled, so the command line can check a sweep before loading numba.
+:func:`run_cell` runs one cell in a worker process (of the local pool or of a Dask
+cluster), loading the engine there. What a store has left to run, and in which order,
+is :mod:`.sweep_plan`.
 """
 
 from __future__ import annotations
