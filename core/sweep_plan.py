@@ -79,13 +79,13 @@ def plan_store(store: Store) -> Plan:
     return plan(store.sweep, stored, kept)
 
 
-def run_plan(store: Store, executor, todo: Plan) -> Iterator[CellResult]:
+def run_plan(store: Store, executor, left: Plan) -> Iterator[CellResult]:
     """Run the plan's cells on `executor` (a LocalPool or a DaskCluster), storing each
     session as it finishes and each cell, whole, as its last does; each cell's result
     once it is stored, in the order they finish. Stopped at any moment (ctrl-c, a
     killed process), the store keeps what was stored, and a new plan the rest."""
-    by_id = {c.id: c for c in todo.todo}
-    for result in executor.run(todo.todo, store.sweep.map, dict(todo.sessions),
+    by_id = {c.id: c for c in left.todo}
+    for result in executor.run(left.todo, store.sweep.map, dict(left.sessions),
                                store.write_session):  # fmt: skip
-        store.write(by_id[result.cell_id], result, todo.sessions.get(result.cell_id))
+        store.write(by_id[result.cell_id], result, left.sessions.get(result.cell_id))
         yield result

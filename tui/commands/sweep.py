@@ -1,5 +1,7 @@
 """``hfdlab sweep``: a grid or a preset of protocols, on this machine or a Dask
-cluster, stored cell by cell so that an interrupted sweep resumes."""
+cluster, stored cell by cell so that an interrupted sweep resumes. This module reads
+the flags and prints; what is left to run and running it into the store are
+:mod:`hfdlab.core.sweep_plan`'s."""
 
 from __future__ import annotations
 
@@ -163,38 +165,38 @@ def _run(store, executor, args: argparse.Namespace) -> int:
     sweep = store.sweep
     try:
         store.prepare()  # the lock: one sweep writes a store at a time
-        todo = plan_store(store)
+        plan = plan_store(store)
     except SweepError as exc:
         raise UsageError(f"hfdlab sweep: --store {exc}") from None
-    partly = f" ({todo.partly} of them partly stored)" if todo.partly else ""
-    console.print(Text(f"{sweep.name}: {describe_cells(sweep)}; {len(todo.stored)} stored, "
-                       f"{len(todo.todo)} to run{partly} on {executor.describe()} → "
+    partly = f" ({plan.partly} of them partly stored)" if plan.partly else ""
+    console.print(Text(f"{sweep.name}: {describe_cells(sweep)}; {len(plan.stored)} stored, "
+                       f"{len(plan.todo)} to run{partly} on {executor.describe()} → "
                        f"{store.folder}"))  # fmt: skip
-    stored = 0
+    ran = 0
     try:
-        if todo.todo:
+        if plan.todo:
             with console.status("starting the workers (each loads the compiled engine) ..."):
                 executor.warm_up(sweep.map)
             prefetch("hfdlab.core.stats")  # for the summary, while the workers run
         start = time.perf_counter()
         with contextlib.nullcontext() if args.quiet else progress_bar(console) as bar:
-            task = None if bar is None else bar.add_task("sweep", total=todo.cells,
-                                                         completed=len(todo.stored))
-            for _ in run_plan(store, executor, todo):
-                stored += 1
+            task = None if bar is None else bar.add_task("sweep", total=plan.cells,
+                                                         completed=len(plan.stored))
+            for _ in run_plan(store, executor, plan):
+                ran += 1
                 if bar is not None:
                     bar.advance(task)
     except KeyboardInterrupt:
-        err_console.print(Text(f"interrupted: {len(todo.stored) + stored} of {todo.cells} "
+        err_console.print(Text(f"interrupted: {len(plan.stored) + ran} of {plan.cells} "
                                f"cells stored; hfdlab sweep --resume --store {store.folder} "
                                "completes the sweep"))  # fmt: skip
         return 130
     except SweepError as exc:
         raise UsageError(f"hfdlab sweep: {exc}") from None
     elapsed = time.perf_counter() - start
-    if todo.todo:
-        console.print(Text(f"{stored} cells in {elapsed:.1f} s "
-                           f"({stored / elapsed * 60:,.0f} cells/min)"))  # fmt: skip
+    if plan.todo:
+        console.print(Text(f"{ran} cells in {elapsed:.1f} s "
+                           f"({ran / elapsed * 60:,.0f} cells/min)"))  # fmt: skip
     _print_report(store, args, "hfdlab sweep")
     return 0
 
