@@ -177,7 +177,7 @@ class Row:
     demos: int
     actions: int
     job: int | None
-    status: str  # "no set", or a job's status
+    status: str  # a JobStatus value: "no set", or a job's status
     progress: float
     coverage: float | None
     summary: dict | None  # see hfdlab.saves.class_training.summary
