@@ -54,6 +54,13 @@ async def replaying(pilot) -> ReplayScreen:
     raise AssertionError("replay mode never opened")
 
 
+async def reran(pilot) -> ReplayScreen:
+    """In replay mode, r, and wait until the re-run has said whether it reproduces."""
+    await replaying(pilot)
+    await pilot.press("r")
+    return await replaying(pilot)
+
+
 async def answer(pilot, text: str | None) -> None:
     """Type `text` into the path dialog now open and press Enter (None: keep the default)."""
     await pilot.pause()
@@ -336,9 +343,7 @@ def test_rerun_reproduces_a_trained_file_and_not_one_whose_records_were_altered(
         good = load_session(trained)
         app = HfdLabApp(lab=good.lab, session=good, session_path=trained, speed=32.0)
         async with app.run_test(size=(120, 40)) as pilot:
-            screen = await replaying(pilot)
-            await pilot.press("r")
-            screen = await replaying(pilot)
+            screen = await reran(pilot)
             assert screen.reproduction.identical
             assert screen.rerun_text().plain.startswith("✓ reproduced: the re-run equals")
             # ctrl+o in replay mode: the altered file in place of this one.
@@ -346,8 +351,7 @@ def test_rerun_reproduces_a_trained_file_and_not_one_whose_records_were_altered(
             await answer(pilot, str(altered))
             screen = await replaying(pilot)
             assert screen.path == altered and len(app.screen_stack) == 2
-            await pilot.press("r")
-            screen = await replaying(pilot)
+            screen = await reran(pilot)
             assert not screen.reproduction.identical
             text = screen.rerun_text().plain
             assert text.startswith("✗ not reproduced") and "1 per-episode figures differ" in text
@@ -366,9 +370,7 @@ def test_a_reruns_progress_counts_to_its_total_over_every_demonstration_set(tmp_
         session = load_session(path)
         app = HfdLabApp(lab=session.lab, session=session, session_path=path, speed=32.0)
         async with app.run_test(size=(120, 40)) as pilot:
-            screen = await replaying(pilot)
-            await pilot.press("r")
-            screen = await replaying(pilot)
+            screen = await reran(pilot)
             assert screen.reproduction.identical
             # The count and total the progress line showed last, before "✓ reproduced".
             assert screen._rerun_progress == (3 * 2 * 2 * 3, 3 * 2 * 2 * 3)
