@@ -4,7 +4,7 @@ then read the paper's figures, the greedy policy and a greedy episode.
 
 Training is core.experiment.run_experiment in a thread worker, with a cancel event
 of its own, so the screen stays live and a stop lands between chunks of 25 episodes.
-Start and stop are a small state machine (idle → running → stopping → idle) that
+Start and stop are a small state machine (RunState: idle → running → stopping → idle) that
 only the worker's last message, or the worker's end, takes back to idle: however
 fast F5 and F6 come, it cannot stay "stopping".
 
@@ -19,6 +19,7 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass, replace
+from enum import Enum
 from functools import partial
 from typing import TYPE_CHECKING
 
@@ -33,7 +34,7 @@ from textual.screen import Screen
 from textual.widgets import Static, TabPane
 from textual.worker import Worker
 
-from hfdlab.core.experiment import Experiment, Results, run_experiment
+from hfdlab.core.experiment import Experiment, LiveRecords, Results, run_experiment
 from hfdlab.core.params import ALGORITHMS, Params
 
 from ..safe_text import printable
@@ -62,6 +63,15 @@ ABOUT = (
     "the tabs show the paper's Figures 3, 4 and 5, the summary of `hfdlab train`, and "
     "the greedy policy learned in one session, which the robot can follow."
 )
+
+
+class RunState(Enum):
+    """Where the screen's training run is: idle → running → stopping → idle. Only the
+    worker's last message, or the worker's end, takes a run back to idle."""
+
+    IDLE = "idle"
+    RUNNING = "running"
+    STOPPING = "stopping"  # F6 asked: the run ends at the end of its chunk
 
 
 class TrainingScreen(SteadyKeys, Screen[None]):
@@ -179,7 +189,7 @@ class TrainingScreen(SteadyKeys, Screen[None]):
         self.problem = ""
         self.demonstrations: list[Demonstration] = []  # the lab's, set by the app
         self.lab_params = self.base.params  # the lab's τ, η, radius last taken over
-        self.state = "idle"  # "idle" | "running" | "stopping"
+        self.state = RunState.IDLE
         self._cancel = threading.Event()  # of the run under way
         self.run = 0  # number of the latest training run
         self.error = ""  # why the last run failed, if it did
@@ -311,23 +321,23 @@ class TrainingScreen(SteadyKeys, Screen[None]):
     @property
     def running(self) -> bool:
         """A run is under way (or stopping)."""
-        return self.state != "idle"
+        return self.state is not RunState.IDLE
 
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         if action == "start":
-            return (self.state == "idle" and self.experiment is not None) or None
+            return (self.state is RunState.IDLE and self.experiment is not None) or None
         if action == "stop":
-            return self.state == "running" or None
+            return self.state is RunState.RUNNING or None
         if action in ("greedy", "heading", "mode", "decides", "save_figure", "play"):
             return self.results is not None or None
         return True
 
     def action_start(self) -> None:
         exp = self.experiment
-        if exp is None or self.state != "idle":
+        if exp is None or self.state is not RunState.IDLE:
             return
         self.run += 1
-        self.state = "running"
+        self.state = RunState.RUNNING
         self._cancel = threading.Event()
         self.error = ""
         self.training = exp
@@ -388,7 +398,7 @@ class TrainingScreen(SteadyKeys, Screen[None]):
         worker = event.worker
         if worker.group != "training" or not worker.is_finished:
             return
-        if worker.name == f"training {self.run}" and self.state != "idle":
+        if worker.name == f"training {self.run}" and self.state is not RunState.IDLE:
             self._ended(None, True, None, f"its worker ended ({worker.state.name.lower()}) "
                         f"before its last message")  # fmt: skip
 
@@ -439,14 +449,14 @@ class TrainingScreen(SteadyKeys, Screen[None]):
         self._show_status()
 
     def on_training_screen_trained(self, message: Trained) -> None:
-        if message.run != self.run or self.state == "idle":
+        if message.run != self.run or self.state is RunState.IDLE:
             return  # an older run, replaced by this one
         self._ended(message.results, message.stopped, message.seconds, message.error,
                     message.refused)  # fmt: skip
 
     def _ended(self, results: Results | None, stopped: bool, seconds: float | None,
                error: str = "", refused: str = "") -> None:  # fmt: skip
-        self.state = "idle"
+        self.state = RunState.IDLE
         self.seconds = seconds
         self.error = error
         self._pending = None
@@ -468,8 +478,8 @@ class TrainingScreen(SteadyKeys, Screen[None]):
         self.refresh_bindings()
 
     def action_stop(self) -> None:
-        if self.state == "running":
-            self.state = "stopping"
+        if self.state is RunState.RUNNING:
+            self.state = RunState.STOPPING
             self._cancel.set()
             self._show_status()
             self.refresh_bindings()
@@ -515,7 +525,7 @@ class TrainingScreen(SteadyKeys, Screen[None]):
                         style="italic")  # fmt: skip
         else:
             shape = f"{len(exp.algorithms)} × {exp.sessions} sessions × {exp.episodes} episodes"
-            if self.state == "stopping":
+            if self.state is RunState.STOPPING:
                 state = f"stopping {shape} … at the end of its chunk of episodes"
             elif self.running:
                 done = sum(self.done.values())
@@ -685,24 +695,19 @@ class TrainingScreen(SteadyKeys, Screen[None]):
 
 
 class _Live:
-    """run_experiment's `on_chunk`, called from the session threads: gathers the chunks
-    into records of its own, and posts the episodes done at most every PROGRESS_EVERY
+    """run_experiment's `on_chunk`, called from the session threads: core's LiveRecords
+    gathers the chunks; this posts the episodes done at most every PROGRESS_EVERY
     seconds and a copy of the records so far at most every REDRAW seconds."""
 
     def __init__(self, screen: TrainingScreen, run: int, exp: Experiment, sets: list):
-        from hfdlab.core.params import RECORD_FIELDS
-
-        self.screen, self.run, self.exp, self.sets = screen, run, exp, sets
-        self.records = np.zeros((len(exp.algorithms), exp.runs, exp.episodes,
-                                 len(RECORD_FIELDS)))  # fmt: skip
-        self.done = np.zeros((len(exp.algorithms), exp.runs), dtype=np.int64)
-        self.lock = threading.Lock()
+        self.screen, self.run = screen, run
+        self.records = LiveRecords(exp, sets)
+        self.lock = threading.Lock()  # of the two times below
         self.posted = self.sent = 0.0
 
     def __call__(self, a: int, g: int, first: int, records: np.ndarray) -> None:
+        self.records(a, g, first, records)
         with self.lock:
-            self.records[a, g, first:first + len(records)] = records
-            self.done[a, g] = first + len(records)
             now = time.perf_counter()
             progress, snapshot = now - self.posted >= PROGRESS_EVERY, now - self.sent >= REDRAW
             if progress:
@@ -712,20 +717,12 @@ class _Live:
         if progress:
             self._post_progress()
         if snapshot:
-            self._post_records()
+            # Records and the demonstration sets: the paths and the greedy evaluation
+            # come with the results.
+            self.screen.post_message(TrainingScreen.Live(self.run, self.records.results()))
 
     def flush(self) -> None:
         self._post_progress()
 
     def _post_progress(self) -> None:
-        with self.lock:
-            done = {a: int(self.done[n].sum()) for n, a in enumerate(self.exp.algorithms)}
-        self.screen.post_message(TrainingScreen.Progress(self.run, done))
-
-    def _post_records(self) -> None:
-        with self.lock:
-            records, done = self.records.copy(), self.done.copy()
-        # Records and the demonstration sets: the paths and the greedy evaluation come
-        # with the results.
-        results = Results(self.exp, records, done, {}, self.sets)
-        self.screen.post_message(TrainingScreen.Live(self.run, results))
+        self.screen.post_message(TrainingScreen.Progress(self.run, self.records.by_algorithm()))
