@@ -37,7 +37,8 @@ def test_every_key_name_is_a_binding_in_a_terminal_and_in_a_browser():
     assert set(KEY_PLACEHOLDERS) == set(keys.LESSON_KEYS)
     for browser in (False, True):
         for name, label in keys.lesson_key_values(browser).items():
-            action = keys.LESSON_KEYS[name[4:]][0]
+            ids = keys.LESSON_KEYS[name[4:]]  # a binding's id, or a pair of them
+            action = keys.BY_ID[ids if isinstance(ids, str) else ids[-1]].action
             assert _bound(action, label), (name, label, browser)
 
 

@@ -1,75 +1,124 @@
-"""Every key of the app: the bindings (with their alternates) and what the help
-screen says about them."""
+"""Every key of the app, its one source: each screen's bindings, each with its help
+(`tooltip=`, what the help screens list and the footer shows on hover; the footer
+shows the short `description`) and an `id=` (a keymap or a lesson names it by that),
+and the one builder of help rows."""
 
 from __future__ import annotations
 
+import re
+from collections.abc import Iterable
+
 from textual.binding import Binding
 
+from hfdlab.core.figures import EARLY, SMOOTHING
+
 TEACHER_DEMOS = 5  # the paper's number of demonstrations
+JUMP = 100  # actions that replay's [ and ] skip
+SKIP = 10  # episodes that the inspector's N learns unseen
 DRIVE = Binding.Group("drive", compact=True)
+FIGURE_KEYS = Binding.Group("figures", compact=True)
+
+
+def bind(keys: str, action: str, description: str, tooltip: str = "", **kw) -> Binding:
+    """A Binding whose help is `tooltip` (the description where that says it all)."""
+    return Binding(keys, action, description, tooltip=tooltip or description, **kw)
+
 
 # The lab screen's keys (tui/screens/lab.py).
 LAB_BINDINGS = [
-    Binding("up,w,k", "drive('forward')", "forward", key_display="↑", group=DRIVE),
-    Binding("left,a,h", "drive('ccw')", "turn ccw", key_display="←", group=DRIVE),
-    Binding("right,d,l", "drive('cw')", "turn cw", key_display="→", group=DRIVE),
-    Binding("n", "new", "new demo"),
-    Binding("x", "discard", "discard", show=False),
-    Binding("t", "teacher", "teacher"),
-    Binding("m", "demonstrations", "demos", show=False),
-    Binding("o", "overlay", "heat map"),
-    Binding("comma,less_than_sign", "heading(-1)", "heat: previous heading", show=False),
-    Binding("full_stop,greater_than_sign", "heading(1)", "heat: next heading", show=False),
-    Binding("1", "param('tau', -1)", "τ down", show=False),
-    Binding("2", "param('tau', 1)", "τ up", show=False),
-    Binding("3", "param('eta', -1)", "η down", show=False),
-    Binding("4", "param('eta', 1)", "η up", show=False),
-    Binding("5", "param('radius', -1)", "radius down", show=False),
-    Binding("6", "param('radius', 1)", "radius up", show=False),
-    Binding("s", "sonar", "sonar"),
-    Binding("p", "trails", "trails", show=False),
-    Binding("minus,underscore", "speed(-1)", "slower", show=False),
-    Binding("plus,equals_sign", "speed(1)", "faster", show=False),
-    Binding("T,f5", "training", "train", key_display="T"),
+    bind("up,w,k", "drive('forward')", "forward", "FORWARD: drive until the cell changes",
+        key_display="↑", group=DRIVE, id="lab.forward"),
+    bind("left,a,h", "drive('ccw')", "turn ccw", "TURN_CCW: turn 22.5° counter-clockwise",
+        key_display="←", group=DRIVE, id="lab.turn_ccw"),
+    bind("right,d,l", "drive('cw')", "turn cw", "TURN_CW: turn 22.5° clockwise",
+        key_display="→", group=DRIVE, id="lab.turn_cw"),
+    bind("n", "new", "new demo", "new demonstration from a random start pose", id="lab.new"),
+    bind("x", "discard", "discard", "discard the demonstration under way (back to its start)",
+        show=False, id="lab.discard"),
+    bind("t", "teacher", "teacher",
+        f"load the scripted teacher's {TEACHER_DEMOS} demonstrations", id="lab.teacher"),
+    bind("m", "demonstrations", "demos", "list recorded demonstrations (delete one there)",
+        show=False, id="lab.demonstrations"),
+    bind("o", "overlay", "heat map", "show / hide the heat map of the heuristic H",
+        id="lab.overlay"),
+    bind("comma,less_than_sign", "heading(-1)", "heat: previous heading", show=False,
+        id="lab.heading_previous"),
+    bind("full_stop,greater_than_sign", "heading(1)", "heat: next heading", show=False,
+        id="lab.heading_next"),
+    bind("1", "param('tau', -1)", "τ down", show=False, id="lab.tau_down"),
+    bind("2", "param('tau', 1)", "τ up", show=False, id="lab.tau_up"),
+    bind("3", "param('eta', -1)", "η down", show=False, id="lab.eta_down"),
+    bind("4", "param('eta', 1)", "η up", show=False, id="lab.eta_up"),
+    bind("5", "param('radius', -1)", "radius down", show=False, id="lab.radius_down"),
+    bind("6", "param('radius', 1)", "radius up", show=False, id="lab.radius_up"),
+    bind("s", "sonar", "sonar", "show / hide the 16 sonar rays", id="lab.sonar"),
+    bind("p", "trails", "trails", "show / hide the recorded demonstrations' trails",
+        show=False, id="lab.trails"),
+    bind("minus,underscore", "speed(-1)", "slower", "slower animation (0.5× … 32× robot time)",
+        show=False, id="lab.slower"),
+    bind("plus,equals_sign", "speed(1)", "faster", "faster animation", show=False,
+        id="lab.faster"),
+    bind("T,f5", "training", "train",
+        "training: Q-learning, HAQL and HfDAQL, their curves, t tests and policy",
+        key_display="T", id="lab.training"),
     # The H inspector: a cell selected; the arrow keys move it instead of driving.
-    Binding("c", "cells", "H cells"),
-    Binding("down,j", "cursor('down')", "cell down", show=False),
-    Binding("enter", "cell_sources", "sources", show=False),
-    Binding("escape", "cells_off", "cells off", show=False),
-    Binding("pageup,shift+up", "scroll_map(-1)", "scroll up", show=False),
-    Binding("pagedown,shift+down", "scroll_map(1)", "scroll down", show=False),
+    bind("c", "cells", "H cells", "the H inspector: select a cell (arrows or a click) to see "
+        "H of its 16 headings × 3 actions and where each value came from; c again leaves",
+        id="lab.cells"),
+    bind("down,j", "cursor('down')", "cell down", "the H inspector: the cell below",
+        show=False, id="lab.cell_down"),
+    bind("enter", "cell_sources", "sources",
+        "the H inspector: every value of the cell with its source", show=False,
+        id="lab.cell_sources"),
+    bind("escape", "cells_off", "cells off", "leave the H inspector (back to driving)",
+        show=False, id="lab.cells_off"),
+    bind("pageup,shift+up", "scroll_map(-1)", "scroll up", "scroll the map up (a small "
+        "terminal: it follows the robot again when it moves)", show=False,
+        id="lab.scroll_up"),
+    bind("pagedown,shift+down", "scroll_map(1)", "scroll down", "scroll the map down",
+        show=False, id="lab.scroll_down"),
 ]
+# The lab screen's own quit goes before its keys (the app's after them).
+LAB_SCREEN_BINDINGS = [bind("ctrl+q", "app.quit", "quit", key_display="^q", id="lab.quit"),
+                       *LAB_BINDINGS]
+LAB_CLICK = ("click", "start a demonstration from the free cell clicked (in the H "
+             "inspector: select the cell)")
 
 # The app's own keys (tui/app.py), on every screen: the footer lists them after the
 # screen's, so in an 80-column footer help stays in view.
 # Each ctrl and F key has a letter too: a browser keeps ctrl+w, ctrl+t and ctrl+n to
 # itself and may take F1, F3, F5, ctrl+s, ctrl+o or ctrl+q before the page sees them.
 APP_BINDINGS = [
-    Binding("question_mark,f1", "help", "help", key_display="?"),
-    Binding("ctrl+s,f2,S", "save_session", "save", key_display="^s"),
-    Binding("ctrl+o,f3,O", "open_session", "open", key_display="^o"),
-    Binding("ctrl+q", "quit", "quit", key_display="^q"),
-    Binding("Q", "ask_quit", "quit (asks first)", show=False),
+    bind("question_mark,f1", "help", "help", "this screen", key_display="?", id="app.help"),
+    bind("ctrl+s,f2,S", "save_session", "save",
+        "save the session (lab, demonstrations, results) to a .hfd file", key_display="^s",
+        id="app.save"),
+    bind("ctrl+o,f3,O", "open_session", "open",
+        "open a saved session (.hfd) or a Minari dataset (minari:ID), replay it",
+        key_display="^o", id="app.open"),
+    bind("ctrl+q", "quit", "quit", key_display="^q", id="app.quit"),
+    bind("Q", "ask_quit", "quit (asks first)",
+        "quit, after a yes (the browser's way: ctrl+q may close the browser)", show=False,
+        id="app.ask_quit"),
 ]
 
 # The lesson's keys (tui/lesson_mode.py), on every screen: priority, so that a list or a
 # scrolling pane with focus does not take PgDn; the app switches them off under a dialog.
 LESSON_BINDINGS = [
-    Binding("L,f4", "lesson", "lesson", key_display="L", priority=True),
-    Binding("pagedown,ctrl+n", "chapter(1)", "next chapter", show=False, priority=True),
-    Binding("pageup,ctrl+p", "chapter(-1)", "previous chapter", show=False, priority=True),
+    bind("L,f4", "lesson", "lesson",
+        "the lesson: open / close its pane, on any screen (hfdlab lesson opens it)",
+        key_display="L", priority=True, id="lesson.pane"),
+    bind("pagedown,ctrl+n", "chapter(1)", "next chapter",
+        "the lesson's next chapter (it opens the screen the chapter shows)", show=False,
+        priority=True, id="lesson.next_chapter"),
+    bind("pageup,ctrl+p", "chapter(-1)", "previous chapter", "the lesson's previous chapter",
+        show=False, priority=True, id="lesson.previous_chapter"),
     # The pane's own scrolling: keys no screen uses ({ }, and ctrl+↑ ↓ where it reaches).
-    Binding("right_curly_bracket,ctrl+down", "lesson_scroll(1)", "scroll the lesson down",
-            show=False, priority=True),
-    Binding("left_curly_bracket,ctrl+up", "lesson_scroll(-1)", "scroll the lesson up",
-            show=False, priority=True),
-]
-LESSON_ROWS = [
-    ("L F4", "the lesson: open / close its pane, on any screen (hfdlab lesson opens it)"),
-    ("PgDn ctrl+n", "the lesson's next chapter (it opens the screen the chapter shows)"),
-    ("PgUp ctrl+p", "the lesson's previous chapter"),
-    ("} ctrl+↓", "scroll the lesson pane down (a chapter longer than the pane)"),
-    ("{ ctrl+↑", "scroll the lesson pane up"),
+    bind("right_curly_bracket,ctrl+down", "lesson_scroll(1)", "scroll the lesson down",
+        "scroll the lesson pane down (a chapter longer than the pane)", show=False,
+        priority=True, id="lesson.scroll_down"),
+    bind("left_curly_bracket,ctrl+up", "lesson_scroll(-1)", "scroll the lesson up",
+        "scroll the lesson pane up", show=False, priority=True, id="lesson.scroll_up"),
 ]
 APP_BINDINGS = [*APP_BINDINGS, *LESSON_BINDINGS]
 # What the footer shows in a browser (`hfdlab serve`): the letters, for every screen.
@@ -84,80 +133,285 @@ BROWSER_NOTE = (
 
 BINDINGS = LAB_BINDINGS + APP_BINDINGS  # what the lab's help screen lists
 
-# A lesson's {key:name} (tui/lessons.py KEY_PLACEHOLDERS): the binding's action and the
-# key a terminal user presses, as the footer names it; in a browser, BROWSER_KEYS's
-# letter for that action where there is one (tests hold both to the bindings).
-LESSON_KEYS = {
-    "train": ("start", "F5"), "stop": ("stop", "F6"), "training": ("training", "T"),
-    "inspect": ("inspect", "i"), "help": ("help", "?"), "lesson": ("lesson", "L"),
-    "next_chapter": ("chapter(1)", "PgDn"), "previous_chapter": ("chapter(-1)", "PgUp"),
-    "back": ("back", "Esc"), "step": ("step", "space"), "finish": ("finish", "f"),
-    "next_episode": ("next_episode", "n"), "skip": ("skip(10)", "N"),
-    "overlay": ("overlay", "v"), "heading": ("heading(1)", ", ."), "play": ("play", "p"),
-    "faster": ("speed(1)", "+"), "slower": ("speed(-1)", "-"),
-    "figure3": ("figure('curves')", "1"), "figure4": ("figure('t')", "2"),
-    "figure5": ("figure('footprint')", "3"), "decides": ("decides", "d"),
-    "moving_mean": ("smooth", "m"), "zoom": ("zoom", "z"), "band": ("spread", "b"),
-    "teacher": ("teacher", "t"), "cells": ("cells", "c"),
-}  # fmt: skip
+# The training screen's keys (tui/screens/training.py).
+TRAINING_BINDINGS = [
+    bind("f5,r", "start", "start", "start training with these settings", key_display="F5",
+         id="training.start"),
+    bind("f6,s", "stop", "stop", "stop training (within a chunk of 25 episodes)",
+         key_display="F6", id="training.stop"),
+    bind("1", "figure('curves')", "Fig. 3",
+         "Figure 3: learning curves, mean steps per episode (log)", group=FIGURE_KEYS,
+         id="training.figure3"),
+    bind("2", "figure('t')", "Fig. 4", "Figure 4: Student's t of each algorithm against "
+         "HfDAQL", group=FIGURE_KEYS, id="training.figure4"),
+    bind("3", "figure('footprint')", "Fig. 5",
+         "Figure 5: the footprint of each algorithm's first episode", group=FIGURE_KEYS,
+         id="training.figure5"),
+    bind("4", "figure('summary')", "summary", "the summary table of hfdlab train",
+         group=FIGURE_KEYS, id="training.summary"),
+    bind("5", "figure('policy')", "policy",
+         "the greedy policy and V = max Q learned in one session", group=FIGURE_KEYS,
+         id="training.policy"),
+    bind("b", "spread", "band", "Figure 3: the band (least to most over sessions) of one "
+         "algorithm after another, then none", show=False, id="training.band"),
+    bind("m", "smooth", "moving mean",
+         f"Figure 3: a moving mean over {SMOOTHING} episodes, or the plain mean",
+         show=False, id="training.moving_mean"),
+    bind("z", "zoom", "zoom",
+         f"Figures 3 and 4: episodes 1–{EARLY} (where the paper's claim lives), or all",
+         show=False, id="training.zoom"),
+    bind("p", "play", "play",
+         "Figure 5: play the first episodes together, step by step (again: stop)",
+         show=False, id="training.play"),
+    bind("f", "save_figure", "save figure",
+         "save the figure shown: SVG of the screen; PNG and PDF with matplotlib",
+         id="training.save_figure"),
+    bind("pageup", "scroll('pageup')", "scroll",
+         "scroll the figure shown (↑ ↓ too, once a figure has the keys)", show=False,
+         id="training.scroll_up"),
+    bind("pagedown", "scroll('pagedown')", "scroll", "scroll the figure shown", show=False,
+         id="training.scroll_down"),
+    bind("a", "algorithm(1)", "algorithm",
+         "Figure 5 one under the other, and the policy: the next algorithm", show=False,
+         id="training.algorithm"),
+    bind("o", "one_map", "one map",
+         "Figure 5: the three first episodes on one map, or one room each", show=False,
+         id="training.one_map"),
+    bind("left_square_bracket", "session(-1)", "previous session",
+         "Figure 5 and the policy: the previous session", show=False,
+         id="training.session_previous"),
+    bind("right_square_bracket", "session(1)", "next session",
+         "Figure 5 and the policy: the next session", show=False, id="training.session_next"),
+    bind("comma,less_than_sign", "heading(-1)", "previous heading",
+         "the policy: the previous heading", show=False, id="training.heading_previous"),
+    bind("full_stop,greater_than_sign", "heading(1)", "next heading",
+         "the policy: the next heading", show=False, id="training.heading_next"),
+    bind("v", "mode", "policy / V",
+         "the policy: arrows and V, arrows only, V only, where H decides", show=False,
+         id="training.mode"),
+    bind("d", "decides", "where H decides", "where H decides (argmax Q + ξH ≠ argmax Q) at "
+         "episodes 1, 10, 100, 500", show=False, id="training.decides"),
+    bind("g", "greedy", "greedy",
+         "the trained robot runs an episode from a random start (greedy)",
+         id="training.greedy"),
+    bind("i", "inspect", "inspect",
+         "the one-step inspector: the learning loop one action at a time",
+         id="training.inspect"),
+    bind("e", "settings", "settings", "show / hide the settings", show=False,
+         id="training.settings"),
+    bind("question_mark,f1", "help", "help", "this screen", key_display="?",
+         id="training.help"),
+    bind("escape", "back", "lab", "back to the lab (training goes on)", key_display="Esc",
+         id="training.back"),
+]
+TRAINING_CLICK = ("click", "the policy map: the greedy robot starts from that cell")
 
+# The training screen's settings panel (tui/widgets/settings_panel.py); its help rows
+# say "settings: ".
+SETTINGS_BINDINGS = [
+    bind("up,k", "move(-1)", "previous setting", show=False, id="settings.previous"),
+    bind("down,j", "move(1)", "next setting", show=False, id="settings.next"),
+    # Said in the panel's border rather than in the footer, which has no room.
+    bind("left,minus,underscore", "change(-1)", "less", show=False, id="settings.less"),
+    bind("right,plus,equals_sign", "change(1)", "more", show=False, id="settings.more"),
+    bind("enter", "edit", "type a value", show=False, id="settings.edit"),
+    bind("space", "toggle", "on / off", show=False, id="settings.toggle"),
+]
 
-def lesson_key_values(browser: bool = False) -> dict[str, str]:
-    """The values of a lesson's {key:name} placeholders: the keys in use."""
-    return {f"key:{name}": BROWSER_KEYS.get(action, key) if browser else key
-            for name, (action, key) in LESSON_KEYS.items()}  # fmt: skip
+# The figures of saved results (tui/widgets/results_view.py, in replay mode); its
+# help rows say "the results (v): ". Keys side by side with one help share its row.
+SCROLLS = {"up": "scroll_up", "down": "scroll_down", "pageup": "scroll_page_up",
+           "pagedown": "scroll_page_down", "home": "scroll_home", "end": "scroll_end"}
+RESULTS_BINDINGS = [
+    bind("1", "figure('curves')", "Fig. 3",
+         "Figure 3: learning curves, mean steps per episode (log)", id="results.figure3"),
+    bind("2", "figure('t')", "Fig. 4", "Figure 4: Student's t of each algorithm against "
+         "HfDAQL", id="results.figure4"),
+    bind("3", "figure('footprint')", "Fig. 5",
+         "Figure 5: the footprint of each algorithm's first episode", id="results.figure5"),
+    bind("4", "figure('summary')", "summary", "the summary table of hfdlab train",
+         id="results.summary"),
+    bind("b", "spread", "band", "Figure 3: the band of one algorithm after another (least "
+         "to most over sessions), then none", show=False, id="results.band"),
+    bind("m", "smooth", "moving mean",
+         f"Figure 3: a moving mean over {SMOOTHING} episodes, or the plain mean",
+         show=False, id="results.moving_mean"),
+    bind("z", "zoom", "zoom",
+         f"Figures 3 and 4: episodes 1–{EARLY} (where the paper's claim lives), or all",
+         show=False, id="results.zoom"),
+    bind("p", "play", "play first episodes",
+         "Figure 5: play the first episodes together, step by step (again: stop)",
+         show=False, id="results.play"),
+    bind("left_square_bracket", "session(-1)", "previous session",
+         "Figure 5: the previous / next session", show=False, id="results.session_previous"),
+    bind("right_square_bracket", "session(1)", "next session",
+         "Figure 5: the previous / next session", show=False, id="results.session_next"),
+    bind("a", "algorithm(1)", "algorithm", "Figure 5, one under the other: the next "
+         "algorithm", show=False, id="results.algorithm"),
+    bind("o", "one_map", "one map", "Figure 5: the three paths on one map, or one room each",
+         show=False, id="results.one_map"),
+    bind("f", "save_figure", "save figure",
+         "save the figure shown: SVG of the screen; PNG and PDF with matplotlib", show=False,
+         id="results.save_figure"),
+    *(bind(k, f"scroll('{k}')", "scroll", "scroll the figure shown", show=False,
+           id=f"results.scroll_{k}") for k in SCROLLS),
+]
+
+# Replay mode's keys (tui/screens/replay.py).
+REPLAY_BINDINGS = [
+    bind("space,p", "play", "play", "play / pause the track", key_display="space",
+         id="replay.play"),
+    bind("right,l,full_stop", "step(1)", "+1",
+         "one action forward (re-animated by the physics engine)", key_display="→",
+         id="replay.forward"),
+    bind("left,h,comma", "step(-1)", "-1", "one action back", key_display="←",
+         id="replay.back"),
+    bind("right_square_bracket", f"step({JUMP})", f"+{JUMP} actions",
+         f"{JUMP} actions forward (each re-animated and checked)", show=False,
+         id="replay.jump_forward"),
+    bind("left_square_bracket", f"step(-{JUMP})", f"-{JUMP} actions", f"{JUMP} actions back",
+         show=False, id="replay.jump_back"),
+    bind("0,backspace", "restart", "to the track's start", "back to the start of the track",
+         show=False, id="replay.restart"),
+    # The speeds are replay.SPEEDS (tests hold the text to them).
+    bind("minus,underscore", "speed(-1)", "slower", "slower (0.5× … 1024× robot time)",
+         show=False, id="replay.slower"),
+    bind("plus,equals_sign", "speed(1)", "faster",
+         "faster (as fast as the physics engine allows at the top)", show=False,
+         id="replay.faster"),
+    bind("shift+up", "scroll_map(-1)", "scroll the map up", show=False, id="replay.scroll_up"),
+    bind("shift+down", "scroll_map(1)", "scroll the map down", show=False,
+         id="replay.scroll_down"),
+    bind("v", "view", "results",
+         "switch between the replay and the saved results (curves, t, tables)",
+         id="replay.view"),
+    bind("r", "rerun", "re-run",
+         "re-run the experiment from the file's seeds: does it reproduce?", id="replay.rerun"),
+    bind("escape", "tracks", "tracks", "in the results: back to the list of tracks",
+         key_display="esc", id="replay.tracks"),
+    bind("escape,q", "close", "lab",
+         "back to the lab, with this session's demonstrations and parameters",
+         key_display="esc", id="replay.close"),
+    bind("question_mark,f1", "help", "help", "this screen", key_display="?", id="replay.help"),
+]
+# The list of tracks is Textual's OptionList, with its own keys.
+REPLAY_LIST = ("↑ ↓ Enter", "choose a demonstration or episode in the list and jump to it")
+
+# The one-step inspector's keys (tui/screens/inspector.py).
+INSPECTOR_BINDINGS = [
+    bind("space,j", "step", "step",
+         "one action: the choice of eq. (2)/(4), the outcome, the update of eq. (1)",
+         key_display="space", id="inspector.step"),
+    bind("f", "finish", "rest of episode", "the rest of the episode (the last step is shown)",
+         id="inspector.finish"),
+    bind("n", "next_episode", "next episode",
+         "the next episode: the rest of this one unseen, then its start pose",
+         id="inspector.next_episode"),
+    bind("N", f"skip({SKIP})", f"+{SKIP} episodes",
+         f"learn {SKIP} episodes unseen (compiled, as training does)", show=False,
+         id="inspector.skip"),
+    bind("0", "restart", "start over", "start over: Q = 0, episode 1", show=False,
+         id="inspector.restart"),
+    bind("a", "algorithm(1)", "algorithm",
+         "the next algorithm: Q-learning, HAQL, HfDAQL (starts over)",
+         id="inspector.algorithm"),
+    bind("left_square_bracket", "session(-1)", "previous session",
+         "the previous session: its seeds (starts over)", show=False,
+         id="inspector.session_previous"),
+    bind("right_square_bracket", "session(1)", "next session",
+         "the next session (starts over)", show=False, id="inspector.session_next"),
+    bind("x", "exact", "exact numbers", "every digit of every number, or 4 decimals",
+         show=False, id="inspector.exact"),
+    bind("v", "overlay", "overlay",
+         "the map: none, H, V = max Q, the greedy action, where H decides, visits",
+         id="inspector.overlay"),
+    bind("comma,less_than_sign", "heading(-1)", "previous heading",
+         "the overlay's heading: 22.5° less", show=False, id="inspector.heading_previous"),
+    bind("full_stop,greater_than_sign", "heading(1)", "next heading",
+         "the overlay's heading: 22.5° more", show=False, id="inspector.heading_next"),
+    bind("p", "play", "play/pause",
+         "auto-step: play / pause (the same steps as space, on a timer)", id="inspector.play"),
+    # The speeds are inspector.SPEEDS (tests hold the text to them).
+    bind("plus,equals_sign", "speed(1)", "faster",
+         "auto-step faster: 1, 10, 100, 1,000 steps a second, as fast as it goes",
+         show=False, id="inspector.faster"),
+    bind("minus,underscore", "speed(-1)", "slower", "auto-step slower", show=False,
+         id="inspector.slower"),
+    bind("question_mark,f1", "help", "help", "this screen", key_display="?",
+         id="inspector.help"),
+    bind("escape", "back", "back", "back (a run of many actions is stopped first)",
+         key_display="Esc", id="inspector.back"),
+]
 
 KEY_NAMES = {"up": "↑", "left": "←", "right": "→", "down": "↓", "question_mark": "?",
              "plus": "+", "minus": "-", "equals_sign": "=", "underscore": "_", "comma": ",",
              "full_stop": ".", "less_than_sign": "<", "greater_than_sign": ">",
-             "delete": "Del", "escape": "Esc", "f1": "F1", "f2": "F2", "f5": "F5", "f3": "F3",
-             "right_square_bracket": "]", "left_square_bracket": "[",
-             "backspace": "Backspace", "enter": "Enter", "pageup": "PgUp",
-             "pagedown": "PgDn", "shift+up": "shift+↑", "shift+down": "shift+↓", "f4": "F4",
-             "space": "space", "right_curly_bracket": "}", "left_curly_bracket": "{",
-             "ctrl+down": "ctrl+↓", "ctrl+up": "ctrl+↑"}  # fmt: skip
+             "delete": "Del", "escape": "Esc", "right_square_bracket": "]",
+             "left_square_bracket": "[", "backspace": "Backspace", "enter": "Enter",
+             "pageup": "PgUp", "pagedown": "PgDn", "home": "Home", "end": "End",
+             "shift+up": "shift+↑", "shift+down": "shift+↓", "space": "space",
+             "right_curly_bracket": "}", "left_curly_bracket": "{", "ctrl+down": "ctrl+↓",
+             "ctrl+up": "ctrl+↑"}  # fmt: skip
 
-LONG = {
-    "drive('forward')": "FORWARD: drive until the cell changes",
-    "drive('ccw')": "TURN_CCW: turn 22.5° counter-clockwise",
-    "drive('cw')": "TURN_CW: turn 22.5° clockwise",
-    "new": "new demonstration from a random start pose",
-    "discard": "discard the demonstration under way (back to its start)",
-    "teacher": f"load the scripted teacher's {TEACHER_DEMOS} demonstrations",
-    "demonstrations": "list recorded demonstrations (delete one there)",
-    "overlay": "show / hide the heat map of the heuristic H",
-    "sonar": "show / hide the 16 sonar rays",
-    "trails": "show / hide the recorded demonstrations' trails",
-    "speed(-1)": "slower animation (0.5× … 32× robot time)",
-    "speed(1)": "faster animation",
-    "save_session": "save the session (lab, demonstrations, results) to a .hfd file",
-    "open_session": "open a saved session (.hfd) or a Minari dataset (minari:ID), replay it",
-    "training": "training: Q-learning, HAQL and HfDAQL, their curves, t tests and policy",
-    "cells": "the H inspector: select a cell (arrows or a click) to see H of its 16 "
-             "headings × 3 actions and where each value came from; c again leaves",
-    "cursor('down')": "the H inspector: the cell below",
-    "cell_sources": "the H inspector: every value of the cell with its source",
-    "cells_off": "leave the H inspector (back to driving)",
-    "scroll_map(-1)": "scroll the map up (a small terminal: it follows the robot again when "
-                      "it moves)",
-    "scroll_map(1)": "scroll the map down",
-    "help": "this screen",
-    "quit": "quit",
-    "lesson": LESSON_ROWS[0][1],
-    "chapter(1)": LESSON_ROWS[1][1],
-    "chapter(-1)": LESSON_ROWS[2][1],
-    "lesson_scroll(1)": LESSON_ROWS[3][1],
-    "lesson_scroll(-1)": LESSON_ROWS[4][1],
-    "ask_quit": "quit, after a yes (the browser's way: ctrl+q may close the browser)",
-}
+
+def key_name(k: str) -> str:
+    """One key as the help screens and lessons name it (F keys in capitals)."""
+    return KEY_NAMES.get(k, k.upper() if re.fullmatch(r"f\d+", k) else k)
+
+
+def key_names(binding: Binding) -> str:
+    """Every key of `binding`, as the help screens name them."""
+    return " ".join(key_name(k) for k in binding.key.split(","))
+
+
+def help_rows(bindings: Iterable[Binding], say: str = "") -> list[tuple[str, str]]:
+    """(keys, what they do) for the help screens: each binding's tooltip (after `say`);
+    bindings side by side with the same tooltip share one row."""
+    rows: list[tuple[str, str]] = []
+    for binding in bindings:
+        what = say + binding.tooltip
+        if rows and rows[-1][1] == what:
+            rows[-1] = (f"{rows[-1][0]} {key_names(binding)}", what)
+        else:
+            rows.append((key_names(binding), what))
+    return rows
 
 
 def key_rows() -> list[tuple[str, str]]:
-    """(keys, what they do) for every binding, for the help screen."""
-    rows = []
-    for binding in BINDINGS:
-        keys = " ".join(KEY_NAMES.get(k, k) for k in binding.key.split(","))
-        rows.append((keys, LONG.get(binding.action, binding.description)))
-    rows.append(("click", "start a demonstration from the free cell clicked (in the H "
-                 "inspector: select the cell)"))
-    return rows
+    """The lab's help: its keys, the app's and the lesson's, and the click."""
+    return [*help_rows(BINDINGS), LAB_CLICK]
+
+
+# A lesson's {key:name} (tui/lessons.py KEY_PLACEHOLDERS): the id of the binding (of
+# two, for a pair of keys) whose key it names, as the footer names it; in a browser,
+# BROWSER_KEYS's letter for its action where there is one.
+LESSON_KEYS = {
+    "train": "training.start", "stop": "training.stop", "training": "lab.training",
+    "inspect": "training.inspect", "help": "app.help", "lesson": "lesson.pane",
+    "next_chapter": "lesson.next_chapter", "previous_chapter": "lesson.previous_chapter",
+    "back": "training.back", "step": "inspector.step", "finish": "inspector.finish",
+    "next_episode": "inspector.next_episode", "skip": "inspector.skip",
+    "overlay": "inspector.overlay",
+    "heading": ("inspector.heading_previous", "inspector.heading_next"),
+    "play": "inspector.play", "faster": "inspector.faster", "slower": "inspector.slower",
+    "figure3": "training.figure3", "figure4": "training.figure4",
+    "figure5": "training.figure5", "decides": "training.decides",
+    "moving_mean": "training.moving_mean", "zoom": "training.zoom", "band": "training.band",
+    "teacher": "lab.teacher", "cells": "lab.cells",
+}  # fmt: skip
+ALL_BINDINGS = [*LAB_SCREEN_BINDINGS, *APP_BINDINGS, *TRAINING_BINDINGS, *SETTINGS_BINDINGS,
+                *RESULTS_BINDINGS, *REPLAY_BINDINGS, *INSPECTOR_BINDINGS]  # fmt: skip
+BY_ID = {b.id: b for b in ALL_BINDINGS}
+
+
+def lesson_key_values(browser: bool = False) -> dict[str, str]:
+    """The values of a lesson's {key:name} placeholders: the keys in use."""
+    values = {}
+    for name, ids in LESSON_KEYS.items():
+        bindings = [BY_ID[i] for i in ((ids,) if isinstance(ids, str) else ids)]
+        shown = [b.key_display or key_name(b.key.split(",")[0]) for b in bindings]
+        label = " ".join(shown)
+        if browser:
+            label = BROWSER_KEYS.get(bindings[0].action, label)
+        values[f"key:{name}"] = label
+    return values

@@ -9,7 +9,7 @@ from textual.containers import VerticalScroll
 from textual.screen import ModalScreen
 from textual.widgets import Static
 
-from ..keys import BROWSER_NOTE
+from ..keys import BROWSER_NOTE, LESSON_BINDINGS, help_rows
 
 ABOUT = (
     "Drive the Pioneer to the goal (lower right) to record a demonstration; each key "
@@ -23,7 +23,8 @@ FOOT = ("Click a free cell of the map to start a demonstration there. Esc, ? or 
 
 
 class HelpScreen(ModalScreen[None]):
-    """Lists (keys, what they do) rows given by the app."""
+    """Lists the (keys, what they do) rows a screen gives (keys.help_rows), then the
+    lesson's keys."""
 
     BINDINGS = [
         Binding("escape,q", "app.close_modal('help')", "close help"),
@@ -37,14 +38,13 @@ class HelpScreen(ModalScreen[None]):
         self.about, self.foot = about, foot
 
     def compose(self) -> ComposeResult:
-        from ..keys import LESSON_ROWS
-
         table = Table(box=None, padding=(0, 2), show_header=True, header_style="bold")
         table.add_column("keys", no_wrap=True, style="bold cyan")
         table.add_column("what they do")
         listed = {keys for keys, _ in self.rows}
         # Every screen's help lists the lesson's keys: they work on every screen.
-        for keys, description in [*self.rows, *(r for r in LESSON_ROWS if r[0] not in listed)]:
+        lesson = [row for row in help_rows(LESSON_BINDINGS) if row[0] not in listed]
+        for keys, description in [*self.rows, *lesson]:
             table.add_row(keys, description)
         with VerticalScroll(id="help-body"):
             if getattr(self.app, "browser", False):

@@ -24,7 +24,6 @@ from typing import TYPE_CHECKING
 from rich.text import Text
 from textual import work
 from textual.app import ComposeResult
-from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.message import Message
 from textual.screen import Screen
@@ -36,6 +35,7 @@ from hfdlab.core.inspector import EpisodeRecord, Inspector, StepRecord
 from hfdlab.core.params import ALGORITHMS, Experiment
 
 from .. import inspector_overlay as overlay
+from .. import keys
 from ..textual_leaks import Footer
 from ..widgets.inspector_panel import InspectorInfo, InspectorPanel
 from ..widgets.map_view import LabMap, Robot
@@ -45,7 +45,6 @@ if TYPE_CHECKING:
     from hfdlab.core.demonstrations import Demonstration
     from hfdlab.sim.lab import Lab
 
-SKIP = 10  # episodes that N learns unseen
 MAX_SESSIONS = 10_000
 # Auto-step's speeds, steps a second; None: as fast as it goes (a batch per tick
 # for as long as FAST_BUDGET allows, so the screen still answers).
@@ -70,44 +69,7 @@ ABOUT = (
 class InspectorScreen(Screen[None]):
     """The map, the inspector's panel, and the last steps in a log."""
 
-    BINDINGS = [
-        Binding("space,j", "step", "step", key_display="space"),
-        Binding("f", "finish", "rest of episode"),
-        Binding("n", "next_episode", "next episode"),
-        Binding("N", f"skip({SKIP})", f"+{SKIP} episodes", show=False),
-        Binding("0", "restart", "start over", show=False),
-        Binding("a", "algorithm(1)", "algorithm"),
-        Binding("left_square_bracket", "session(-1)", "previous session", show=False),
-        Binding("right_square_bracket", "session(1)", "next session", show=False),
-        Binding("x", "exact", "exact numbers", show=False),
-        Binding("v", "overlay", "overlay"),
-        Binding("comma,less_than_sign", "heading(-1)", "previous heading", show=False),
-        Binding("full_stop,greater_than_sign", "heading(1)", "next heading", show=False),
-        Binding("p", "play", "play/pause"),
-        Binding("plus,equals_sign", "speed(1)", "faster", show=False),
-        Binding("minus,underscore", "speed(-1)", "slower", show=False),
-        Binding("question_mark,f1", "help", "help", key_display="?"),
-        Binding("escape", "back", "back", key_display="Esc"),
-    ]
-    LONG = {
-        "step": "one action: the choice of eq. (2)/(4), the outcome, the update of eq. (1)",
-        "finish": "the rest of the episode (the last step is shown)",
-        "next_episode": "the next episode: the rest of this one unseen, then its start pose",
-        f"skip({SKIP})": f"learn {SKIP} episodes unseen (compiled, as training does)",
-        "restart": "start over: Q = 0, episode 1",
-        "algorithm(1)": "the next algorithm: Q-learning, HAQL, HfDAQL (starts over)",
-        "session(-1)": "the previous session: its seeds (starts over)",
-        "session(1)": "the next session (starts over)",
-        "exact": "every digit of every number, or 4 decimals",
-        "overlay": "the map: none, H, V = max Q, the greedy action, where H decides, visits",
-        "heading(-1)": "the overlay's heading: 22.5° less",
-        "heading(1)": "the overlay's heading: 22.5° more",
-        "play": "auto-step: play / pause (the same steps as space, on a timer)",
-        "speed(1)": "auto-step faster: 1, 10, 100, 1,000 steps a second, as fast as it goes",
-        "speed(-1)": "auto-step slower",
-        "help": "this screen",
-        "back": "back (a run of many actions is stopped first)",
-    }
+    BINDINGS = keys.INSPECTOR_BINDINGS
 
     @dataclass
     class Stepped(Message):
@@ -346,12 +308,7 @@ class InspectorScreen(Screen[None]):
             self._tell_steps()
 
     def action_help(self) -> None:
-        rows = []
-        names = {"question_mark": "?", "f1": "F1", "escape": "Esc",
-                 "left_square_bracket": "[", "right_square_bracket": "]"}  # fmt: skip
-        for binding in self.BINDINGS:
-            keys = " ".join(names.get(k, k) for k in binding.key.split(","))
-            rows.append((keys, self.LONG.get(binding.action, binding.description)))
+        rows = keys.help_rows(self.BINDINGS)
         self.app.push_screen(HelpScreen(rows, ABOUT, "Esc, ? or F1 closes this screen."))
 
     def action_back(self) -> None:

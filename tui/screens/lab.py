@@ -19,7 +19,6 @@ from typing import TYPE_CHECKING
 import numpy as np
 from textual import work
 from textual.app import ComposeResult
-from textual.binding import Binding
 from textual.containers import Container, Vertical, VerticalScroll
 from textual.reactive import reactive
 from textual.screen import Screen
@@ -80,7 +79,7 @@ class LabScreen(SteadyKeys, Screen[None]):
     """Teleoperate the Pioneer, record demonstrations, show H spread from them."""
 
     # The lab's footer has always led with quit (the App's binding comes first there).
-    BINDINGS = [Binding("ctrl+q", "app.quit", "quit", key_display="^q"), *keys.LAB_BINDINGS]
+    BINDINGS = keys.LAB_SCREEN_BINDINGS
 
     compact = reactive(False)  # set by the app: the terminal is small
     KEYS_THAT_CHANGE = KEYS_THAT_CHANGE

@@ -21,7 +21,6 @@ from typing import TYPE_CHECKING
 from rich.text import Text
 from textual import work
 from textual.app import ComposeResult
-from textual.binding import Binding
 from textual.containers import Container, Vertical
 from textual.message import Message
 from textual.screen import Screen
@@ -31,7 +30,7 @@ from textual.widgets.option_list import Option
 from hfdlab.sim.robot import Action
 from hfdlab.sim.vocabulary import BIN_DEGREES, HEADINGS
 
-from ..keys import KEY_NAMES
+from .. import keys
 from ..safe_text import printable
 from ..teleop import FPS, Motion
 from ..textual_leaks import Footer, Header
@@ -48,7 +47,6 @@ if TYPE_CHECKING:
 
 SPEEDS = (0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 32.0, 64.0, 128.0, 256.0, 512.0, 1024.0)
 DEFAULT_SPEED = 4.0
-JUMP = 100  # actions skipped by [ and ]
 TAIL = 40  # the re-animated trail shows this many latest actions
 # Each tick computes actions for at most this long (seconds of wall clock), so that a
 # high speed plays as fast as the physics engine allows and the screen stays live.
@@ -67,39 +65,7 @@ HELP_ABOUT = (
 class ReplayScreen(Screen[None]):
     """Replays a :class:`Session`'s tracks; Esc goes back to the lab."""
 
-    BINDINGS = [
-        Binding("space,p", "play", "play", key_display="space"),
-        Binding("right,l,full_stop", "step(1)", "+1", key_display="→"),
-        Binding("left,h,comma", "step(-1)", "-1", key_display="←"),
-        Binding("right_square_bracket", "step(100)", f"+{JUMP} actions", show=False),
-        Binding("left_square_bracket", "step(-100)", f"-{JUMP} actions", show=False),
-        Binding("0,backspace", "restart", "to the track's start", show=False),
-        Binding("minus,underscore", "speed(-1)", "slower", show=False),
-        Binding("plus,equals_sign", "speed(1)", "faster", show=False),
-        Binding("shift+up", "scroll_map(-1)", "scroll the map up", show=False),
-        Binding("shift+down", "scroll_map(1)", "scroll the map down", show=False),
-        Binding("v", "view", "results"),
-        Binding("r", "rerun", "re-run"),
-        Binding("escape", "tracks", "tracks", key_display="esc"),  # in the results
-        Binding("escape,q", "close", "lab", key_display="esc"),
-        Binding("question_mark,f1", "help", "help", key_display="?"),
-    ]
-
-    LONG = {
-        "play": "play / pause the track",
-        "step(1)": "one action forward (re-animated by the physics engine)",
-        "step(-1)": "one action back",
-        "step(100)": f"{JUMP} actions forward (each re-animated and checked)",
-        "step(-100)": f"{JUMP} actions back",
-        "restart": "back to the start of the track",
-        "speed(-1)": f"slower ({SPEEDS[0]:g}× … {SPEEDS[-1]:g}× robot time)",
-        "speed(1)": "faster (as fast as the physics engine allows at the top)",
-        "view": "switch between the replay and the saved results (curves, t, tables)",
-        "rerun": "re-run the experiment from the file's seeds: does it reproduce?",
-        "help": "this screen",
-        "tracks": "in the results: back to the list of tracks",
-        "close": "back to the lab, with this session's demonstrations and parameters",
-    }
+    BINDINGS = keys.REPLAY_BINDINGS
 
     @dataclass
     class RerunProgress(Message):
@@ -578,15 +544,10 @@ class ReplayScreen(Screen[None]):
         self._apply_view()
 
     def action_help(self) -> None:
-        rows = []
-        for binding in self.BINDINGS:
-            keys = " ".join(KEY_NAMES.get(k, k) for k in binding.key.split(","))
-            rows.append((keys, self.LONG.get(binding.action, binding.description)))
-        rows.append(("↑ ↓ Enter", "choose a demonstration or episode in the list and jump to it"))
-        from ..widgets.results_view import ResultsView
-
-        rows.extend((keys, f"the results (v): {what}") for keys, what in ResultsView.KEYS)
-        rows.append(("ctrl+s S / ctrl+o O", "save the session / open another one"))
+        saving = [b for b in keys.APP_BINDINGS if b.action in ("save_session", "open_session")]
+        rows = [*keys.help_rows(self.BINDINGS), keys.REPLAY_LIST,
+                *keys.help_rows(keys.RESULTS_BINDINGS, "the results (v): "),
+                *keys.help_rows(saving)]
         self.app.toggle_modal("help", lambda: HelpScreen(rows, about=HELP_ABOUT,
                               foot="Esc, ? or F1 closes this screen."))  # fmt: skip
 

@@ -26,7 +26,6 @@ import numpy as np
 from rich.text import Text
 from textual import events
 from textual.app import ComposeResult
-from textual.binding import Binding
 from textual.containers import Horizontal, Vertical
 from textual.message import Message
 from textual.screen import Screen
@@ -36,6 +35,7 @@ from textual.worker import Worker
 from hfdlab.core.experiment import Experiment, Results, run_experiment
 from hfdlab.core.params import ALGORITHMS, Params
 
+from .. import keys
 from ..safe_text import printable
 from ..textual_leaks import Footer, Header
 from ..widgets.policy_view import PolicyView
@@ -52,7 +52,6 @@ REDRAW = 0.25  # seconds: the worker sends the records so far at most 4 times a 
 LIVE_REDRAW = 1.0  # seconds: the live figures are drawn again at most once a second,
 # counted from when the last ones were there
 PROGRESS_EVERY = 0.05  # seconds between progress messages from the worker
-FIGURE_KEYS = Binding.Group("figures", compact=True)
 INSPECTOR = "inspector"  # the name the one-step inspector's screen is installed under
 
 ABOUT = (
@@ -69,65 +68,7 @@ class TrainingScreen(SteadyKeys, Screen[None]):
 
     KEYS_THAT_CHANGE = (("start", ()), ("stop", ()), ("greedy", ()))
 
-    BINDINGS = [
-        Binding("f5,r", "start", "start", key_display="F5"),
-        Binding("f6,s", "stop", "stop", key_display="F6"),
-        Binding("1", "figure('curves')", "Fig. 3", group=FIGURE_KEYS),
-        Binding("2", "figure('t')", "Fig. 4", group=FIGURE_KEYS),
-        Binding("3", "figure('footprint')", "Fig. 5", group=FIGURE_KEYS),
-        Binding("4", "figure('summary')", "summary", group=FIGURE_KEYS),
-        Binding("5", "figure('policy')", "policy", group=FIGURE_KEYS),
-        Binding("b", "spread", "band", show=False),
-        Binding("m", "smooth", "moving mean", show=False),
-        Binding("z", "zoom", "zoom", show=False),
-        Binding("p", "play", "play", show=False),
-        Binding("f", "save_figure", "save figure"),
-        Binding("pageup", "scroll('pageup')", "scroll", show=False),
-        Binding("pagedown", "scroll('pagedown')", "scroll", show=False),
-        Binding("a", "algorithm(1)", "algorithm", show=False),
-        Binding("o", "one_map", "one map", show=False),
-        Binding("left_square_bracket", "session(-1)", "previous session", show=False),
-        Binding("right_square_bracket", "session(1)", "next session", show=False),
-        Binding("comma,less_than_sign", "heading(-1)", "previous heading", show=False),
-        Binding("full_stop,greater_than_sign", "heading(1)", "next heading", show=False),
-        Binding("v", "mode", "policy / V", show=False),
-        Binding("d", "decides", "where H decides", show=False),
-        Binding("g", "greedy", "greedy"),
-        Binding("i", "inspect", "inspect"),
-        Binding("e", "settings", "settings", show=False),
-        Binding("question_mark,f1", "help", "help", key_display="?"),
-        Binding("escape", "back", "lab", key_display="Esc"),
-    ]
-    LONG = {
-        "start": "start training with these settings",
-        "stop": "stop training (within a chunk of 25 episodes)",
-        "figure('curves')": "Figure 3: learning curves, mean steps per episode (log)",
-        "figure('t')": "Figure 4: Student's t of each algorithm against HfDAQL",
-        "figure('footprint')": "Figure 5: the footprint of each algorithm's first episode",
-        "figure('summary')": "the summary table of hfdlab train",
-        "figure('policy')": "the greedy policy and V = max Q learned in one session",
-        "spread": "Figure 3: the band (least to most over sessions) of one algorithm after "
-                  "another, then none",
-        "smooth": "Figure 3: a moving mean over 10 episodes, or the plain mean",
-        "zoom": "Figures 3 and 4: episodes 1-50 (where the paper's claim lives), or all",
-        "play": "Figure 5: play the first episodes together, step by step (again: stop)",
-        "save_figure": "save the figure shown: SVG of the screen; PNG and PDF with matplotlib",
-        "scroll('pageup')": "scroll the figure shown (↑ ↓ too, once a figure has the keys)",
-        "scroll('pagedown')": "scroll the figure shown",
-        "algorithm(1)": "Figure 5 one under the other, and the policy: the next algorithm",
-        "one_map": "Figure 5: the three first episodes on one map, or one room each",
-        "session(-1)": "Figure 5 and the policy: the previous session",
-        "session(1)": "Figure 5 and the policy: the next session",
-        "heading(-1)": "the policy: the previous heading",
-        "heading(1)": "the policy: the next heading",
-        "mode": "the policy: arrows and V, arrows only, V only, where H decides",
-        "decides": "where H decides (argmax Q + ξH ≠ argmax Q) at episodes 1, 10, 100, 500",
-        "greedy": "the trained robot runs an episode from a random start (greedy)",
-        "inspect": "the one-step inspector: the learning loop one action at a time",
-        "settings": "show / hide the settings",
-        "help": "this screen",
-        "back": "back to the lab (training goes on)",
-    }
+    BINDINGS = keys.TRAINING_BINDINGS
 
     # -- messages: from the worker (not bubbling) and up to the app ---------------------
 
@@ -646,21 +587,8 @@ class TrainingScreen(SteadyKeys, Screen[None]):
             self.view.focus_figure()
 
     def action_help(self) -> None:
-        rows = []
-        names = {"f5": "F5", "f6": "F6", "f1": "F1", "f2": "F2", "question_mark": "?",
-                 "escape": "Esc", "comma": ",", "full_stop": ".", "less_than_sign": "<",
-                 "greater_than_sign": ">", "left_square_bracket": "[",
-                 "right_square_bracket": "]"}  # fmt: skip
-        for binding in SettingsPanel.BINDINGS:
-            rows.append((" ".join({"up": "↑", "down": "↓", "left": "←", "right": "→",
-                                   "minus": "-", "underscore": "_", "plus": "+",
-                                   "equals_sign": "="}.get(k, k)
-                                  for k in binding.key.split(",")),
-                         f"settings: {binding.description}"))  # fmt: skip
-        for binding in self.BINDINGS:
-            keys = " ".join(names.get(k, k) for k in binding.key.split(","))
-            rows.append((keys, self.LONG.get(binding.action, binding.description)))
-        rows.append(("click", "the policy map: the greedy robot starts from that cell"))
+        rows = [*keys.help_rows(keys.SETTINGS_BINDINGS, "settings: "),
+                *keys.help_rows(self.BINDINGS), keys.TRAINING_CLICK]
         self.app.toggle_modal("help", lambda: HelpScreen(rows, ABOUT,
                                                          "Esc, ? or F1 closes this screen."))
 

@@ -28,7 +28,6 @@ from rich.console import Group
 from rich.text import Text
 from textual import work
 from textual.app import ComposeResult
-from textual.binding import Binding
 from textual.containers import ScrollableContainer, Vertical, VerticalScroll
 from textual.message import Message
 from textual.widget import Widget
@@ -38,16 +37,15 @@ from hfdlab.core import stats
 from hfdlab.core.demo_sets import describe_sets
 from hfdlab.core.experiment import Results
 from hfdlab.core.figures import (
-    EARLY,
     PAPER_FIRST_EPISODE,
     SHORT,
-    SMOOTHING,
     finished_part,
     visits,
 )
 from hfdlab.sim.lab import Lab
 
 from .. import figures
+from ..keys import RESULTS_BINDINGS, SCROLLS
 from ..lesson_mode import lesson_takes
 from ..safe_text import printable
 from ..train_view import statistics_lines, summary_cells, summary_table
@@ -63,42 +61,11 @@ FIGURES = ("curves", "t", "footprint", "summary")
 FIGURE_FILES = {"curves": "fig3-learning-curves", "t": "fig4-t-statistics",
                 "footprint": "fig5-first-episodes", "summary": "summary", "policy": "policy"}
 PUBLISHED = {"curves": 3, "t": 4, "footprint": 5}
-SCROLLS = {"up": "scroll_up", "down": "scroll_down", "pageup": "scroll_page_up",
-           "pagedown": "scroll_page_down", "home": "scroll_home", "end": "scroll_end"}
 
 class ResultsView(Widget):
     """Figures 3, 4 and 5 and the summary of a :class:`Results`."""
 
-    BINDINGS = [
-        Binding("1", "figure('curves')", "Fig. 3"),
-        Binding("2", "figure('t')", "Fig. 4"),
-        Binding("3", "figure('footprint')", "Fig. 5"),
-        Binding("4", "figure('summary')", "summary"),
-        Binding("b", "spread", "band", show=False),
-        Binding("m", "smooth", "moving mean", show=False),
-        Binding("z", "zoom", "zoom", show=False),
-        Binding("p", "play", "play first episodes", show=False),
-        Binding("a", "algorithm(1)", "algorithm", show=False),
-        Binding("o", "one_map", "one map", show=False),
-        Binding("left_square_bracket", "session(-1)", "previous session", show=False),
-        Binding("right_square_bracket", "session(1)", "next session", show=False),
-        Binding("f", "save_figure", "save figure", show=False),
-        *(Binding(key, f"scroll('{key}')", "scroll", show=False) for key in SCROLLS),
-    ]
-    # What the keys do, for the hosts' help screens.
-    KEYS = (
-        ("1 2 3 4", "Figure 3, Figure 4, Figure 5, the summary"),
-        ("b", "Figure 3: the band of one algorithm after another (least to most over "
-              "sessions), then none"),
-        ("m", f"Figure 3: a moving mean over {SMOOTHING} episodes, or the plain mean"),
-        ("z", f"Figures 3 and 4: episodes 1–{EARLY} (where the paper's claim lives), or all"),
-        ("p", "Figure 5: play the first episodes together, step by step (again: stop)"),
-        ("[ ]", "Figure 5: the previous / next session"),
-        ("a", "Figure 5, one under the other: the next algorithm"),
-        ("o", "Figure 5: the three paths on one map, or one room each"),
-        ("f", "save the figure shown: SVG of the screen; PNG and PDF with matplotlib"),
-        ("↑ ↓ PgUp PgDn", "scroll the figure shown"),
-    )
+    BINDINGS = RESULTS_BINDINGS  # their help: the hosts' help screens
 
     def __init__(self, lab: Lab, *panes: TabPane, **kwargs):
         super().__init__(**kwargs)

@@ -10,13 +10,14 @@ from dataclasses import dataclass
 from rich.text import Text
 from textual import events
 from textual.app import ComposeResult
-from textual.binding import Binding
 from textual.containers import Vertical
 from textual.message import Message
 from textual.widgets import Input, Static
 
 from hfdlab.core.experiment import Experiment
 from hfdlab.core.params import ALGORITHMS, Params
+
+from ..keys import SETTINGS_BINDINGS
 
 # Episodes step along 1, 2, 5, 10, 20, 50, ... rather than by a fixed amount.
 LADDER = tuple(m * 10**e for e in range(7) for m in (1, 2, 5))
@@ -107,15 +108,7 @@ def parsed(setting: Setting, text: str) -> float | int:
 class SettingsPanel(Vertical, can_focus=True):
     """The rows of SETTINGS with their values; posts Changed on every change."""
 
-    BINDINGS = [
-        Binding("up,k", "move(-1)", "previous setting", show=False),
-        Binding("down,j", "move(1)", "next setting", show=False),
-        # Said in the panel's border rather than in the footer, which has no room.
-        Binding("left,minus,underscore", "change(-1)", "less", show=False),
-        Binding("right,plus,equals_sign", "change(1)", "more", show=False),
-        Binding("enter", "edit", "type a value", show=False),
-        Binding("space", "toggle", "on / off", show=False),
-    ]
+    BINDINGS = SETTINGS_BINDINGS
 
     @dataclass
     class Changed(Message):
