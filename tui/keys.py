@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterable
+from dataclasses import replace
 
 from textual.binding import Binding
 
@@ -22,6 +23,20 @@ FIGURE_KEYS = Binding.Group("figures", compact=True)
 def bind(keys: str, action: str, description: str, tooltip: str = "", **kw) -> Binding:
     """A Binding whose help is `tooltip` (the description where that says it all)."""
     return Binding(keys, action, description, tooltip=tooltip or description, **kw)
+
+
+# [ ] step the session back and on, , . the heading, on every screen that has them.
+STEP_KEYS = {"session": ("left_square_bracket", "right_square_bracket"),
+             "heading": ("comma,less_than_sign", "full_stop,greater_than_sign")}
+
+
+def steps(which: str, screen: str, tooltips: tuple[str, str] = ("", ""),
+          say: str = "") -> list[Binding]:
+    """The two hidden keys of STEP_KEYS[which] (previous, next) on `screen`."""
+    return [bind(k, f"{which}({way})", f"{say}{word} {which}", tip, show=False,
+                 id=f"{screen}.{which}_{word}")
+            for k, way, word, tip in zip(STEP_KEYS[which], (-1, 1), ("previous", "next"),
+                                         tooltips, strict=True)]  # fmt: skip
 
 
 # The lab screen's keys (tui/screens/lab.py).
@@ -41,16 +56,12 @@ LAB_BINDINGS = [
         show=False, id="lab.demonstrations"),
     bind("o", "overlay", "heat map", "show / hide the heat map of the heuristic H",
         id="lab.overlay"),
-    bind("comma,less_than_sign", "heading(-1)", "heat: previous heading", show=False,
-        id="lab.heading_previous"),
-    bind("full_stop,greater_than_sign", "heading(1)", "heat: next heading", show=False,
-        id="lab.heading_next"),
-    bind("1", "param('tau', -1)", "τ down", show=False, id="lab.tau_down"),
-    bind("2", "param('tau', 1)", "τ up", show=False, id="lab.tau_up"),
-    bind("3", "param('eta', -1)", "η down", show=False, id="lab.eta_down"),
-    bind("4", "param('eta', 1)", "η up", show=False, id="lab.eta_up"),
-    bind("5", "param('radius', -1)", "radius down", show=False, id="lab.radius_down"),
-    bind("6", "param('radius', 1)", "radius up", show=False, id="lab.radius_up"),
+    *steps("heading", "lab", say="heat: "),
+    # 1 2 τ, 3 4 η, 5 6 radius: down, up.
+    *(bind(str(2 * i + 1 + way), f"param('{name}', {2 * way - 1})", f"{shown} {word}",
+           show=False, id=f"lab.{name}_{word}")
+      for i, (name, shown) in enumerate((("tau", "τ"), ("eta", "η"), ("radius", "radius")))
+      for way, word in enumerate(("down", "up"))),
     bind("s", "sonar", "sonar", "show / hide the 16 sonar rays", id="lab.sonar"),
     bind("p", "trails", "trails", "show / hide the recorded demonstrations' trails",
         show=False, id="lab.trails"),
@@ -133,39 +144,46 @@ BROWSER_NOTE = (
 
 BINDINGS = LAB_BINDINGS + APP_BINDINGS  # what the lab's help screen lists
 
+# The figures' keys, the same in the training screen and in the results view of replay
+# mode (tui/widgets/results_view.py).
+FIGURE_BINDINGS = [
+    bind("1", "figure('curves')", "Fig. 3",
+         "Figure 3: learning curves, mean steps per episode (log)", id="figures.curves"),
+    bind("2", "figure('t')", "Fig. 4", "Figure 4: Student's t of each algorithm against "
+         "HfDAQL", id="figures.t"),
+    bind("3", "figure('footprint')", "Fig. 5",
+         "Figure 5: the footprint of each algorithm's first episode", id="figures.footprint"),
+    bind("4", "figure('summary')", "summary", "the summary table of hfdlab train",
+         id="figures.summary"),
+    bind("b", "spread", "band", "Figure 3: the band of one algorithm after another (least "
+         "to most over sessions), then none", show=False, id="figures.band"),
+    bind("m", "smooth", "moving mean",
+         f"Figure 3: a moving mean over {SMOOTHING} episodes, or the plain mean",
+         show=False, id="figures.moving_mean"),
+    bind("z", "zoom", "zoom",
+         f"Figures 3 and 4: episodes 1–{EARLY} (where the paper's claim lives), or all",
+         show=False, id="figures.zoom"),
+    bind("p", "play", "play first episodes",
+         "Figure 5: play the first episodes together, step by step (again: stop)",
+         show=False, id="figures.play"),
+]
+ONE_MAP = bind("o", "one_map", "one map", "Figure 5: the three first episodes on one map, "
+               "or one room each", show=False, id="figures.one_map")
+SAVE_FIGURE = bind("f", "save_figure", "save figure", "save the figure shown: SVG of the "
+                   "screen; PNG and PDF with matplotlib", show=False, id="figures.save")
+
 # The training screen's keys (tui/screens/training.py).
 TRAINING_BINDINGS = [
     bind("f5,r", "start", "start", "start training with these settings", key_display="F5",
          id="training.start"),
     bind("f6,s", "stop", "stop", "stop training (within a chunk of 25 episodes)",
          key_display="F6", id="training.stop"),
-    bind("1", "figure('curves')", "Fig. 3",
-         "Figure 3: learning curves, mean steps per episode (log)", group=FIGURE_KEYS,
-         id="training.figure3"),
-    bind("2", "figure('t')", "Fig. 4", "Figure 4: Student's t of each algorithm against "
-         "HfDAQL", group=FIGURE_KEYS, id="training.figure4"),
-    bind("3", "figure('footprint')", "Fig. 5",
-         "Figure 5: the footprint of each algorithm's first episode", group=FIGURE_KEYS,
-         id="training.figure5"),
-    bind("4", "figure('summary')", "summary", "the summary table of hfdlab train",
-         group=FIGURE_KEYS, id="training.summary"),
+    *(replace(b, group=FIGURE_KEYS) for b in FIGURE_BINDINGS[:4]),
     bind("5", "figure('policy')", "policy",
          "the greedy policy and V = max Q learned in one session", group=FIGURE_KEYS,
          id="training.policy"),
-    bind("b", "spread", "band", "Figure 3: the band (least to most over sessions) of one "
-         "algorithm after another, then none", show=False, id="training.band"),
-    bind("m", "smooth", "moving mean",
-         f"Figure 3: a moving mean over {SMOOTHING} episodes, or the plain mean",
-         show=False, id="training.moving_mean"),
-    bind("z", "zoom", "zoom",
-         f"Figures 3 and 4: episodes 1–{EARLY} (where the paper's claim lives), or all",
-         show=False, id="training.zoom"),
-    bind("p", "play", "play",
-         "Figure 5: play the first episodes together, step by step (again: stop)",
-         show=False, id="training.play"),
-    bind("f", "save_figure", "save figure",
-         "save the figure shown: SVG of the screen; PNG and PDF with matplotlib",
-         id="training.save_figure"),
+    *FIGURE_BINDINGS[4:],
+    replace(SAVE_FIGURE, show=True),
     bind("pageup", "scroll('pageup')", "scroll",
          "scroll the figure shown (↑ ↓ too, once a figure has the keys)", show=False,
          id="training.scroll_up"),
@@ -174,18 +192,11 @@ TRAINING_BINDINGS = [
     bind("a", "algorithm(1)", "algorithm",
          "Figure 5 one under the other, and the policy: the next algorithm", show=False,
          id="training.algorithm"),
-    bind("o", "one_map", "one map",
-         "Figure 5: the three first episodes on one map, or one room each", show=False,
-         id="training.one_map"),
-    bind("left_square_bracket", "session(-1)", "previous session",
-         "Figure 5 and the policy: the previous session", show=False,
-         id="training.session_previous"),
-    bind("right_square_bracket", "session(1)", "next session",
-         "Figure 5 and the policy: the next session", show=False, id="training.session_next"),
-    bind("comma,less_than_sign", "heading(-1)", "previous heading",
-         "the policy: the previous heading", show=False, id="training.heading_previous"),
-    bind("full_stop,greater_than_sign", "heading(1)", "next heading",
-         "the policy: the next heading", show=False, id="training.heading_next"),
+    ONE_MAP,
+    *steps("session", "training", ("Figure 5 and the policy: the previous session",
+                                   "Figure 5 and the policy: the next session")),
+    *steps("heading", "training", ("the policy: the previous heading",
+                                   "the policy: the next heading")),
     bind("v", "mode", "policy / V",
          "the policy: arrows and V, arrows only, V only, where H decides", show=False,
          id="training.mode"),
@@ -223,36 +234,12 @@ SETTINGS_BINDINGS = [
 SCROLLS = {"up": "scroll_up", "down": "scroll_down", "pageup": "scroll_page_up",
            "pagedown": "scroll_page_down", "home": "scroll_home", "end": "scroll_end"}
 RESULTS_BINDINGS = [
-    bind("1", "figure('curves')", "Fig. 3",
-         "Figure 3: learning curves, mean steps per episode (log)", id="results.figure3"),
-    bind("2", "figure('t')", "Fig. 4", "Figure 4: Student's t of each algorithm against "
-         "HfDAQL", id="results.figure4"),
-    bind("3", "figure('footprint')", "Fig. 5",
-         "Figure 5: the footprint of each algorithm's first episode", id="results.figure5"),
-    bind("4", "figure('summary')", "summary", "the summary table of hfdlab train",
-         id="results.summary"),
-    bind("b", "spread", "band", "Figure 3: the band of one algorithm after another (least "
-         "to most over sessions), then none", show=False, id="results.band"),
-    bind("m", "smooth", "moving mean",
-         f"Figure 3: a moving mean over {SMOOTHING} episodes, or the plain mean",
-         show=False, id="results.moving_mean"),
-    bind("z", "zoom", "zoom",
-         f"Figures 3 and 4: episodes 1–{EARLY} (where the paper's claim lives), or all",
-         show=False, id="results.zoom"),
-    bind("p", "play", "play first episodes",
-         "Figure 5: play the first episodes together, step by step (again: stop)",
-         show=False, id="results.play"),
-    bind("left_square_bracket", "session(-1)", "previous session",
-         "Figure 5: the previous / next session", show=False, id="results.session_previous"),
-    bind("right_square_bracket", "session(1)", "next session",
-         "Figure 5: the previous / next session", show=False, id="results.session_next"),
+    *FIGURE_BINDINGS,
+    *steps("session", "results", ("Figure 5: the previous / next session",) * 2),
     bind("a", "algorithm(1)", "algorithm", "Figure 5, one under the other: the next "
          "algorithm", show=False, id="results.algorithm"),
-    bind("o", "one_map", "one map", "Figure 5: the three paths on one map, or one room each",
-         show=False, id="results.one_map"),
-    bind("f", "save_figure", "save figure",
-         "save the figure shown: SVG of the screen; PNG and PDF with matplotlib", show=False,
-         id="results.save_figure"),
+    ONE_MAP,
+    SAVE_FIGURE,
     *(bind(k, f"scroll('{k}')", "scroll", "scroll the figure shown", show=False,
            id=f"results.scroll_{k}") for k in SCROLLS),
 ]
@@ -315,20 +302,15 @@ INSPECTOR_BINDINGS = [
     bind("a", "algorithm(1)", "algorithm",
          "the next algorithm: Q-learning, HAQL, HfDAQL (starts over)",
          id="inspector.algorithm"),
-    bind("left_square_bracket", "session(-1)", "previous session",
-         "the previous session: its seeds (starts over)", show=False,
-         id="inspector.session_previous"),
-    bind("right_square_bracket", "session(1)", "next session",
-         "the next session (starts over)", show=False, id="inspector.session_next"),
+    *steps("session", "inspector", ("the previous session: its seeds (starts over)",
+                                    "the next session (starts over)")),
     bind("x", "exact", "exact numbers", "every digit of every number, or 4 decimals",
          show=False, id="inspector.exact"),
     bind("v", "overlay", "overlay",
          "the map: none, H, V = max Q, the greedy action, where H decides, visits",
          id="inspector.overlay"),
-    bind("comma,less_than_sign", "heading(-1)", "previous heading",
-         "the overlay's heading: 22.5° less", show=False, id="inspector.heading_previous"),
-    bind("full_stop,greater_than_sign", "heading(1)", "next heading",
-         "the overlay's heading: 22.5° more", show=False, id="inspector.heading_next"),
+    *steps("heading", "inspector", ("the overlay's heading: 22.5° less",
+                                    "the overlay's heading: 22.5° more")),
     bind("p", "play", "play/pause",
          "auto-step: play / pause (the same steps as space, on a timer)", id="inspector.play"),
     # The speeds are inspector.SPEEDS (tests hold the text to them).
@@ -394,9 +376,9 @@ LESSON_KEYS = {
     "overlay": "inspector.overlay",
     "heading": ("inspector.heading_previous", "inspector.heading_next"),
     "play": "inspector.play", "faster": "inspector.faster", "slower": "inspector.slower",
-    "figure3": "training.figure3", "figure4": "training.figure4",
-    "figure5": "training.figure5", "decides": "training.decides",
-    "moving_mean": "training.moving_mean", "zoom": "training.zoom", "band": "training.band",
+    "figure3": "figures.curves", "figure4": "figures.t", "figure5": "figures.footprint",
+    "decides": "training.decides", "moving_mean": "figures.moving_mean",
+    "zoom": "figures.zoom", "band": "figures.band",
     "teacher": "lab.teacher", "cells": "lab.cells",
 }  # fmt: skip
 ALL_BINDINGS = [*LAB_SCREEN_BINDINGS, *APP_BINDINGS, *TRAINING_BINDINGS, *SETTINGS_BINDINGS,
