@@ -24,7 +24,7 @@ from textual.widgets import DataTable, Footer, Header, Static
 from hfdlab.saves.class_store import ClassStore, ClassStoreError, SubmissionRefused
 from hfdlab.saves.class_training import results_line
 
-from . import class_view
+from . import class_view, keys
 from .app import HfdLabApp
 from .safe_text import printable
 
@@ -92,14 +92,16 @@ class ResultsScreen(ModalScreen[None]):
 class StudentApp(HfdLabApp):
     """The lab, with a key that hands in the demonstrations and one for the results."""
 
-    BINDINGS = [*HfdLabApp.BINDINGS,
-                Binding("u", "hand_in", "hand in"),
-                Binding("y", "class_results", "my results")]  # fmt: skip
+    BINDINGS = [*HfdLabApp.BINDINGS, *keys.STUDENT_BINDINGS]
 
     def __init__(self, store: ClassStore, student: int, **kwargs):
         super().__init__(**kwargs)
         self.store, self.student = store, student
         self._last_status: tuple[int, str] | None = None
+
+    def key_rows(self) -> list[tuple[str, str]]:
+        """The lab's help, then the class's keys."""
+        return [*super().key_rows(), *keys.help_rows(keys.STUDENT_BINDINGS)]
 
     def on_mount(self) -> None:
         self._last_status = self._training_state()
@@ -242,14 +244,7 @@ class TeacherApp(App[None]):
 
     TITLE = "hfdlab · the class"
     ENABLE_COMMAND_PALETTE = False
-    BINDINGS = [
-        Binding("n", "names", "reveal / hide names"),
-        Binding("c", "submissions", "close / open submissions"),
-        Binding("g", "scatter", "scatter"),
-        Binding("p", "pool", "train on the pooled class"),
-        Binding("h", "heat", "H of the selected set"),
-        Binding("Q,ctrl+q", "quit", "quit"),
-    ]
+    BINDINGS = keys.CLASS_BINDINGS
     CSS = """
     #class-head, #class-study { padding: 0 1; }
     #class-table { height: 1fr; }

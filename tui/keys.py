@@ -325,6 +325,28 @@ INSPECTOR_BINDINGS = [
          key_display="Esc", id="inspector.back"),
 ]
 
+# A class (tui/class_tab.py): the keys a student's lab adds to the app's, and the
+# teacher's table's keys (its footer's only: it has no help screen).
+STUDENT_BINDINGS = [
+    bind("u", "hand_in", "hand in", "hand in the demonstrations recorded, for the class to "
+         "train on", id="class.hand_in"),
+    bind("y", "class_results", "my results", "my set and its results in the class, and my "
+         "rank", id="class.my_results"),
+]
+CLASS_BINDINGS = [
+    bind("n", "names", "reveal / hide names", "reveal / hide the names to the students",
+         id="class.names"),
+    bind("c", "submissions", "close / open submissions", id="class.submissions"),
+    bind("g", "scatter", "scatter",
+         "the class's coverage against HfDAQL's early steps, one point per set",
+         id="class.scatter"),
+    bind("p", "pool", "train on the pooled class",
+         "train on every student's latest set as one", id="class.pool"),
+    bind("h", "heat", "H of the selected set",
+         "H spread from the selected student's latest set, on the room", id="class.heat"),
+    bind("Q,ctrl+q", "quit", "quit", id="class.quit"),
+]
+
 KEY_NAMES = {"up": "↑", "left": "←", "right": "→", "down": "↓", "question_mark": "?",
              "plus": "+", "minus": "-", "equals_sign": "=", "underscore": "_", "comma": ",",
              "full_stop": ".", "less_than_sign": "<", "greater_than_sign": ">",
@@ -382,7 +404,8 @@ LESSON_KEYS = {
     "teacher": "lab.teacher", "cells": "lab.cells",
 }  # fmt: skip
 ALL_BINDINGS = [*LAB_SCREEN_BINDINGS, *APP_BINDINGS, *TRAINING_BINDINGS, *SETTINGS_BINDINGS,
-                *RESULTS_BINDINGS, *REPLAY_BINDINGS, *INSPECTOR_BINDINGS]  # fmt: skip
+                *RESULTS_BINDINGS, *REPLAY_BINDINGS, *INSPECTOR_BINDINGS, *STUDENT_BINDINGS,
+                *CLASS_BINDINGS]  # fmt: skip
 BY_ID = {b.id: b for b in ALL_BINDINGS}
 
 
