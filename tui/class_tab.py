@@ -99,10 +99,6 @@ class StudentApp(HfdLabApp):
         self.store, self.student = store, student
         self._last_status: tuple[int, str] | None = None
 
-    def key_rows(self) -> list[tuple[str, str]]:
-        """The lab's help, then the class's keys."""
-        return [*super().key_rows(), *keys.help_rows(keys.STUDENT_BINDINGS)]
-
     def on_mount(self) -> None:
         self._last_status = self._training_state()
         self.set_interval(POLL, self._watch_training)

@@ -9,7 +9,7 @@ from textual.containers import VerticalScroll
 from textual.screen import ModalScreen
 from textual.widgets import Static
 
-from ..keys import BROWSER_NOTE, LESSON_BINDINGS, help_rows
+from ..keys import BROWSER_NOTE, help_rows
 
 ABOUT = (
     "Drive the Pioneer to the goal (lower right) to record a demonstration; each key "
@@ -24,7 +24,7 @@ FOOT = ("Click a free cell of the map to start a demonstration there. Esc, ? or 
 
 class HelpScreen(ModalScreen[None]):
     """Lists the (keys, what they do) rows a screen gives (keys.help_rows), then the
-    lesson's keys."""
+    app's keys it left out."""
 
     BINDINGS = [
         Binding("escape,q", "app.close_modal('help')", "close help"),
@@ -42,9 +42,11 @@ class HelpScreen(ModalScreen[None]):
         table.add_column("keys", no_wrap=True, style="bold cyan")
         table.add_column("what they do")
         listed = {keys for keys, _ in self.rows}
-        # Every screen's help lists the lesson's keys: they work on every screen.
-        lesson = [row for row in help_rows(LESSON_BINDINGS) if row[0] not in listed]
-        for keys, description in [*self.rows, *lesson]:
+        # Every screen's help lists the app's keys (the lesson's among them) that it has
+        # not listed itself: they work on every screen, and its footer shows some.
+        ours = [b for b in type(self.app).BINDINGS if isinstance(b, Binding)]
+        everywhere = [row for row in help_rows(ours) if row[0] not in listed]
+        for keys, description in [*self.rows, *everywhere]:
             table.add_row(keys, description)
         with VerticalScroll(id="help-body"):
             if getattr(self.app, "browser", False):

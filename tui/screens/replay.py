@@ -544,10 +544,8 @@ class ReplayScreen(Screen[None]):
         self._apply_view()
 
     def action_help(self) -> None:
-        saving = [b for b in keys.APP_BINDINGS if b.action in ("save_session", "open_session")]
         rows = [*keys.help_rows(self.BINDINGS), keys.REPLAY_LIST,
-                *keys.help_rows(keys.RESULTS_BINDINGS, "the results (v): "),
-                *keys.help_rows(saving)]
+                *keys.help_rows(keys.RESULTS_BINDINGS, "the results (v): ")]
         self.app.toggle_modal("help", lambda: HelpScreen(rows, about=HELP_ABOUT,
                               foot="Esc, ? or F1 closes this screen."))  # fmt: skip
 
