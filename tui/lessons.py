@@ -86,37 +86,15 @@ PLACEHOLDERS = {
 }
 
 # The keys a text can name, {key:name}: each is shown as the key in use, so that a
-# served lesson names the letter a browser leaves to the page (F5 → r); the labels come
-# from the app's key map (hfdlab.tui.keys.LESSON_KEYS).
-KEY_PLACEHOLDERS = {
-    "train": "the training screen: train (F5; r in a browser)",
-    "stop": "the training screen: stop a training (F6; s in a browser)",
-    "training": "the lab: open the training screen (T)",
-    "inspect": "the training screen: the one-step inspector (i)",
-    "help": "every key of the screen (?)",
-    "lesson": "open / close the lesson pane (L)",
-    "next_chapter": "the lesson's next chapter (PgDn)",
-    "previous_chapter": "the lesson's previous chapter (PgUp)",
-    "back": "back to the screen before (Esc)",
-    "step": "the inspector: one step (space)",
-    "finish": "the inspector: the rest of the episode (f)",
-    "next_episode": "the inspector: the next episode (n)",
-    "skip": "the inspector: ten episodes unseen (N)",
-    "overlay": "the inspector: the next map overlay (v)",
-    "heading": "the inspector and the policy: the heading shown (, .)",
-    "play": "the inspector: auto-step, play / pause (p)",
-    "faster": "the inspector: auto-step faster (+)",
-    "slower": "the inspector: auto-step slower (-)",
-    "figure3": "the training screen: Figure 3 (1)",
-    "figure4": "the training screen: Figure 4 (2)",
-    "figure5": "the training screen: Figure 5 (3)",
-    "decides": "the training screen: where H decides (d)",
-    "moving_mean": "Figure 3: moving mean / raw means (m)",
-    "zoom": "Figures 3 and 4: zoom on the first episodes (z)",
-    "band": "Figure 3: the spread band (b)",
-    "teacher": "the lab: the teacher's demonstrations (t)",
-    "cells": "the lab: the H inspector (c)",
-}
+# served lesson names the letter a browser leaves to the page (F5 → r). Which binding
+# each names, and so its key and what it does, is the app's key map's to say
+# (hfdlab.tui.keys.LESSON_KEYS, which has Textual; this module has none).
+KEY_PLACEHOLDERS = (
+    "train", "stop", "training", "inspect", "help", "lesson", "next_chapter",
+    "previous_chapter", "back", "step", "finish", "next_episode", "skip", "overlay",
+    "heading", "play", "faster", "slower", "figure3", "figure4", "figure5", "decides",
+    "moving_mean", "zoom", "band", "teacher", "cells",
+)
 
 SCREENS = {
     "lab": ("map", "heat", "sonar", "h-inspector"),
