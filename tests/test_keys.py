@@ -6,7 +6,6 @@ bindings' order: no help text is written anywhere else."""
 import asyncio
 import re
 
-import pytest
 from rich.table import Table
 from textual.widgets import Static
 from textual.widgets._footer import FooterKey
@@ -18,7 +17,6 @@ from hfdlab.sim.maps import load_map, parse_map
 from hfdlab.tui import keys
 from hfdlab.tui.app import HfdLabApp
 from hfdlab.tui.class_tab import StudentApp, TeacherApp
-from hfdlab.tui.cli import main
 from hfdlab.tui.screens import inspector, replay
 from hfdlab.tui.screens.help import HelpScreen
 from hfdlab.tui.screens.inspector import InspectorScreen
@@ -30,6 +28,7 @@ from hfdlab.tui.widgets.settings_panel import SettingsPanel
 
 from .test_app import start_pose
 from .test_lesson_app import quiet
+from .test_replay import trained  # noqa: F401 (a fixture: a trained session saved)
 
 # Everything with a footer or a help screen, and the widgets whose keys they list.
 HOSTS = [HfdLabApp, StudentApp, TeacherApp, LabScreen, TrainingScreen, ReplayScreen,
@@ -132,15 +131,7 @@ async def _help(pilot) -> tuple[list[tuple[str, str]], list[FooterKey]]:
     return rows, footer
 
 
-@pytest.fixture(scope="module")
-def saved(tmp_path_factory):
-    path = tmp_path_factory.mktemp("keys") / "small.hfd"
-    assert main(["train", "--episodes", "3", "--sessions", "2", "--quiet", "--no-plots",
-                 "--max-steps", "20000", "--save", str(path)]) == 0  # fmt: skip
-    return path
-
-
-def test_every_help_screen_lists_its_bindings_help_and_nothing_else(lab, saved):
+def test_every_help_screen_lists_its_bindings_help_and_nothing_else(lab, trained):  # noqa: F811
     async def scenario():
         app = HfdLabApp(lab=lab, start=start_pose(lab), speed=32.0)
         async with app.run_test(size=(120, 40)) as pilot:
@@ -155,7 +146,7 @@ def test_every_help_screen_lists_its_bindings_help_and_nothing_else(lab, saved):
             shown["inspector"], _ = await _help(pilot)
             await pilot.press("escape", "escape")
             await quiet(pilot)
-            app.open_replay(load_session(saved), saved)
+            app.open_replay(load_session(trained), trained)
             await quiet(pilot)
             assert isinstance(app.screen, ReplayScreen)
             shown["replay"], _ = await _help(pilot)
