@@ -181,3 +181,19 @@ def test_a_students_help_lists_the_keys_the_class_adds(tmp_path):
         run(scenario())
     finally:
         store.close()
+
+
+def test_a_keymap_rebinds_a_key_by_its_id(lab):
+    async def scenario():
+        app = HfdLabApp(lab=lab, start=start_pose(lab))
+        async with app.run_test(size=(120, 40)) as pilot:
+            await quiet(pilot)
+            app.set_keymap({"app.help": "f9"})
+            await pilot.press("question_mark")
+            await quiet(pilot)
+            assert app.screen is app.lab_screen  # ? no longer opens the help
+            await pilot.press("f9")
+            await quiet(pilot)
+            assert isinstance(app.screen, HelpScreen)
+
+    run(scenario())
