@@ -2,21 +2,21 @@
 
 The app owns what is global: the session model (tui/model.py) that every screen
 reads, the keys that work everywhere (help, save, open, quit), the screens it
-installs and pushes (the lab first, then training and replay), and saving and
-opening sessions. The first frame draws the room from the map file alone; a thread
-worker builds the lab (its free cells need the compiled fast engine) and warms up
-numba, and the lab screen says so until it is ready. Everything the app computes
-comes from `sim`, `core` and `saves`; the screens wire keys, workers and widgets.
+installs and pushes (the lab first, then training and replay), quitting at once
+however much input waits, and the modal screens a key floods. Saving and opening
+sessions are its file jobs (tui/file_jobs.py). The first frame draws the room from
+the map file alone; a thread worker builds the lab (its free cells need the compiled
+fast engine) and warms up numba, and the lab screen says so until it is ready.
+Everything the app computes comes from `sim`, `core` and `saves`; the screens wire
+keys, workers and widgets.
 """
 
 from __future__ import annotations
 
 import asyncio
-import os
 import signal
 import time
 from collections.abc import Callable
-from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -26,12 +26,14 @@ from textual.binding import Binding
 from textual.message import Message
 from textual.screen import ModalScreen, Screen
 
+from hfdlab.saves.folder import SaveFolder
 from hfdlab.sim.maps import Map, MapError
 from hfdlab.sim.robot import Action
 
 from . import keys
 from . import teleop as teleop_mod
 from .autosaver import Autosaver
+from .file_jobs import FileJobs
 from .lesson_mode import LessonController, LessonEvent
 from .messages import (
     AutosaveFailed,
@@ -47,7 +49,7 @@ from .messages import (
 )
 from .model import SessionModel
 from .safe_text import printable
-from .screens.dialogs import ConfirmScreen, PathScreen
+from .screens.dialogs import ConfirmScreen
 from .screens.help import HelpScreen
 from .screens.lab import LabScreen
 from .screens.replay import ReplayScreen
@@ -55,7 +57,6 @@ from .textual_leaks import unpin_styles_caches
 from .workers import DaemonExecutor
 
 if TYPE_CHECKING:
-    from hfdlab.core.params import Experiment
     from hfdlab.saves.session import Session
     from hfdlab.sim.lab import Lab
 
@@ -67,10 +68,7 @@ if TYPE_CHECKING:
 # about 140 × 34): the map unframed beside the panel, no header. Compact otherwise.
 WIDE = (120, 36)
 MEDIUM_HEIGHT = 32
-DEFAULT_SESSION = "session.hfd"  # what ctrl+s offers first, in the current folder
-SUFFIX = ".hfd"
 QUIT_KEY = "ctrl+q"
-SESSION_TIMEOUT = 20.0  # seconds a file job may take before the app gives up waiting
 
 
 class HfdLabApp(App[None]):
@@ -115,9 +113,9 @@ class HfdLabApp(App[None]):
                                   path=session_path)  # fmt: skip
         self.metrics: dict[str, float | list[float]] = {"key_to_motion": []}
         self.error: str | None = None  # why the map was refused, for the command line
-        self.session_busy = False  # saving or opening in a worker
-        self._job = 0  # the number of the file job last started (see _begin_job)
-        self.save_dir = None if save_dir is None else Path(save_dir).resolve()
+        folder = SaveFolder.of(save_dir)
+        self.save_dir = folder.root
+        self.files = FileJobs(self, folder)  # ctrl+s and ctrl+o (tui/file_jobs.py)
         self.browser = browser
         self._given_lab = lab
         self._start, self._speed = start, speed
@@ -295,7 +293,6 @@ class HfdLabApp(App[None]):
         self._modal_drawing = False
         self._apply_modal()  # the key may have been pressed again meanwhile
 
-
     def get_key_display(self, binding: Binding) -> str:
         """In a browser, the footer shows the key the browser leaves to the page."""
         if self.browser and binding.action in keys.BROWSER_KEYS:
@@ -396,7 +393,7 @@ class HfdLabApp(App[None]):
         if action in ("quit", "ask_quit", "toggle_modal", "close_modal"):
             return True
         if action in ("save_session", "open_session"):
-            return self._session_keys(action)
+            return self.files.key_state(action)
         if action in ("lesson", "chapter", "lesson_scroll"):
             return self._lesson_keys(action)
         if self.screen is not self.lab_screen:  # the other screens have their own keys
@@ -470,231 +467,30 @@ class HfdLabApp(App[None]):
             self.open_training()
         self._training.show_view(chapter.show, chapter.algorithm)
 
-    # -- saved sessions: ctrl+s saves, ctrl+o opens ------------------------------------------
+    # -- saved sessions: ctrl+s saves, ctrl+o opens (tui/file_jobs.py) --------------------
 
-    def _default_file(self) -> str:
-        """What the save and open dialogs offer: the file last saved or opened, else
-        session.hfd; in a save folder, named within it (the session a served lab
-        started with may lie elsewhere: then its name in the save folder)."""
-        path = self.model.path or Path(DEFAULT_SESSION)
-        if self.save_dir is None:
-            return str(path)
-        from hfdlab.saves.folder import OutsideFolder, inside
-
-        try:
-            return str(inside(self.save_dir, path).relative_to(self.save_dir))
-        except OutsideFolder:
-            return path.name
-
-    def _where(self, hint: str) -> str:
-        if self.save_dir is None:
-            return hint
-        return f"{hint} Only in this lab's save folder on the server."
-
-    def _session_file(self, answer: str, doing: str) -> Path | None:
-        """The file a dialog's answer names (a save gets .hfd when it has no suffix);
-        in a save folder only there: None, and one line, for a path out of it."""
-        path = Path(answer).expanduser()
-        if "\x00" in answer:
-            self._session_failed(f"{answer!r}: not a usable file name", doing)
-            return None
-        if path.name in ("", ".", ".."):
-            self._session_failed(f"{answer}: is a folder, not a file", doing)
-            return None
-        if doing == "save" and not path.suffix:
-            path = path.with_suffix(SUFFIX)
-        if self.save_dir is None:
-            return path
-        from hfdlab.saves.folder import OutsideFolder, inside
-
-        try:
-            return inside(self.save_dir, path)
-        except OutsideFolder as exc:
-            self._session_failed(str(exc), doing)
-            return None
-
-    def shown(self, path: Path) -> str:
-        """A session file as the user is told about it: in a save folder, relative to it."""
-        if self.save_dir is not None and path.is_relative_to(self.save_dir):
-            return str(path.relative_to(self.save_dir))
-        return str(path)
+    @property
+    def session_busy(self) -> bool:
+        """Saving or opening in a worker: ctrl+s and ctrl+o wait."""
+        return self.files.busy
 
     def action_save_session(self) -> None:
-        hint = self._where("The lab, the demonstrations and any results; a .hfd file.")
-        self.push_screen(PathScreen("Save the session to", self._default_file(), hint),
-                         self._save_to)  # fmt: skip
-
-    def _save_to(self, answer: str | None) -> None:
-        if answer is None:
-            return
-        if answer.endswith(("/", os.sep)):
-            self._session_failed(f"{answer}: names a folder, not a file", "save")
-            return
-        path = self._session_file(answer, "save")
-        if path is not None:
-            self._check_target(self._begin_job("save"), path)
-
-    @work(thread=True, group="session")
-    def _check_target(self, job: int, path: Path) -> None:
-        """In a worker (a stat may hang on a network folder): can `path` take the file?"""
-        from hfdlab.core.results import TargetError, check_target
-
-        try:
-            check_target(path)
-        except TargetError as exc:
-            self.post_message(SessionFailed(str(exc), "save", job))
-            return
-        except OSError as exc:  # the file system's own error, say where
-            self.post_message(SessionFailed(f"{path}: cannot write ({exc.strerror or exc})",
-                                            "save", job))  # fmt: skip
-            return
-        self.post_message(SaveChecked(path, path.exists(), job))
-
-    def on_save_checked(self, message: SaveChecked) -> None:
-        if not self._job_answered(message.job, f"checked {self.shown(message.path)}"):
-            return
-        path = message.path
-        if message.exists:
-            question = f"{self.shown(path)} exists. Overwrite it?"
-            self.push_screen(ConfirmScreen(question, "overwrite", "keep it"),
-                             lambda yes: self._save(path) if yes else None)  # fmt: skip
-        else:
-            self._save(path)
-
-    def _save(self, path: Path) -> None:
-        session, note = self.model.current_session()
-        self._write_session(self._begin_job("save"), session, path, note)
-
-    @work(thread=True, group="session")
-    def _write_session(self, job: int, session: Session, path: Path, note: str) -> None:
-        from hfdlab.saves.session import UnsavableSession, save_session
-
-        started = time.perf_counter()
-        try:
-            save_session(path, session)
-        except UnsavableSession as exc:  # one line naming the file already
-            self.post_message(SessionFailed(str(exc), "save", job))
-            return
-        except OSError as exc:
-            self.post_message(SessionFailed(f"{path}: cannot write ({exc.strerror or exc})",
-                                            "save", job))  # fmt: skip
-            return
-        self.post_message(SessionSaved(path, path.stat().st_size,
-                                       time.perf_counter() - started, note, job))  # fmt: skip
-
-    def on_session_saved(self, message: SessionSaved) -> None:
-        shown = self.shown(message.path)
-        if not self._job_answered(message.job, f"saved the session to {shown}"):
-            return
-        self.model.saved_to(message.path)
-        m = self.model
-        what = f"{len(m.demonstrations)} demonstrations" if not m.results else "results"
-        line = (f"saved the session to {shown} ({message.size / 1e6:.2f} MB, "
-                f"{message.seconds:.2f} s)")  # fmt: skip
-        self.lab_screen.write_log(line + (f"; {message.note}" if message.note else ""))
-        self.say(f"{message.path.name}: {what} saved" + (f"; {message.note}"
-                 if message.note else ""), title="saved")  # fmt: skip
+        self.files.ask_save()
 
     def action_open_session(self) -> None:
-        hint = self._where("A .hfd file, or minari:DATASET_ID for a Minari dataset's "
-                           "demonstrations ($MINARI_DATASETS_PATH or ~/.minari/datasets): it "
-                           "replaces the session in the lab (save it first).")  # fmt: skip
-        self.push_screen(PathScreen("Open a session file or dataset", self._default_file(),
-                                    hint),  # fmt: skip
-                         self._open_from)  # fmt: skip
+        self.files.ask_open()
 
-    def _open_from(self, answer: str | None) -> None:
-        from hfdlab.saves.sources import MINARI
+    def on_save_checked(self, message: SaveChecked) -> None:
+        self.files.checked(message)
 
-        if answer is None:
-            return
-        # A dataset (the server's own, in a served lab: its id names no path) is read as
-        # it is; a file only where _session_file allows.
-        dataset = answer.startswith(MINARI)
-        if dataset:
-            spec = shown = answer
-        else:
-            path = self._session_file(answer, "open")
-            if path is None:
-                return
-            spec, shown = str(path), self.shown(path)
-        # A dataset brings demonstrations only: the app's protocol, seed and parameters stay.
-        experiment = replace(self.model.current_session()[0].experiment, seed=self.model.seed,
-                             params=self.model.params)  # fmt: skip
-        job = self._begin_job("open")
-        self.lab_screen.write_log(f"opening {shown} …")
-        self._read_session(job, spec, experiment)
-
-    @work(thread=True, group="session")
-    def _read_session(self, job: int, spec: str, experiment: Experiment) -> None:
-        from hfdlab.saves.container import SessionError
-        from hfdlab.saves.minari import DatasetError
-        from hfdlab.saves.replay import tracks
-        from hfdlab.saves.sources import MINARI, session_from
-
-        started = time.perf_counter()
-        try:
-            session = session_from(spec, experiment)
-            tracks(session)  # what replay mode will need: a failure is one line here
-        except (SessionError, DatasetError) as exc:
-            self.post_message(SessionFailed(str(exc), "open", job))
-            return
-        except Exception as exc:  # a hole in the checks: say so, and lose nothing
-            self.post_message(SessionFailed(f"{spec}: cannot be read ({type(exc).__name__}: "
-                                            f"{exc})", "open", job))  # fmt: skip
-            return
-        path = None if spec.startswith(MINARI) else Path(spec)
-        self.post_message(SessionOpened(session, path, time.perf_counter() - started, spec,
-                                        job))  # fmt: skip
+    def on_session_saved(self, message: SessionSaved) -> None:
+        self.files.saved(message)
 
     def on_session_opened(self, message: SessionOpened) -> None:
-        if message.path is None:
-            what = f"{message.name}: {len(message.session.demonstrations)} demonstrations"
-        else:
-            what = self.shown(message.path)
-        if not self._job_answered(message.job, f"opened {what}; not taken, too late"):
-            return
-        self.adopt_session(message.session, message.path)
-        self.lab_screen.write_log(f"opened {what} in {message.seconds:.2f} s")
-        self.open_replay(message.session, message.path or message.name)
+        self.files.opened(message)
 
     def on_session_failed(self, message: SessionFailed) -> None:
-        title = "cannot save" if message.doing == "save" else "cannot open"
-        if self._job_answered(message.job, f"{title}: {message.error}"):
-            self._session_failed(message.error, message.doing)
-
-    def _session_failed(self, error: str, doing: str) -> None:
-        """One line, as a notification and in the log; the session in the app is as it was."""
-        title = "cannot save" if doing == "save" else "cannot open"
-        self.say(error, title=title, severity="error", timeout=10)
-        self.lab_screen.write_log(f"{title}: {error}")
-
-    def _begin_job(self, doing: str) -> int:
-        """A file job starts: ctrl+s and ctrl+o wait until it answers or times out."""
-        self._job += 1
-        self.session_busy = True
-        self.set_timer(SESSION_TIMEOUT, lambda job=self._job: self._job_timed_out(job, doing))
-        self.refresh_bindings()
-        return self._job
-
-    def _job_answered(self, job: int, late: str) -> bool:
-        """Whether the answer of `job` is the one awaited (the busy state ends); a late
-        one is only noted in the log."""
-        if job != self._job or not self.session_busy:
-            self.lab_screen.write_log(f"(late answer, after {SESSION_TIMEOUT:g} s) {late}")
-            return False
-        self.session_busy = False
-        self.refresh_bindings()
-        return True
-
-    def _job_timed_out(self, job: int, doing: str) -> None:
-        if job != self._job or not self.session_busy:
-            return
-        self.session_busy = False
-        self._job += 1  # its answer, if it ever comes, is late
-        self._session_failed(f"no answer from the file system after {SESSION_TIMEOUT:g} s "
-                             f"(a slow or hung network folder?); gave up waiting", doing)
-        self.refresh_bindings()
+        self.files.failed(message)
 
     def say(self, message: str, **kwargs) -> None:
         """A notification of text that may quote a user or a file: never read as markup,
@@ -706,22 +502,3 @@ class HfdLabApp(App[None]):
         and greedy run replace what the model held (the lab screen follows)."""
         self.model.adopt(session, path)
         self.sub_title = printable(self.model.room.name)
-
-    def _session_keys(self, action: str) -> bool | None:
-        """ctrl+s and ctrl+o work in the lab and in replay mode; ctrl+s also on the other
-        full screens (training, once it is not running), never under a dialog."""
-        top = self.screen
-        if isinstance(top, ModalScreen):
-            return False
-        if not (top is self.lab_screen or isinstance(top, ReplayScreen)):
-            if action == "open_session":
-                return False  # the screen would keep working on the old lab
-            if getattr(top, "running", False):
-                return None
-        if not self.ready or self.session_busy or self.lab_screen.teacher_loading:
-            return None
-        if action == "open_session" and any(
-            w.group == "training" and w.is_running for w in self.workers
-        ):
-            return None  # its results would land in the session opened
-        return True

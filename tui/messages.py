@@ -76,7 +76,7 @@ class SessionSaved(Message):
     size: int
     seconds: float
     note: str = ""  # anything the user should know about what the file holds
-    job: int = 0  # the app's number of the file job (tui/app.py)
+    job: int = 0  # the app's number of the file job (tui/file_jobs.py)
 
 
 @dataclass

@@ -13,12 +13,11 @@ import argparse
 import os
 import signal
 import sys
-from pathlib import Path
 
 from hfdlab.core import lifeline
+from hfdlab.saves.folder import SaveFolder
 
 QUIT_GRACE = 5.0  # seconds the app has to quit once its server is gone
-AUTOSAVE_FOLDER = ".autosave"  # in the save folder: where a tab keeps its unsaved work
 
 
 def follow_the_server(server_pid: int) -> None:
@@ -51,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     # the only folder it writes): a closed page or a lost connection keeps the work,
     # and the next tab offers it.
     served = {"save_dir": args.save_dir, "browser": True,
-              "autosave": Path(args.save_dir).resolve() / AUTOSAVE_FOLDER}
+              "autosave": SaveFolder.of(args.save_dir).autosaves}
     try:
         # The tab works in its save folder, and saves and opens nothing outside it.
         os.chdir(args.save_dir)
