@@ -78,15 +78,15 @@ def test_a_demonstration_driven_by_keys_is_recorded_as_core_computes_it(lab):
             (recorded,) = app.model.demonstrations
             assert recorded.demonstration.pairs() == planned
             episode = app.lab_screen.episode
-            assert episode["steps"] == len(planned)
-            assert episode["return"] == 1000 - 50 - (len(planned) - 2)  # one back-off
+            assert episode.steps == len(planned)
+            assert episode.ret == 1000 - 50 - (len(planned) - 2)  # one back-off
             h = spread(lab, planned, **_spreading(Params()))
             np.testing.assert_array_equal(app.model.h, h)
             assert app.model.coverage == coverage(lab, h)
             # The keys that make no sense now are off: no demonstration to drive.
             assert app.lab_screen.check_action("drive", ("forward",)) is None
             await pilot.press("up")
-            assert app.lab_screen.episode["steps"] == len(planned)
+            assert app.lab_screen.episode.steps == len(planned)
 
     run(scenario())
 
@@ -105,11 +105,11 @@ def test_a_flood_of_key_presses_queues_one_and_the_robot_stops(lab):
             await pilot.pause(0.05)
             assert app.lab_screen.teleop.busy and app.lab_screen.teleop.pending is not None
             await settle(pilot)
-            steps = app.lab_screen.episode["steps"]
+            steps = app.lab_screen.episode.steps
             assert 1 <= steps <= 3, "one action runs, one waits, the rest are dropped"
             pose = app.model.physics.pose
             await pilot.pause(0.3)
-            assert app.model.physics.pose == pose and app.lab_screen.episode["steps"] == steps
+            assert app.model.physics.pose == pose and app.lab_screen.episode.steps == steps
 
     run(scenario())
 

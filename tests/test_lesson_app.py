@@ -516,7 +516,7 @@ def test_the_apps_numbers_use_the_minus_sign(lab):
             for _ in range(20):
                 await pilot.press("up")
                 await settle(pilot)
-                if screen.episode["return"] < -50:
+                if screen.episode.ret < -50:
                     break
             log = "\n".join(str(line.text) for line in screen.query_one("#log").lines)
             status = text_of(screen.query_one("#status"))

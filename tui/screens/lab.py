@@ -11,8 +11,7 @@ under way and what is drawn (heat map, sonar, trails) are the screen's own.
 from __future__ import annotations
 
 import time
-from collections import deque
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -23,7 +22,7 @@ from textual.binding import Binding
 from textual.containers import Container, Vertical, VerticalScroll
 from textual.reactive import reactive
 from textual.screen import Screen
-from textual.widgets import RichLog, Static
+from textual.widgets import Static
 
 from hfdlab.core import warm
 from hfdlab.core.params import Params
@@ -47,12 +46,12 @@ from ..messages import (
 )
 from ..model import Recorded, SessionModel
 from ..numbers import number
-from ..safe_text import printable
 from ..textual_leaks import Footer, Header
+from ..widgets.lab_log import LabLog
 from ..widgets.legend import Legend
 from ..widgets.map_view import LabMap, Robot
 from ..widgets.status_panel import StatusInfo, StatusPanel
-from ..workers import FRAME, Latest, SteadyKeys, Throttle
+from ..workers import Latest, SteadyKeys, Throttle
 from .demos import DemosScreen
 
 if TYPE_CHECKING:
@@ -61,8 +60,6 @@ if TYPE_CHECKING:
     from hfdlab.sim.physics import Frame, Outcome
 
 TAU_STEP, ETA_STEP = 0.05, 1.0
-LOG_PER_FRAME = 5  # log lines written at once in a frame; more wait for its end
-LOG_BURST = 20  # of the lines waiting, the latest that are written
 # The heat map's scale: the paper's η, whatever η is now, so that changing η shows.
 HEAT_SCALE = Params().eta
 CELL_MOVES = {"forward": "up", "ccw": "left", "cw": "right"}  # the drive keys, on cells
@@ -74,6 +71,15 @@ KEYS_THAT_CHANGE = (("drive", ("forward",)), ("discard", ()), ("teacher", ()),
                     ("demonstrations", ()), ("heading", (1,)), ("speed", (-1,)),
                     ("speed", (1,)), ("cursor", ("down",)), ("cell_sources", ()),
                     ("cells_off", ()))  # fmt: skip
+
+
+@dataclass(slots=True)
+class Episode:
+    """The demonstration under way, so far: its steps, return and robot time (s)."""
+
+    steps: int = 0
+    ret: float = 0.0
+    seconds: float = 0.0
 
 
 class LabScreen(SteadyKeys, Screen[None]):
@@ -99,7 +105,7 @@ class LabScreen(SteadyKeys, Screen[None]):
         # The demonstration under way.
         self.recorder: Recorder | None = None
         self.number = 0  # of the demonstration under way (or the last one)
-        self.episode = {"steps": 0, "return": 0.0, "seconds": 0.0}
+        self.episode = Episode()
         self.last_reward: float | None = None
         self.backoff = False
         # What is shown.
@@ -117,9 +123,6 @@ class LabScreen(SteadyKeys, Screen[None]):
         self._dirty: set[str] = set()
         self._redraw = Throttle(self, self._draw_dirty)
         self._spreader = Latest(self, self._spread, "heuristic")
-        self._log_pending: deque[str] = deque(maxlen=LOG_BURST)
-        self._log_skipped = 0
-        self._log_frame, self._log_written = 0.0, 0
         self.cells = HInspector()  # the H inspector's selected cell, when it is on
         self._param_change: tuple[Params, float | None] | None = None  # to log, once spread
 
@@ -136,9 +139,7 @@ class LabScreen(SteadyKeys, Screen[None]):
             with side:
                 yield StatusPanel(id="status").data_bind(compact=LabScreen.compact)
                 yield Static(id="hcell")
-        log = RichLog(id="log", max_lines=500, wrap=True)
-        log.can_focus = False
-        yield log
+        yield LabLog(id="log")
         yield Footer()
 
     @property
@@ -156,29 +157,8 @@ class LabScreen(SteadyKeys, Screen[None]):
         self.model.unsubscribe(self._model_changed)
 
     def write_log(self, line: str) -> None:
-        """One line in the lab's log, its control characters shown as escapes (it may
-        quote a file). A flood of lines (of keys that each say something) is written
-        once a frame, its last LOG_BURST lines and how many were left out."""
-        line = printable(line)
-        now = time.monotonic()
-        if now - self._log_frame >= FRAME:
-            self._log_frame, self._log_written = now, 0
-        if self._log_written < LOG_PER_FRAME and not self._log_pending:
-            self._log_written += 1
-            self.query_one(RichLog).write(line)
-            return
-        if len(self._log_pending) == self._log_pending.maxlen:
-            self._log_skipped += 1
-        self._log_pending.append(line)
-        self._later()
-
-    def _flush_log(self) -> None:
-        log = self.query_one(RichLog)
-        if self._log_skipped:
-            log.write(f"… {self._log_skipped:,} more lines, too many at once to show")
-            self._log_skipped = 0
-        while self._log_pending:
-            log.write(self._log_pending.popleft())
+        """One line in the lab's log (widgets/lab_log.py: a flood is written once a frame)."""
+        self.query_one(LabLog).add_line(line)
 
     # -- what the session model announces ---------------------------------------------------
 
@@ -253,7 +233,7 @@ class LabScreen(SteadyKeys, Screen[None]):
         physics.reset(x, y, k)
         self.recorder = Recorder(self.model.lab, x, y, k)
         self.number = self.model.next_number(self.number) if number is None else number
-        self.episode = {"steps": 0, "return": 0.0, "seconds": 0.0}
+        self.episode = Episode()
         self.last_reward, self.backoff, self._frame = None, False, None
         self._readings = None  # read when drawn: once a frame in a flood of n
         self.write_log(f"demonstration {self.number}: start at x {x:.2f} m, y {y:.2f} m, "
@@ -264,8 +244,8 @@ class LabScreen(SteadyKeys, Screen[None]):
         demo = self.recorder.finish("keyboard")
         self.recorder = None
         self.write_log(f"goal! demonstration {self.number} recorded: {len(demo)} actions, "
-                       f"return {number(self.episode['return'], '+g')}, "
-                       f"{self.episode['seconds']:.1f} s of robot time. n for a new "
+                       f"return {number(self.episode.ret, '+g')}, "
+                       f"{self.episode.seconds:.1f} s of robot time. n for a new "
                        f"one.")  # fmt: skip
         self.model.add_demonstrations([Recorded(self.number, demo)])
 
@@ -315,9 +295,9 @@ class LabScreen(SteadyKeys, Screen[None]):
 
     def _action_done(self, action: int, outcome: Outcome) -> None:
         self.recorder.record(action, outcome.x, outcome.y, outcome.k)
-        self.episode["steps"] += 1
-        self.episode["return"] += outcome.reward
-        self.episode["seconds"] += outcome.seconds
+        self.episode.steps += 1
+        self.episode.ret += outcome.reward
+        self.episode.seconds += outcome.seconds
         self.last_reward = outcome.reward
         self.backoff = bool(outcome.backed_off)
         self._frame = None
@@ -717,7 +697,6 @@ class LabScreen(SteadyKeys, Screen[None]):
         if not self.is_mounted:
             return
         dirty, self._dirty = self._dirty, set()
-        self._flush_log()
         if self._readings is None and self.model.physics is not None and not self.teleop.busy:
             self._readings = self.model.physics.readings()
         if "trails" in dirty:
@@ -742,8 +721,8 @@ class LabScreen(SteadyKeys, Screen[None]):
         p = m.params
         info = StatusInfo(
             phase=phase, demo=demo, pose=pose, state=state, readings=self._readings,
-            reward=self.last_reward, ret=self.episode["return"], steps=self.episode["steps"],
-            robot_seconds=self.episode["seconds"], backoff=self.backoff,
+            reward=self.last_reward, ret=self.episode.ret, steps=self.episode.steps,
+            robot_seconds=self.episode.seconds, backoff=self.backoff,
             demos=len(m.demonstrations),
             teacher=sum(r.demonstration.source == "teacher" for r in m.demonstrations),
             tau=p.tau, eta=p.eta, radius=p.radius, coverage=m.coverage,
@@ -759,7 +738,8 @@ class LabScreen(SteadyKeys, Screen[None]):
     def settled(self) -> bool:
         """Ready, not moving, the teacher not driving, H spread and everything drawn."""
         return (self.model.ready and not self.teleop.busy and not self.teacher_loading
-                and not self._spreader.busy and not self._redraw.pending)  # fmt: skip
+                and not self._spreader.busy and not self._redraw.pending
+                and not self.query_one(LabLog).pending)  # fmt: skip
 
 
 def _preparing() -> str:
