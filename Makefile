@@ -40,10 +40,15 @@ $(CHROMIUM):
 			"'sudo apt-get install -y chromium'" >&2; \
 	fi
 
+# The suite mostly waits (on pseudo-terminals, a browser, servers, timers): serially it
+# keeps under half a core busy, so it runs in more workers than cores, each test handed
+# to whichever worker is free (worksteal: a few tests take a minute, most a second).
+TEST_WORKERS ?= 4
+
 test: $(VENV)/.installed-test | $(CHROMIUM)
 	$(BIN)/ruff check .
 	@$(BIN)/python -m hfdlab.core.warm
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(TEST_WORKERS) --dist worksteal
 
 bench: $(VENV)/.installed
 	$(BIN)/python benchmarks/engine.py
