@@ -1,7 +1,24 @@
+import os
+
 import pytest
 
+from hfdlab.saves import autosave
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.maps import parse_map
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _autosave_of_this_run(tmp_path_factory):
+    """Every hfdlab the tests start autosaves into a folder of this run (of this
+    pytest-xdist worker), never into the user's own data folder, and no two workers
+    ever see each other's autosaves (which the lab would offer back at its start)."""
+    before = os.environ.get(autosave.ENV)
+    os.environ[autosave.ENV] = str(tmp_path_factory.mktemp("autosave"))
+    yield
+    if before is None:
+        os.environ.pop(autosave.ENV, None)
+    else:
+        os.environ[autosave.ENV] = before
 
 
 @pytest.fixture(scope="session")
