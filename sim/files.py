@@ -133,6 +133,15 @@ class TomlProblem(ValueError):
     may: one line saying what (without the file's name; the caller names it)."""
 
 
+def shown(value: object) -> str:
+    """A value read from a file as a message quotes it: its repr, cut short."""
+    try:
+        text = repr(value)
+    except ValueError:  # an integer too long to print
+        return "a number of thousands of digits"
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 def parse_toml(text: str, what: str) -> dict:
     """The document in `text`, read by tomllib once a linear scan has bounded the work
     that tomllib would do on it (:data:`MAX_TOML_KEY_PARTS` and the limits beside it);

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
-from .files import NotARegularFile, TomlProblem, parse_toml, read_regular, size_text
+from .files import NotARegularFile, TomlProblem, parse_toml, read_regular, shown, size_text
 
 DEFAULT_MAP_NAME = "fei_lab.toml"
 # What a map may ask for. These bound the time a map takes to read (tomllib reads
@@ -165,7 +165,7 @@ def parse_map(text: str, source: str = "<map>") -> Map:
 
     unknown = sorted(set(data) - _TOP_KEYS)
     if unknown:
-        raise fail(f"unknown key {_shown(unknown[0])} (expected {', '.join(sorted(_TOP_KEYS))})")
+        raise fail(f"unknown key {shown(unknown[0])} (expected {', '.join(sorted(_TOP_KEYS))})")
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str):
         raise fail("'name' must be a string")
@@ -215,21 +215,12 @@ def _number(value: object) -> float | None:
     return value if math.isfinite(value) else None
 
 
-def _shown(value: object) -> str:
-    """A value from the file as a message quotes it: its repr, cut short."""
-    try:
-        text = repr(value)
-    except ValueError:  # an integer too long to print
-        return "a number of thousands of digits"
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
 def _positive(data: dict, key: str, fail) -> float:
     if key not in data:
         raise fail(f"missing key {key!r}")
     value = _number(data[key])
     if value is None or value <= 0:
-        raise fail(f"{key!r} must be a positive number of metres, not {_shown(data[key])}")
+        raise fail(f"{key!r} must be a positive number of metres, not {shown(data[key])}")
     return value
 
 
@@ -238,7 +229,7 @@ def _rect(raw: object, label: str, keys: set, width: float, height: float, fail)
         raise fail(f"{label} must be a table with x = [x0, x1] and y = [y0, y1]")
     unknown = sorted(set(raw) - keys)
     if unknown:
-        raise fail(f"{label}: unknown key {_shown(unknown[0])} "
+        raise fail(f"{label}: unknown key {shown(unknown[0])} "
                    f"(expected {', '.join(sorted(keys))})")
     kind = raw.get("kind", "")
     if not isinstance(kind, str):
@@ -251,14 +242,14 @@ def _rect(raw: object, label: str, keys: set, width: float, height: float, fail)
             raise fail(f"{label}: missing key {axis!r}")
         span = raw[axis]
         if not isinstance(span, list) or len(span) != 2:
-            raise fail(f"{label}: {axis} must be [low, high] in metres, not {_shown(span)}")
+            raise fail(f"{label}: {axis} must be [low, high] in metres, not {shown(span)}")
         low, high = _number(span[0]), _number(span[1])
         if low is None or high is None:
-            raise fail(f"{label}: {axis} must hold two numbers, not {_shown(span)}")
+            raise fail(f"{label}: {axis} must hold two numbers, not {shown(span)}")
         if not low < high:
-            raise fail(f"{label}: {axis} = {_shown(span)} is empty (low must be below high)")
+            raise fail(f"{label}: {axis} = {shown(span)} is empty (low must be below high)")
         if low < 0 or high > size:
-            raise fail(f"{label}: {axis} = {_shown(span)} lies outside the room (0 to {size} m)")
+            raise fail(f"{label}: {axis} = {shown(span)} lies outside the room (0 to {size} m)")
         spans.append((low, high))
     (x0, x1), (y0, y1) = spans
     return Rect(x0, x1, y0, y1, kind)

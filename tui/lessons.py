@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
-from hfdlab.sim.files import NotARegularFile, TomlProblem, parse_toml, read_regular
+from hfdlab.sim.files import NotARegularFile, TomlProblem, parse_toml, read_regular, shown
 
 FORMAT = 1
 MAX_BYTES = 1 << 20  # a lesson is text; a bigger file is not one
@@ -245,15 +245,6 @@ def parse_lesson(data: bytes, source: str) -> Lesson:
     return _Checker(source).lesson(doc)
 
 
-def _shown(value: object) -> str:
-    """A value from the file as a message quotes it: its repr, cut short."""
-    try:
-        text = repr(value)
-    except ValueError:  # an integer too long to print
-        return "a number of thousands of digits"
-    return text if len(text) <= 60 else text[:57] + "..."
-
-
 def _finite(value: float) -> bool:
     try:
         return math.isfinite(float(value))
@@ -278,7 +269,7 @@ class _Checker:
     def lesson(self, doc: dict) -> Lesson:
         unknown = sorted(set(doc) - {"lesson", "chapter"})
         if unknown:
-            raise self.fail(f"unknown key {_shown(unknown[0])} (a lesson has [lesson] and "
+            raise self.fail(f"unknown key {shown(unknown[0])} (a lesson has [lesson] and "
                             f"[[chapter]])")  # fmt: skip
         head = doc.get("lesson")
         if not isinstance(head, dict):
@@ -286,11 +277,11 @@ class _Checker:
         self.where = "[lesson]"
         extra = sorted(set(head) - {"title", "format"})
         if extra:
-            raise self.fail(f"unknown key {_shown(extra[0])} (it takes title and format)")
+            raise self.fail(f"unknown key {shown(extra[0])} (it takes title and format)")
         title = self.text(head, "title", required=True)
         fmt = head.get("format")
         if fmt != FORMAT:
-            raise self.fail(f"format = {_shown(fmt)}: this hfdlab reads lesson format {FORMAT}")
+            raise self.fail(f"format = {shown(fmt)}: this hfdlab reads lesson format {FORMAT}")
         self.where = ""
         chapters = doc.get("chapter")
         if not isinstance(chapters, list) or not chapters:
@@ -338,7 +329,7 @@ class _Checker:
         for key, value in chapter.items():
             kind = CHAPTER_KEYS.get(key)
             if kind is None:
-                raise self.fail(f"unknown key {_shown(key)} (a chapter takes "
+                raise self.fail(f"unknown key {shown(key)} (a chapter takes "
                                 f"{', '.join(CHAPTER_KEYS)})")  # fmt: skip
             if not isinstance(value, kind) or (kind is int and isinstance(value, bool)):
                 raise self.fail(f"{key} must be a whole number of minutes" if kind is int
@@ -349,14 +340,14 @@ class _Checker:
         text = self.text(chapter, "text", required=True, limit=MAX_TEXT_CHARS)
         screen = chapter.get("screen", "lab")
         if screen not in SCREENS:
-            raise self.fail(f"screen = {_shown(screen)}: choose from {', '.join(SCREENS)}")
+            raise self.fail(f"screen = {shown(screen)}: choose from {', '.join(SCREENS)}")
         show = chapter.get("show", SCREENS[screen][0])
         if show not in SCREENS[screen]:
-            raise self.fail(f"show = {_shown(show)} is not a view of the {screen} screen "
+            raise self.fail(f"show = {shown(show)} is not a view of the {screen} screen "
                             f"(choose from {', '.join(SCREENS[screen])})")  # fmt: skip
         algorithm = chapter.get("algorithm", "hfdaql")
         if algorithm not in ALGORITHMS:
-            raise self.fail(f"algorithm = {_shown(algorithm)}: choose from {', '.join(ALGORITHMS)}")
+            raise self.fail(f"algorithm = {shown(algorithm)}: choose from {', '.join(ALGORITHMS)}")
         equations = []
         if len(chapter.get("equations", [])) > MAX_EQUATIONS:
             raise self.fail(f"{len(chapter['equations']):,} equations, more than the "
@@ -382,14 +373,14 @@ class _Checker:
     def tried(self, table: dict) -> Try:
         when = table.get("when")
         if not isinstance(when, str) or when not in TRIES:  # a list is no key of TRIES
-            raise self.fail(f"try: when = {_shown(when)}: choose from {', '.join(TRIES)}")
+            raise self.fail(f"try: when = {shown(when)}: choose from {', '.join(TRIES)}")
         fields = TRIES[when]
         for key, value in table.items():
             if key in TRY_TEXT:
                 continue
             if key not in fields:
                 allowed = ", ".join([*TRY_TEXT, *fields])
-                raise self.fail(f"try: {_shown(key)} does not go with when = {_shown(when)} "
+                raise self.fail(f"try: {shown(key)} does not go with when = {shown(when)} "
                                 f"(it takes {allowed})")  # fmt: skip
             kind = fields[key]
             ok = isinstance(value, kind) or (kind is float and isinstance(value, int))
@@ -397,7 +388,7 @@ class _Checker:
                 what = "a number" if kind is float else "a whole number" if kind is int else "text"
                 raise self.fail(f"try: {key} must be {what}")
             if kind is float and not _finite(value):  # 10**400: a TOML integer, no float
-                raise self.fail(f"try: {key} must be a finite number, not {_shown(value)}")
+                raise self.fail(f"try: {key} must be a finite number, not {shown(value)}")
         say = self.text(table, "say", required=True, limit=MAX_SAY_CHARS)
         noticed = self.text(table, "noticed", required=True, limit=MAX_SAY_CHARS)
         args: dict = {k: fields[k](v) for k, v in table.items() if k in fields}
@@ -405,12 +396,12 @@ class _Checker:
             raise self.fail("try: when = 'key' needs key = the key's name, e.g. \"up\"")
         if when == "param":
             if args.get("name") not in PARAMS:
-                raise self.fail(f"try: name = {_shown(args.get('name'))}: choose from "
+                raise self.fail(f"try: name = {shown(args.get('name'))}: choose from "
                                 f"{', '.join(PARAMS)}")  # fmt: skip
             if not {"equals", "at_most", "at_least"} & set(args):
                 raise self.fail("try: when = 'param' needs equals, at_most or at_least")
         for key in ("times", "count"):
             if key in args and not 1 <= args[key] <= 10_000:
-                raise self.fail(f"try: {key} = {_shown(args[key])} must be between 1 and "
+                raise self.fail(f"try: {key} = {shown(args[key])} must be between 1 and "
                                 f"10,000")  # fmt: skip
         return Try(when, say, noticed, **args)

@@ -32,17 +32,13 @@ def add_flags(parser: argparse.ArgumentParser) -> None:
 def run_app(args: argparse.Namespace) -> int:
     """The lab; the rest of it is prepared in the app."""
     from hfdlab.saves.autosave import default_folder
-    from hfdlab.sim.maps import MapError, load_map
+    from hfdlab.sim.maps import load_map
 
     from ..app import HfdLabApp
 
     app = HfdLabApp(load_map(args.app_map), seed=args.app_seed, launched=args.launched,
                     autosave=default_folder())  # fmt: skip
-    app.run()
-    _end_autosave(app)
-    if app.error:
-        raise MapError(app.error)
-    _exit(app, app.return_code or 0)
+    run_to_the_end(app)
 
 
 def run_replay(args: argparse.Namespace) -> int:
@@ -56,8 +52,18 @@ def run_replay(args: argparse.Namespace) -> int:
     app = HfdLabApp(lab=session.lab, seed=session.experiment.seed, launched=args.launched,
                     session=session, session_path=args.file,
                     autosave=default_folder())  # fmt: skip
+    run_to_the_end(app)
+
+
+def run_to_the_end(app) -> NoReturn:
+    """Run `app` in this terminal, then keep what is unsaved, and end the process: a
+    map the app found broken once it ran is one line (MapError), else its return code."""
+    from hfdlab.sim.maps import MapError
+
     app.run()
     _end_autosave(app)
+    if app.error:
+        raise MapError(app.error)
     _exit(app, app.return_code or 0)
 
 

@@ -28,11 +28,11 @@ def add(commands) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from hfdlab.saves.autosave import default_folder
-    from hfdlab.sim.maps import MapError, load_map
+    from hfdlab.sim.maps import load_map
 
     from ..app import HfdLabApp
     from ..lessons import LessonError, load_lesson
-    from .app import _end_autosave, _exit
+    from .app import run_to_the_end
 
     try:
         lesson = load_lesson(args.file)
@@ -44,11 +44,7 @@ def run(args: argparse.Namespace) -> int:
     # The lesson is where a teacher records in front of a class: autosaved as the lab is.
     app = HfdLabApp(load_map(args.map), seed=seed, launched=args.launched, lesson=lesson,
                     autosave=default_folder())  # fmt: skip
-    app.run()
-    _end_autosave(app)
-    if app.error:
-        raise MapError(app.error)
-    _exit(app, app.return_code or 0)
+    run_to_the_end(app)
 
 
 def _handout(args: argparse.Namespace, lesson, seed: int) -> int:
