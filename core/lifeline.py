@@ -84,6 +84,16 @@ def hold(of: Parent, signum: int = KILL, grace: float = GRACE) -> None:
     threading.Thread(target=watch, name="lifeline", daemon=True).start()
 
 
+def arm(of: Parent, signum: int = KILL) -> bool:
+    """The kernel's part of :func:`hold` alone, with no thread: for a process that
+    must stay single-threaded (a fork server), which then compares ``os.getppid()``
+    with ``of.pid`` itself, now and then. False if `of` is gone already (this process
+    should end), else True (armed where the system can)."""
+    if of.lasting_thread:
+        _arm(signum)
+    return os.getppid() == of.pid
+
+
 def _arm(signum: int) -> bool:
     """Ask the kernel for `signum` when the parent dies; False where it cannot."""
     if not sys.platform.startswith("linux"):

@@ -18,7 +18,6 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import os
-import shlex
 import signal
 import subprocess
 import sys
@@ -59,11 +58,10 @@ class _Ended:
         pass
 
 
-def tab_command(tab: Tab, folder: Path, who: str) -> str:
-    """The shell command of a class tab: `who` is "--student=ID" or "--teacher"."""
-    words = [sys.executable, "-m", "hfdlab.tui.class_tab", f"--server-pid={tab.server_pid}",
-             f"--class-dir={folder}", f"--save-dir={tab.save_dir}", who]  # fmt: skip
-    return "exec " + shlex.join(words)
+def tab_argv(tab: Tab, folder: Path, who: str) -> list[str]:
+    """The command of a class tab, as words: `who` is "--student=ID" or "--teacher"."""
+    return [sys.executable, "-m", "hfdlab.tui.class_tab", f"--server-pid={tab.server_pid}",
+            f"--class-dir={folder}", f"--save-dir={tab.save_dir}", who]  # fmt: skip
 
 
 CLASS_TABS = 100  # the most tabs a class server opens at once, whatever its memory
@@ -188,7 +186,7 @@ class ClassServer(LabServer):
         student = self._student(request)
         if student is None:
             raise web.HTTPForbidden(text="join the class first (open its URL)\n")
-        request["tab_command"] = tab_command(self.tab, self.folder, f"--student={student.id}")
+        request["tab_argv"] = tab_argv(self.tab, self.folder, f"--student={student.id}")
         return await self.handle_websocket(request)
 
     async def teacher_page(self, request: web.Request) -> web.Response:
@@ -197,11 +195,11 @@ class ClassServer(LabServer):
 
     async def teacher_socket(self, request: web.Request) -> web.WebSocketResponse:
         self._teacher_door(request)
-        request["tab_command"] = tab_command(self.tab, self.folder, "--teacher")
+        request["tab_argv"] = tab_argv(self.tab, self.folder, "--teacher")
         return await self.handle_websocket(request)
 
-    def tab_command(self, request: web.Request) -> str:
-        return request["tab_command"]
+    def tab_argv(self, request: web.Request) -> list[str]:
+        return request["tab_argv"]
 
     # -- the training pool --------------------------------------------------------------
 
@@ -236,6 +234,7 @@ class ClassServer(LabServer):
                     self.pool[n] = _Ended()
 
     async def on_startup(self, app: web.Application) -> None:
+        await super().on_startup(app)  # the pool of tabs
         self.store.requeue_orphans()
         self.pool = [self._start_worker() for _ in range(self.workers)]
         self._watch = asyncio.get_running_loop().create_task(self._watch_pool())

@@ -21,13 +21,25 @@ QUIT_GRACE = 5.0  # seconds the app has to quit once its server is gone
 AUTOSAVE_FOLDER = ".autosave"  # in the save folder: where a tab keeps its unsaved work
 
 
+_pool: tuple[int, int] | None = None  # (the fork server's pid, its server's) if forked
+
+
+def forked_by(pool_pid: int, server_pid: int) -> None:
+    """Say that this process was forked by the tab pool (tui/forkserver.py) of the
+    server `server_pid`: its parent is the pool's process, not the server."""
+    global _pool
+    _pool = (pool_pid, server_pid)
+
+
 def follow_the_server(server_pid: int) -> None:
     """End this tab's app with its server, even one killed without a word (SIGKILL)
     that closed nothing, and even before the app was ready: the app gets SIGTERM
     (Textual's web driver quits on it), and after QUIT_GRACE it is gone. The server
     starts its tabs from its event loop, on its main thread (asyncio's signal handlers
-    need it there), so that thread lasts as long as the server."""
-    lifeline.hold(lifeline.Parent(server_pid, lasting_thread=True), signal.SIGTERM, QUIT_GRACE)
+    need it there), so that thread lasts as long as the server. A tab forked by the
+    server's pool follows the pool's process, its parent, which follows the server."""
+    parent = _pool[0] if _pool is not None and _pool[1] == server_pid else server_pid
+    lifeline.hold(lifeline.Parent(parent, lasting_thread=True), signal.SIGTERM, QUIT_GRACE)
 
 
 def main(argv: list[str] | None = None) -> int:

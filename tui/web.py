@@ -41,6 +41,7 @@ from rich.text import Text
 from textual_serve.app_service import AppService
 from textual_serve.server import Server
 
+from .forkserver import TabPool
 from .safe_text import printable
 
 log = logging.getLogger("hfdlab.serve")
@@ -58,6 +59,8 @@ TABS_PER_CORE = 4
 TAB_BURST = 4
 TAB_PERIOD = 5.0
 TRY_AGAIN_LATER = 1013  # the websocket close code the page shows as a refusal
+# Set to 0, tabs start as fresh processes (benchmarks/class.py measures the two ways).
+POOL_SWITCH = "HFDLAB_TAB_POOL"
 
 
 def default_max_tabs(memory: int | None = None, cores: int | None = None) -> int:
@@ -173,21 +176,38 @@ def _loopback_name(name: str) -> bool:
         return False
 
 
+def web_environment() -> dict[str, str]:
+    """The environment textual-serve gives every tab's app (at its default size)."""
+    return AppService("", write_bytes=None, write_str=None, close=None,
+                      download_manager=None)._build_environment()  # fmt: skip
+
+
 class TabService(AppService):
-    """textual-serve's AppService, but the tab's standard error never reaches the server's
-    console (textual-serve copies all of it there: a crash's traceback, with its locals,
-    which a page could provoke as often as it likes). Its last 4 KiB are kept, and their
-    last line is what the server says of a tab that failed."""
+    """textual-serve's AppService, but the tab's app is forked from `pool` when it can
+    be (`argv`: its command as words; else `command` starts a fresh process), and its
+    standard error never reaches the server's console (textual-serve copies all of it
+    there: a crash's traceback, with its locals, which a page could provoke as often as
+    it likes). Its last 4 KiB are kept, and their last line is what the server says of
+    a tab that failed."""
 
     TAIL = 4096
 
-    def __init__(self, *args, **kwargs):
+    def __init__(self, *args, argv: list[str] | None = None, pool: TabPool | None = None,
+                 **kwargs):  # fmt: skip
         super().__init__(*args, **kwargs)
+        self.argv, self.pool = argv, pool
         self.errors = bytearray()
         self._errors_task: asyncio.Task | None = None
 
     async def _open_app_process(self, width: int = 80, height: int = 24):
-        process = await super()._open_app_process(width, height)
+        process = None
+        if self.pool is not None and self.argv is not None:
+            environment = self._build_environment(width=width, height=height)
+            process = await self.pool.spawn(self.argv, environment)
+        if process is None:
+            process = await super()._open_app_process(width, height)
+        else:
+            self._process, self._stdin = process, process.stdin
         self._errors_task = asyncio.create_task(self._keep_errors(process.stderr))
         # What AppService.run reads and copies to the console: a stream already ended.
         ended = asyncio.StreamReader()
@@ -234,11 +254,13 @@ class LabServer(Server):
     """Serves the lab on a socket that is already listening (so that a port in use is
     found before anything starts). With `loopback`, only requests to a loopback name are
     answered. At most `max_tabs` tabs run at once (default_max_tabs() if None), and
-    `rate` bounds how fast one client opens them.
+    `rate` bounds how fast one client opens them. Tabs are forked from a warm pool
+    (tui/forkserver.py) that the server starts at launch, unless HFDLAB_TAB_POOL=0.
 
     Hooks for a subclass: `_check_host` (the host a request names, or an HTTP error),
-    `_refusal` (why a new tab may not open now), `_process_messages` (every message a
-    page sends, checked), `_end_tab` (a tab's app ended and reaped)."""
+    `_refusal` (why a new tab may not open now), `tab_argv` (the command of the tab a
+    request opens), `_process_messages` (every message a page sends, checked),
+    `_end_tab` (a tab's app ended and reaped)."""
 
     def __init__(self, tab: Tab, sock: socket.socket, *, loopback: bool, title: str,
                  console: Console | None = None, max_tabs: int | None = None,
@@ -246,6 +268,7 @@ class LabServer(Server):
         host, port = sock.getsockname()[:2]
         super().__init__(tab.command(), host=url_host(host), port=port, title=title,
                          templates_path=TEMPLATES)  # fmt: skip
+        self.tab = tab
         self.sock = sock
         self.loopback = loopback
         self.console = console or Console()
@@ -254,6 +277,8 @@ class LabServer(Server):
         self.tabs: dict[AppService, web.WebSocketResponse] = {}
         self.ended: list[int | None] = []  # exit status of each tab's app, in order
         self._said_full = False
+        self.pool = None if os.environ.get(POOL_SWITCH) == "0" else \
+            TabPool(self._say, web_environment())  # fmt: skip
 
     # -- requests --------------------------------------------------------------------
 
@@ -334,7 +359,9 @@ class LabServer(Server):
             await websocket.prepare(request)
             await websocket.close(code=TRY_AGAIN_LATER, message=refusal.encode())
             return websocket
-        service = TabService(self.tab_command(request), write_bytes=websocket.send_bytes,
+        argv = self.tab_argv(request)
+        service = TabService("exec " + shlex.join(argv), argv=argv, pool=self.pool,
+                             write_bytes=websocket.send_bytes,
                              write_str=websocket.send_str, close=websocket.close,
                              download_manager=self.download_manager)  # fmt: skip
         self.tabs[service] = websocket  # counted at once: the cap holds across awaits
@@ -356,10 +383,10 @@ class LabServer(Server):
             await asyncio.shield(self._end_tab(service))
         return websocket
 
-    def tab_command(self, request: web.Request) -> str:
-        """The shell command of the tab that `request` opens (a subclass may choose
-        one per request: the class server's students and teacher)."""
-        return self.command
+    def tab_argv(self, request: web.Request) -> list[str]:
+        """The command, as words, of the tab that `request` opens (a subclass may
+        choose one per request: the class server's students and teacher)."""
+        return self.tab.argv()
 
     async def _process_messages(self, websocket: web.WebSocketResponse,
                                 app_service: AppService) -> None:  # fmt: skip
@@ -420,7 +447,9 @@ class LabServer(Server):
         self.console.print(Text(line, style="dim"), soft_wrap=True)
 
     async def on_startup(self, app: web.Application) -> None:
-        """The caller has said where the server listens; nothing more to print."""
+        """Start the pool of tabs; the caller has said where the server listens."""
+        if self.pool is not None:
+            await self.pool.start()
 
     async def on_shutdown(self, app: web.Application) -> None:
         """Close every tab's websocket, which ends its app process, and wait for them."""
@@ -431,6 +460,8 @@ class LabServer(Server):
             if not self.tabs:
                 break
             await asyncio.sleep(0.05)
+        if self.pool is not None:
+            await self.pool.close()
 
     def serve(self, debug: bool = False) -> None:
         """Serve until SIGINT or SIGTERM, then end every tab's app and return."""
