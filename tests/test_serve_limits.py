@@ -351,15 +351,13 @@ class FailingTab(Tab):
         super().__init__(**kwargs)
         object.__setattr__(self, "greets", greets)
 
-    def command(self) -> str:
-        import shlex
-
+    def argv(self) -> list[str]:
         code = ("import sys\n"
                 + ("print('__GANGLION__', flush=True)\n" if self.greets else "")
                 + "sys.stderr.write('Traceback (most recent call last):\\n'"
                   " + '  locals: secret = 42\\n' * 60 + 'ValueError: the tab broke\\n')\n"
                 "sys.exit(3)\n")  # fmt: skip
-        return "exec " + shlex.join([sys.executable, "-c", code])
+        return [sys.executable, "-c", code]  # not a tab of the pool's: a fresh process
 
 
 @pytest.mark.parametrize("greets", [False, True], ids=["before-start", "after-start"])

@@ -122,6 +122,7 @@ class TabPool:
         self.say = say
         self.environment = environment
         self.restarts = 0
+        self.forked = 0  # tabs forked so far
         self.process: asyncio.subprocess.Process | None = None
         self._sock: socket.socket | None = None
         self._ready: asyncio.Future | None = None
@@ -202,6 +203,7 @@ class TabPool:
         transport, protocol = await loop.connect_write_pipe(_WritePipe, os.fdopen(in_w, "wb", 0))
         stdin = asyncio.StreamWriter(transport, protocol, None, loop)
         process = PoolProcess(self, reply["pid"], stdin, stdout, stderr)
+        self.forked += 1
         if reply["pid"] in self._ended_early:
             process._ended(self._ended_early.pop(reply["pid"]))
         else:

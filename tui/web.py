@@ -277,7 +277,7 @@ class LabServer(Server):
         self.tabs: dict[AppService, web.WebSocketResponse] = {}
         self.ended: list[int | None] = []  # exit status of each tab's app, in order
         self._said_full = False
-        self.pool = None if os.environ.get(POOL_SWITCH) == "0" else \
+        self.tab_pool = None if os.environ.get(POOL_SWITCH) == "0" else \
             TabPool(self._say, web_environment())  # fmt: skip
 
     # -- requests --------------------------------------------------------------------
@@ -360,7 +360,7 @@ class LabServer(Server):
             await websocket.close(code=TRY_AGAIN_LATER, message=refusal.encode())
             return websocket
         argv = self.tab_argv(request)
-        service = TabService("exec " + shlex.join(argv), argv=argv, pool=self.pool,
+        service = TabService("exec " + shlex.join(argv), argv=argv, pool=self.tab_pool,
                              write_bytes=websocket.send_bytes,
                              write_str=websocket.send_str, close=websocket.close,
                              download_manager=self.download_manager)  # fmt: skip
@@ -448,8 +448,12 @@ class LabServer(Server):
 
     async def on_startup(self, app: web.Application) -> None:
         """Start the pool of tabs; the caller has said where the server listens."""
-        if self.pool is not None:
-            await self.pool.start()
+        if self.tab_pool is not None:
+            try:
+                await self.tab_pool.start()
+            except OSError as exc:
+                self.tab_pool = None
+                self._say(f"the tab pool cannot start ({exc}): tabs start as fresh processes")
 
     async def on_shutdown(self, app: web.Application) -> None:
         """Close every tab's websocket, which ends its app process, and wait for them."""
@@ -460,8 +464,8 @@ class LabServer(Server):
             if not self.tabs:
                 break
             await asyncio.sleep(0.05)
-        if self.pool is not None:
-            await self.pool.close()
+        if self.tab_pool is not None:
+            await self.tab_pool.close()
 
     def serve(self, debug: bool = False) -> None:
         """Serve until SIGINT or SIGTERM, then end every tab's app and return."""

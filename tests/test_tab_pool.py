@@ -1,0 +1,282 @@
+"""`hfdlab serve`'s tabs come from a warm pool (tui/forkserver.py): real servers, real tab
+processes, and headless Chromium; every wait bounded."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import os
+import signal
+import sys
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+
+from hfdlab.tui.web import Tab
+
+from .browser import PageTerminal, Served, launch_chromium
+from .test_serve import _open_a_tab, _running, _wait
+from .test_serve_limits import InProcess
+
+BOUND = 60.0  # seconds any one wait may take before the test fails
+GONE = 10.0  # seconds after the server's SIGKILL by which every one of its processes is gone
+POOL = "hfdlab.tui.forkserver"
+TAB = "hfdlab.tui.tab"
+
+
+def _cmdline(process: psutil.Process) -> str:
+    try:
+        return " ".join(process.cmdline())
+    except psutil.Error:
+        return ""
+
+
+def _descendants(pid: int) -> list[psutil.Process]:
+    try:
+        return psutil.Process(pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        return []
+
+
+def _pool(server: Served) -> psutil.Process:
+    pools = [p for p in _descendants(server.process.pid) if POOL in _cmdline(p)]
+    assert len(pools) == 1, [_cmdline(p) for p in _descendants(server.process.pid)]
+    return pools[0]
+
+
+def _uss(process: psutil.Process) -> int:
+    return process.memory_full_info().uss
+
+
+def test_a_tab_is_forked_from_the_pool_and_holds_a_fraction_of_a_fresh_tabs_memory(tmp_path):
+    """The tab's parent is the pool's process (started by the server), not the server;
+    what it holds of its own is well under what a tab started as a fresh process
+    (HFDLAB_TAB_POOL=0, as before the pool) holds, measured here beside it."""
+    held = {}
+    for way, env in (("pool", {}), ("fresh", {"HFDLAB_TAB_POOL": "0"})):
+        saves = tmp_path / way
+        saves.mkdir()
+        old = {k: os.environ.get(k) for k in env}
+        os.environ.update(env)
+        try:
+            server = Served("--port", "0", "--save-dir", str(saves), cwd=saves)
+        finally:
+            for k, v in old.items():
+                os.environ.pop(k) if v is None else os.environ.__setitem__(k, v)
+
+        async def look(server=server, way=way) -> None:
+            [tab] = server.tabs()
+            if way == "pool":
+                pool = _pool(server)
+                assert tab.ppid() == pool.pid and pool.ppid() == server.process.pid
+                assert TAB in _cmdline(tab)  # ps shows the tab's own command
+            else:
+                assert tab.ppid() == server.process.pid
+                assert not [p for p in _descendants(server.process.pid) if POOL in _cmdline(p)]
+            await asyncio.sleep(1.0)  # the lab is drawn: what it holds has settled
+            held[way] = _uss(tab)
+
+        try:
+            text = asyncio.run(_open_a_tab(server, "lab ready", then=look))
+        finally:
+            assert server.stop() == 0
+        assert "lab ready" in text, text
+    assert held["pool"] < 0.6 * held["fresh"], held
+
+
+def test_tabs_opened_at_once_in_chromium_each_get_their_own_lab(tmp_path):
+    """Four pages opened together (as many as one address may open at once): each draws
+    its own lab, from its own process of the pool, and a key in one moves only that
+    one's robot."""
+    from playwright.sync_api import sync_playwright
+
+    saves = tmp_path / "saves"
+    saves.mkdir()
+    server = Served("--port", "0", "--save-dir", str(saves), cwd=tmp_path)
+    try:
+        with sync_playwright() as playwright:
+            browser = launch_chromium(playwright, tmp_path / "profile")
+            pages = [browser.new_page() for _ in range(4)]
+            terminals = [PageTerminal(page) for page in pages]
+            for page in pages:
+                page.goto(server.url, wait_until="commit")
+            for terminal in terminals:
+                terminal.wait_for(lambda t: "lab ready" in t and "start at" in t, BOUND,
+                                  "every lab")  # fmt: skip
+            tabs = server.tabs()
+            pool = _pool(server)
+            assert len({t.pid for t in tabs}) == 4 and {t.ppid() for t in tabs} == {pool.pid}
+            before = [t.status() for t in terminals]
+            pages[2].keyboard.press("ArrowLeft")
+            terminals[2].wait_for(lambda t: terminals[2].steps() == 1, BOUND, "the turn")
+            assert terminals[2].status()[2] == pytest.approx((before[2][2] + 22.5) % 360)
+            for n in (0, 1, 3):
+                assert terminals[n].status() == before[n] and terminals[n].steps() in (None, 0)
+            pages[0].close()
+            _wait(lambda: len(server.tabs()) == 3, "the closed page's tab to end")
+            browser.close()
+    finally:
+        code = server.stop()
+    assert code == 0
+    assert "server stopped" in server.lines
+
+
+@pytest.mark.parametrize("moment", ["pool warming up", "tabs open"])
+def test_a_killed_server_leaves_no_tab_and_no_pool(tmp_path, moment):
+    """SIGKILL, while the pool is still loading or with two tabs open: the pool's
+    process and every tab are gone within GONE seconds."""
+    server = Served("--port", "0", "--save-dir", str(tmp_path), cwd=tmp_path)
+    seen: list[psutil.Process] = []
+
+    async def kill() -> None:
+        seen.extend(_descendants(server.process.pid))
+        server.process.send_signal(signal.SIGKILL)
+
+    async def two_tabs() -> None:
+        first = asyncio.Event()
+
+        async def hold() -> None:
+            first.set()
+            await asyncio.sleep(BOUND)
+
+        async def second() -> None:
+            await first.wait()
+            await _open_a_tab(server, "lab ready", then=kill)
+
+        waiting = asyncio.ensure_future(_open_a_tab(server, "lab ready", then=hold))
+        try:
+            await second()
+        finally:
+            waiting.cancel()
+            with contextlib.suppress(asyncio.CancelledError, Exception):  # its server died
+                await waiting
+
+    try:
+        if moment == "tabs open":
+            asyncio.run(two_tabs())
+            assert len([p for p in seen if TAB in _cmdline(p)]) == 2
+        else:
+            _wait(lambda: any(POOL in _cmdline(p) for p in _descendants(server.process.pid)),
+                  "the pool's process")  # fmt: skip
+            asyncio.run(kill())
+    finally:
+        if server.process.poll() is None:
+            server.process.kill()
+        server.process.wait(10)
+    assert any(POOL in _cmdline(p) for p in seen), [_cmdline(p) for p in seen]
+    end = time.monotonic() + GONE
+    while time.monotonic() < end and any(_running(p) for p in seen):
+        time.sleep(0.1)
+    left = [(p.pid, _cmdline(p)) for p in seen if _running(p)]
+    for p in seen:
+        if _running(p):
+            p.kill()
+    assert not left, f"alive {GONE:.0f} s after the server's SIGKILL: {left}"
+
+
+def test_a_forked_tab_whose_app_fails_is_one_line_with_its_status_and_error(tmp_path):
+    """The map changed after the server checked it (here: deleted): the tab, forked from
+    the pool, fails as a fresh one does, and the console says so in one line."""
+    import aiohttp
+
+    room = tmp_path / "room.toml"
+    room.write_text('name = "doomed"\nwidth = 5.0\nheight = 4.0\ncell = 0.25\n'
+                    "[goal]\nx = [4.0, 5.0]\ny = [0.0, 1.0]\n")  # fmt: skip
+    served = InProcess(Tab(save_dir=tmp_path, map_path=room))
+    room.unlink()
+
+    async def scenario():
+        async with aiohttp.ClientSession() as session, session.ws_connect(
+            f"ws://127.0.0.1:{served.port}/ws", origin=f"http://127.0.0.1:{served.port}"
+        ) as websocket:
+            while (await websocket.receive(timeout=BOUND)).type not in (
+                    aiohttp.WSMsgType.CLOSE, aiohttp.WSMsgType.CLOSED):  # fmt: skip
+                pass
+
+    try:
+        asyncio.run(asyncio.wait_for(scenario(), 2 * BOUND))
+        _wait(lambda: not served.server.tabs, "the failed tab to be reaped")
+        forked = served.server.tab_pool.forked
+    finally:
+        served.stop()
+    lines = served.printed.getvalue().strip().splitlines()
+    assert forked == 1
+    assert lines[0] == "tab opened (1 open)"
+    assert len(lines) == 2 and lines[1].startswith(
+        "tab closed (0 open); its app failed (exit status 2): hfdlab tab: "), lines
+    assert "room.toml" in lines[1], lines
+    assert served.server.ended == [2]
+
+
+def test_a_dead_pool_is_said_in_one_line_and_another_takes_its_place(tmp_path):
+    """The pool's process killed under an open tab: that tab ends (its page closes),
+    the server says so in one line and starts another pool, whose tabs work."""
+    server = Served("--port", "0", "--save-dir", str(tmp_path), cwd=tmp_path)
+    killed = []
+
+    async def kill_the_pool() -> None:
+        pool = _pool(server)
+        killed.append(pool.pid)
+        pool.send_signal(signal.SIGKILL)
+        await asyncio.sleep(0.1)
+
+    try:
+        asyncio.run(_open_a_tab(server, "lab ready", then=kill_the_pool))
+        _wait(lambda: any("the tab pool ended" in line for line in server.lines),
+              "the server's line on its pool")  # fmt: skip
+        _wait(lambda: not server.tabs(), "the dead pool's tab to end")
+        text = asyncio.run(_open_a_tab(server, "lab ready"))
+        assert "lab ready" in text, text
+        new_pool = _pool(server)
+        assert new_pool.pid not in killed
+    finally:
+        code = server.stop()
+    assert code == 0
+    [line] = [line for line in server.lines if "the tab pool ended" in line]
+    assert "SIGKILL" in line and "starting another" in line, line
+    assert not any("Traceback" in line for line in server.lines), server.lines
+
+
+def test_the_pool_forks_with_no_thread_but_its_own(tmp_path):
+    """The pool's process, ready and idle, runs one thread (a fork copies only the
+    forking one: a lock held by another would stay held in every tab)."""
+    server = Served("--port", "0", "--save-dir", str(tmp_path), cwd=tmp_path)
+    try:
+        text = asyncio.run(_open_a_tab(server, "lab ready"))  # the pool is ready
+        assert "lab ready" in text
+        assert _pool(server).num_threads() == 1
+    finally:
+        assert server.stop() == 0
+
+
+def test_the_class_servers_tabs_come_from_the_pool_too(tmp_path):
+    """`hfdlab serve --class`: the teacher's tab is a class tab forked from the pool."""
+    from .test_class_serve import ClassServed
+
+    served = ClassServed(tmp_path / "class", "--class-workers", "1")
+    try:
+
+        async def teacher() -> None:
+            import aiohttp
+
+            url = served.teacher.replace("http://", "ws://") + "ws?width=120&height=40"
+            async with aiohttp.ClientSession() as session, session.ws_connect(
+                url, origin=served.base
+            ) as websocket:
+                end = time.monotonic() + BOUND
+                while not served.tabs():
+                    assert time.monotonic() < end, "no teacher's tab"
+                    await websocket.receive(timeout=BOUND)
+                [tab] = served.tabs()
+                parent = psutil.Process(tab.ppid())
+                assert POOL in _cmdline(parent) and parent.ppid() == served.process.pid
+
+        asyncio.run(asyncio.wait_for(teacher(), 2 * BOUND))
+    finally:
+        assert served.stop() == 0
+
+
+if __name__ == "__main__":
+    sys.exit(pytest.main([str(Path(__file__)), "-q"]))
