@@ -128,10 +128,10 @@ def test_a_killed_server_leaves_no_tab_and_no_pool(tmp_path, moment):
     """SIGKILL, while the pool is still loading or with two tabs open: the pool's
     process and every tab are gone within GONE seconds."""
     server = Served("--port", "0", "--save-dir", str(tmp_path), cwd=tmp_path)
-    seen: list[psutil.Process] = []
+    seen: dict[psutil.Process, str] = {}  # each process, and its command as it was
 
     async def kill() -> None:
-        seen.extend(_descendants(server.process.pid))
+        seen.update((p, _cmdline(p)) for p in _descendants(server.process.pid))
         server.process.send_signal(signal.SIGKILL)
 
     async def two_tabs() -> None:
@@ -156,7 +156,7 @@ def test_a_killed_server_leaves_no_tab_and_no_pool(tmp_path, moment):
     try:
         if moment == "tabs open":
             asyncio.run(two_tabs())
-            assert len([p for p in seen if TAB in _cmdline(p)]) == 2
+            assert len([p for p, words in seen.items() if TAB in words]) == 2
         else:
             _wait(lambda: any(POOL in _cmdline(p) for p in _descendants(server.process.pid)),
                   "the pool's process")  # fmt: skip
@@ -165,11 +165,11 @@ def test_a_killed_server_leaves_no_tab_and_no_pool(tmp_path, moment):
         if server.process.poll() is None:
             server.process.kill()
         server.process.wait(10)
-    assert any(POOL in _cmdline(p) for p in seen), [_cmdline(p) for p in seen]
+    assert any(POOL in words for words in seen.values()), seen
     end = time.monotonic() + GONE
     while time.monotonic() < end and any(_running(p) for p in seen):
         time.sleep(0.1)
-    left = [(p.pid, _cmdline(p)) for p in seen if _running(p)]
+    left = [(p.pid, seen[p]) for p in seen if _running(p)]
     for p in seen:
         if _running(p):
             p.kill()
@@ -255,7 +255,7 @@ def test_the_class_servers_tabs_come_from_the_pool_too(tmp_path):
     """`hfdlab serve --class`: the teacher's tab is a class tab forked from the pool."""
     from .test_class_serve import ClassServed
 
-    served = ClassServed(tmp_path / "class", "--class-workers", "1")
+    served = ClassServed(tmp_path, "--class-workers", "1")
     try:
 
         async def teacher() -> None:
