@@ -195,12 +195,17 @@ class TabPool:
                 self.say(f"the tab pool could not start a tab ({reply.get('error')}): "
                          "it starts as a fresh process")  # fmt: skip
             return None
-        stdout, stderr = asyncio.StreamReader(), asyncio.StreamReader()
-        await loop.connect_read_pipe(lambda: asyncio.StreamReaderProtocol(stdout),
-                                     os.fdopen(out_r, "rb", 0))  # fmt: skip
-        await loop.connect_read_pipe(lambda: asyncio.StreamReaderProtocol(stderr),
-                                     os.fdopen(err_r, "rb", 0))  # fmt: skip
-        transport, protocol = await loop.connect_write_pipe(_WritePipe, os.fdopen(in_w, "wb", 0))
+        try:
+            stdout, stderr = asyncio.StreamReader(), asyncio.StreamReader()
+            await loop.connect_read_pipe(lambda: asyncio.StreamReaderProtocol(stdout),
+                                         os.fdopen(out_r, "rb", 0))  # fmt: skip
+            await loop.connect_read_pipe(lambda: asyncio.StreamReaderProtocol(stderr),
+                                         os.fdopen(err_r, "rb", 0))  # fmt: skip
+            pipe = os.fdopen(in_w, "wb", 0)
+            transport, protocol = await loop.connect_write_pipe(_WritePipe, pipe)
+        except BaseException:  # cancelled (the page left): no one would end that tab
+            self._signal(reply["pid"], signal.SIGKILL)
+            raise
         stdin = asyncio.StreamWriter(transport, protocol, None, loop)
         process = PoolProcess(self, reply["pid"], stdin, stdout, stderr)
         self.forked += 1
@@ -290,7 +295,7 @@ class TabPool:
             why += f": {printable(text[-1])[:200]}"
         line = f"the tab pool ended ({why})"
         if children:
-            line += f"; its {len(children)} tabs end with it"
+            line += f"; the tabs it started end with it ({len(children)})"
         if self.restarts < MAX_RESTARTS:
             self.restarts += 1
             self.say(line + "; starting another")
