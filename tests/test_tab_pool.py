@@ -5,9 +5,13 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import os
 import signal
+import socket
+import subprocess
 import sys
+import textwrap
 import time
 from pathlib import Path
 
@@ -276,6 +280,59 @@ def test_the_class_servers_tabs_come_from_the_pool_too(tmp_path):
         asyncio.run(asyncio.wait_for(teacher(), 2 * BOUND))
     finally:
         assert served.stop() == 0
+
+
+# The pool's own loop and child start (tui/forkserver.py), in a process that draws
+# random numbers where a tab's app would start.
+DRAWING_POOL = textwrap.dedent("""
+    import os, random, socket, sys
+    import numpy as np
+    from hfdlab.tui import forkserver
+
+    random.seed(7)
+    np.random.seed(7)  # the state every child inherits
+    server, me = int(sys.argv[1]), os.getpid()
+    sock = socket.socket(fileno=int(sys.argv[2]))
+    sock.send(b'{"ready": 1}')
+    got = forkserver._serve(sock, server)
+    if got is not None:
+        def draw(args):
+            print(random.random(), np.random.random())
+            return 0
+        sys.exit(forkserver._become(*got, me, server, {"hfdlab.tui.tab": draw}))
+""")
+
+
+def test_each_forked_tab_draws_its_own_random_numbers(tmp_path):
+    """Two children of one pool process: their global generators (Python's, numpy's)
+    do not continue the pool's state, nor each other's."""
+    ours, its = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+    pool = subprocess.Popen([sys.executable, "-c", DRAWING_POOL, str(os.getpid()),
+                             str(its.fileno())], pass_fds=(its.fileno(),),
+                            env={**os.environ, "OPENBLAS_NUM_THREADS": "1"})  # as the server does
+    its.close()
+    ours.settimeout(BOUND)
+    draws = []
+    try:
+        assert json.loads(ours.recv(65536)) == {"ready": 1}
+        for n in range(2):
+            (in_r, in_w), (out_r, out_w), (err_r, err_w) = os.pipe(), os.pipe(), os.pipe()
+            request = {"id": n, "argv": [sys.executable, "-m", TAB], "env": dict(os.environ),
+                       "cwd": str(tmp_path)}  # fmt: skip
+            socket.send_fds(ours, [json.dumps(request).encode()], [in_r, out_w, err_w])
+            for fd in (in_r, out_w, err_w):
+                os.close(fd)
+            reply = json.loads(ours.recv(65536))
+            with os.fdopen(out_r) as out:
+                draws.append(out.read())  # to its end: the child has exited
+            assert json.loads(ours.recv(65536)) == {"exited": reply["pid"], "status": 0}
+            os.close(in_w)
+            os.close(err_r)
+    finally:
+        ours.close()
+        pool.wait(BOUND)
+    (python0, numpy0), (python1, numpy1) = (d.split() for d in draws)
+    assert python0 != python1 and numpy0 != numpy1, draws
 
 
 if __name__ == "__main__":

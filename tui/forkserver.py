@@ -432,8 +432,6 @@ def _reap(sock: socket.socket, children: set[int]) -> None:
 def _become(message: dict, fds: list[int], pool_pid: int, server_pid: int,
             entries: dict[str, Callable[[list[str]], int]]) -> int:  # fmt: skip
     """In a forked child: become the tab `message` asks for, and run it."""
-    import random
-
     import numpy as np
     import setproctitle
 
@@ -449,9 +447,9 @@ def _become(message: dict, fds: list[int], pool_pid: int, server_pid: int,
     argv = message["argv"]
     sys.argv = [argv[2], *argv[3:]]
     setproctitle.setproctitle(shlex.join(argv))  # ps and the tests see the tab's command
-    # Each tab its own random state: the fork copied the pool's. (The lab seeds its own
-    # generators from the tab's seed; these are the modules' global ones.)
-    random.seed()
+    # Each tab its own random state: the fork copied the pool's. Python's `random`
+    # re-seeds itself in a forked child; numpy's global generator does not. (The lab
+    # seeds its own generators from the tab's seed.)
     np.random.seed()
     tab.forked_by(pool_pid, server_pid)
     return entries[argv[2]](argv[3:])
