@@ -181,6 +181,7 @@ def one_way(pool: bool, tabs: int, within: float) -> dict[str, object]:
             if self.ready is None and READY in self.text():
                 self.ready = time.perf_counter()
 
+    load = os.getloadavg()[0]
     saved = os.environ.get("HFDLAB_TAB_POOL")
     os.environ["HFDLAB_TAB_POOL"] = "1" if pool else "0"
     with tempfile.TemporaryDirectory(prefix="hfdlab-bench-class-") as folder:
@@ -234,7 +235,7 @@ def one_way(pool: bool, tabs: int, within: float) -> dict[str, object]:
         finally:
             served.stop()
     return {"ready": [t.ready - t.loaded for t in terminals], "uss": uss, "pool": pool_uss,
-            "opened in": terminals[-1].loaded - terminals[0].loaded}  # fmt: skip
+            "opened in": terminals[-1].loaded - terminals[0].loaded, "load": load}  # fmt: skip
 
 
 def _until(page, condition, what: str) -> None:
@@ -251,14 +252,14 @@ def tabs(args) -> None:
     results = {way: one_way(way == "pool", args.tabs, args.within) for way in ("pool", "fresh")}
     mib = 2**20
     print(f"{args.tabs} student tabs of `hfdlab serve --class` opened over {args.within:.0f} s "
-          f"in headless Chromium, each way (load average now {os.getloadavg()[0]:.2f})")
+          f"in headless Chromium, each way")
     for way, r in results.items():
         ready, uss = r["ready"], r["uss"]
         pool = "" if r["pool"] is None else f"; the pool's own process {r['pool'] / mib:.0f} MiB"
         print(f"{way:>5}: page load to lab ready  median {statistics.median(ready):5.2f} s  "
               f"worst {max(ready):5.2f} s;  unique memory per tab  median "
               f"{statistics.median(uss) / mib:4.0f} MiB  worst {max(uss) / mib:4.0f} MiB{pool}  "
-              f"(opened in {r['opened in']:.1f} s)")
+              f"(opened in {r['opened in']:.1f} s; load average {r['load']:.2f} before)")
     pool, fresh = results["pool"], results["fresh"]
     median = statistics.median
     print(f"pool ÷ fresh: median ready ×{median(pool['ready']) / median(fresh['ready']):.2f}, "
