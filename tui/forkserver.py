@@ -20,8 +20,10 @@ returncode, wait, terminate, kill).
 Lifelines: the fork server ends with the server (the kernel's parent-death signal, and a
 look at its parent every WATCH seconds); a child ends with the fork server, its parent
 (tab.follow_the_server), so with the server too. If the fork server dies, its tabs end
-with it, the server says so in one line and starts another; until it is ready, and
-after MAX_RESTARTS, tabs start as fresh processes.
+with it, the server says so in one line and starts another. A tab waits for the fork
+server to be ready (a few seconds; the first compile of a cold numba cache, under a
+minute) for at most READY_WAIT seconds; after that, and after MAX_RESTARTS, it starts
+as a fresh process.
 
 Textual reads some settings (its driver, frame rate, colours) from the environment at
 import: the fork server is started with the environment every tab gets, and a tab whose
@@ -48,6 +50,7 @@ from hfdlab.core import lifeline
 
 WATCH = 0.5  # seconds between the fork server's looks at the server
 MAX_RESTARTS = 5  # fork servers started again after dying, before tabs start fresh
+READY_WAIT = 180.0  # seconds a tab waits for the fork server to be ready
 PER_TAB = ("COLUMNS", "ROWS")  # what may differ between a tab's environment and the pool's
 ENTRIES = ("hfdlab.tui.tab", "hfdlab.tui.class_tab")  # the modules a child may run
 PACKET = 1 << 20  # the largest request (an environment is a few KiB)
@@ -162,7 +165,10 @@ class TabPool:
         if (self._ready is None or len(argv) < 3 or argv[1] != "-m" or argv[2] not in ENTRIES
                 or not self._same(environment)):  # fmt: skip
             return None
-        if not await asyncio.shield(self._ready):
+        try:
+            if not await asyncio.wait_for(asyncio.shield(self._ready), READY_WAIT):
+                return None
+        except TimeoutError:
             return None
         loop = asyncio.get_running_loop()
         (in_r, in_w), (out_r, out_w), (err_r, err_w) = os.pipe(), os.pipe(), os.pipe()
