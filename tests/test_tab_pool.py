@@ -335,5 +335,48 @@ def test_each_forked_tab_draws_its_own_random_numbers(tmp_path):
     assert python0 != python1 and numpy0 != numpy1, draws
 
 
+def _request_a_tab(sock: socket.socket, tmp_path: Path) -> tuple[int, int]:
+    """Ask a pool for a tab as the server does; our ends of its stdout and stdin."""
+    (in_r, in_w), (out_r, out_w), (err_r, err_w) = os.pipe(), os.pipe(), os.pipe()
+    request = {"id": 1, "argv": [sys.executable, "-m", TAB], "env": dict(os.environ),
+               "cwd": str(tmp_path)}  # fmt: skip
+    socket.send_fds(sock, [json.dumps(request).encode()], [in_r, out_w, err_w])
+    for fd in (in_r, out_w, err_w, err_r):
+        os.close(fd)
+    return out_r, in_w
+
+
+def test_a_pool_with_a_second_thread_refuses_to_fork_and_says_why(tmp_path):
+    """A thread started in the pool's process before a fork (here, on purpose) is
+    found: the pool forks nothing and ends, with the reason on its standard error."""
+    threaded = DRAWING_POOL.replace(
+        "sock.send(b'{\"ready\": 1}')",
+        "import threading, time\nthreading.Thread(target=time.sleep, args=(60,), "
+        "daemon=True).start()\nsock.send(b'{\"ready\": 1}')")  # fmt: skip
+    assert threaded != DRAWING_POOL
+    ours, its = socket.socketpair(socket.AF_UNIX, socket.SOCK_SEQPACKET)
+    pool = subprocess.Popen([sys.executable, "-c", threaded, str(os.getpid()),
+                             str(its.fileno())], pass_fds=(its.fileno(),),
+                            stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, "OPENBLAS_NUM_THREADS": "1"})  # fmt: skip
+    its.close()
+    ours.settimeout(BOUND)
+    try:
+        assert json.loads(ours.recv(65536)) == {"ready": 1}
+        out_r, in_w = _request_a_tab(ours, tmp_path)
+        assert ours.recv(65536) == b""  # no answer: the pool has ended
+        with os.fdopen(out_r) as out:
+            assert out.read() == ""  # and no tab ever wrote
+        os.close(in_w)
+        _, errors = pool.communicate(timeout=BOUND)
+    finally:
+        ours.close()
+        if pool.poll() is None:
+            pool.kill()
+    assert pool.returncode == 1
+    assert errors.strip().splitlines()[-1] == \
+        "the tab pool has 2 threads and cannot fork safely", errors  # fmt: skip
+
+
 if __name__ == "__main__":
     sys.exit(pytest.main([str(Path(__file__)), "-q"]))
