@@ -25,6 +25,8 @@ from hfdlab.saves.class_store import ClassStore
 
 from .browser import CHROMIUM, CHROMIUM_FLAGS, PageTerminal
 
+pytestmark = [pytest.mark.browser, pytest.mark.process]
+
 STARTUP = 180.0
 BOUND = 240.0  # seconds any one wait may take (six labs start at once on a loaded machine)
 STUDENTS = ("Ana", "Bo", "Chen", "Dara", "[red]Eve[/red]")

@@ -25,6 +25,8 @@ from .terminal import Terminal
 from .test_app import settle
 from .test_replay import same_demonstrations
 
+pytestmark = pytest.mark.process
+
 HFDLAB = Path(sys.executable).with_name("hfdlab")
 READY = 600.0  # seconds for the lab to be ready: a fresh machine compiles numba first
 QUIT_WAIT = 10.0  # seconds ctrl+q may take here (the benchmark measures it)

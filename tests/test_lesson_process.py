@@ -8,6 +8,8 @@ import asyncio
 import os
 import signal
 
+import pytest
+
 from hfdlab.core.demo_sets import default_set
 from hfdlab.core.params import Params
 from hfdlab.saves.session import load_session
@@ -18,6 +20,8 @@ from .terminal import Terminal
 from .test_app import settle
 from .test_classroom_process import HFDLAB, QUIT_WAIT, lab_ready
 from .test_replay import same_demonstrations
+
+pytestmark = pytest.mark.process
 
 
 def test_a_hang_up_in_lesson_mode_keeps_the_demonstrations_for_the_next_start(tmp_path, lab):

@@ -2,6 +2,8 @@
 that one died (here: SIGKILL, which closes and ends nothing) and at whatever moment,
 from before its first child exists to the middle of the work.
 
+pytestmark = pytest.mark.process
+
 Each parent runs in a session of its own, so that its descendants can be found even
 once they have been handed to another parent: they are recorded while the parent
 runs (psutil), and the one assertion is that none of them is alive GONE seconds

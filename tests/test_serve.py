@@ -20,6 +20,8 @@ from hfdlab.tui.web import Tab, is_loopback
 
 from .browser import PageTerminal, Served, launch_chromium
 
+pytestmark = [pytest.mark.browser, pytest.mark.process]
+
 ROOT = Path(__file__).resolve().parent.parent
 ARTIFACTS = ROOT / "tests" / "artifacts"
 BOUND = 60.0  # seconds any one wait in a browser may take before the test fails

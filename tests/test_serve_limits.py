@@ -22,6 +22,8 @@ from hfdlab.tui.web import TAB_BURST, LabServer, Tab, TabRate, terminal_size
 from .browser import Served
 from .test_serve import BOUND, _running, _wait
 
+pytestmark = [pytest.mark.browser, pytest.mark.process]
+
 CONNECTIONS = 40
 
 

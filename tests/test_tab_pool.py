@@ -24,6 +24,8 @@ from .browser import PageTerminal, Served, launch_chromium
 from .test_serve import _open_a_tab, _running, _wait
 from .test_serve_limits import InProcess
 
+pytestmark = [pytest.mark.browser, pytest.mark.process]
+
 BOUND = 60.0  # seconds any one wait may take before the test fails
 GONE = 10.0  # seconds after the server's SIGKILL by which every one of its processes is gone
 POOL = "hfdlab.tui.forkserver"
