@@ -6,6 +6,12 @@ from hfdlab.saves import autosave
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.maps import parse_map
 
+# pytest-xdist's workers run with COLUMNS=80 and LINES=24 in their environment, which
+# every program a test starts would inherit, and Textual (through shutil) takes them
+# over the size of its terminal: a 120 × 40 pseudo-terminal's app drew itself at 80 × 24.
+for _name in ("COLUMNS", "LINES"):
+    os.environ.pop(_name, None)
+
 
 @pytest.fixture(scope="session", autouse=True)
 def _autosave_of_this_run(tmp_path_factory):

@@ -32,9 +32,8 @@ class Terminal:
         pid, fd = pty.fork()
         if pid == 0:  # the child
             try:
-                # Its size is set before it runs: set from outside after the fork, a
-                # program that read the size first and set its SIGWINCH handler later
-                # would miss the signal and draw itself at 80 × 24 (seen under load).
+                # Its size is set before it runs, so that it reads it at its start
+                # (set only after the fork, it would depend on catching SIGWINCH).
                 columns, rows = size
                 fcntl.ioctl(0, termios.TIOCSWINSZ, struct.pack("HHHH", rows, columns, 0, 0))
                 if cwd is not None:

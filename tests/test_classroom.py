@@ -29,6 +29,7 @@ from hfdlab.tui.cli import main
 from hfdlab.tui.screens.dialogs import RestoreScreen
 from hfdlab.tui.screens.lab import ETA_STEP, HEADINGS, TAU_STEP
 from hfdlab.tui.screens.replay import ReplayScreen
+from hfdlab.tui.screens.training import RunState
 from hfdlab.tui.widgets.results_view import ResultsView
 
 from .hostile import member_swap, rewrite, snapshot
@@ -394,11 +395,11 @@ def test_an_f5_f6_storm_never_leaves_training_stopping_and_f5_works_after(lab, s
                 if spaced:
                     await pilot.pause(0.02 * (n % 4))
                     states.add(screen.state)
-            await drawn(pilot, lambda: screen.state == "idle", "back to idle after the storm",
-                        6000)  # fmt: skip
+            await drawn(pilot, lambda: screen.state is RunState.IDLE,
+                        "back to idle after the storm", 6000)  # fmt: skip
             with contextlib.suppress(WorkerCancelled):
                 await training_settled(pilot, screen)
-            assert screen.state == "idle" and "stopping" not in str(
+            assert screen.state is RunState.IDLE and "stopping" not in str(
                 screen.query_one("#train-status").render())  # fmt: skip
             assert screen.check_action("start", ()) is True
             # F5 works afterwards, and its run is the experiment, whole.
@@ -408,7 +409,7 @@ def test_an_f5_f6_storm_never_leaves_training_stopping_and_f5_works_after(lab, s
             await pilot.press("f5")
             await training_settled(pilot, screen)
             assert screen.run == runs + 1
-            assert screen.state == "idle" and not screen.stopped
+            assert screen.state is RunState.IDLE and not screen.stopped
             expected = run_experiment(lab, Experiment(episodes=4, sessions=2))
             np.testing.assert_array_equal(app.model.results.records, expected.records)
             assert "trained 3 × 2 sessions × 4 episodes" in str(
