@@ -157,6 +157,22 @@ class Study:
         return (float(partial_spearman(y, coverage, demos)),
                 float(partial_spearman(y, demos, coverage)))  # fmt: skip
 
+    def undefined_share(self, resamples: int = RESAMPLES) -> float:
+        """The share of `resamples` draws of the sets (with replacement, as the cluster
+        bootstrap of `verdict` draws them; seeded) in which a partial correlation is
+        undefined: coverage and count rank alike there, or one of them, or the early
+        steps, does not vary. One such draw leaves `verdict` without an interval."""
+        y, coverage, demos = self._columns()
+        clusters = self.clusters()
+        members = np.stack([np.flatnonzero(clusters == c) for c in range(clusters.max() + 1)])
+        draws = np.random.default_rng(BOOTSTRAP_SEED).integers(0, len(members),
+                                                               (resamples, len(members)))
+        rows = members[draws].reshape(resamples, -1)
+        y_cov, y_demos, cov_demos = _spearman_matrix(y[rows], coverage[rows], demos[rows])
+        defined = (np.isfinite(_partial(y_cov, y_demos, cov_demos))
+                   & np.isfinite(_partial(y_demos, y_cov, cov_demos)))  # fmt: skip
+        return float(1 - defined.mean())
+
     def verdict(self, resamples: int = RESAMPLES) -> Verdict:
         from scipy import stats
 
@@ -198,9 +214,11 @@ def demonstration_study(
     episodes: int = 10,
     seed: int = 0,
     params: Params | None = None,
+    threads: int | None = None,
 ) -> Study:
     """For every count n and `sets` sets of n teacher demonstrations, HfDAQL's mean
-    steps over its first `episodes` episodes in `sessions` sessions of its own."""
+    steps over its first `episodes` episodes in `sessions` sessions of its own, on
+    `threads` threads (default: one per core; the rows are the same however many)."""
     params = params or Params()
     dist = goal_distances(lab)
 
@@ -214,7 +232,7 @@ def demonstration_study(
                 for s in range(sessions)]  # fmt: skip
 
     # Sets in parallel threads (the teacher, the spreading and the loop release the GIL).
-    with ThreadPoolExecutor(max_workers=os.cpu_count() or 1) as pool:
+    with ThreadPoolExecutor(max_workers=threads or os.cpu_count() or 1) as pool:
         futures = [pool.submit(one, n, m) for n in counts for m in range(sets)]
         rows = [row for future in futures for row in future.result()]
     return Study(rows, episodes, sessions, sets)

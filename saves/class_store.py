@@ -82,6 +82,23 @@ MIGRATIONS = [
         summary TEXT NOT NULL
     );
     """,
+    # The scripted teacher's demonstration study under the class's protocol (what
+    # `hfdlab study` measures, beside the class's own): computed once by the pool.
+    """
+    CREATE TABLE scripted_studies (
+        sessions INTEGER NOT NULL,
+        episodes INTEGER NOT NULL,
+        seed INTEGER NOT NULL,
+        status TEXT NOT NULL CHECK (status IN ('queued', 'running', 'done', 'failed')),
+        claim TEXT,
+        worker INTEGER,
+        started REAL,
+        finished REAL,
+        error TEXT,
+        study TEXT,
+        PRIMARY KEY (sessions, episodes, seed)
+    );
+    """,
 ]
 VERSION = len(MIGRATIONS)
 
@@ -154,6 +171,15 @@ class Student:
 
 
 @dataclass(frozen=True)
+class Scripted:
+    """The scripted teacher's study of a protocol, as far as it has come."""
+
+    status: str  # "queued", "running", "done" or "failed"
+    error: str | None
+    study: dict | None  # see hfdlab.saves.class_training.scripted_summary
+
+
+@dataclass(frozen=True)
 class Row:
     """One student's line of the class table: their latest set and its training."""
 
@@ -178,6 +204,7 @@ class ClassStore:
     def __init__(self, folder: str | Path, *, create: bool = True):
         self.folder = Path(folder)
         self.path = self.folder / FILE
+        self._writes = 0  # this connection's commits (SQLite's data_version skips them)
         if not create and not self.path.is_file():
             raise ClassStoreError(f"{self.folder}: no class here (no {FILE})")
         try:
@@ -213,6 +240,7 @@ class ClassStore:
             try:
                 yield self.db
                 self.db.execute("COMMIT")
+                self._writes += 1
             except BaseException:
                 if self.db.in_transaction:  # SQLite may have rolled back already
                     self.db.execute("ROLLBACK")
@@ -231,6 +259,12 @@ class ClassStore:
                     if statement.strip():
                         db.execute(statement)
             db.execute(f"PRAGMA user_version = {VERSION}")
+
+    def version(self) -> tuple[int, int]:
+        """A value that changes whenever the store may have: a commit of another
+        connection, in any process (SQLite's ``PRAGMA data_version``), or of this one.
+        Reading it costs no table read, so an idle class costs nothing to watch."""
+        return self.db.execute("PRAGMA data_version").fetchone()[0], self._writes
 
     def integrity(self) -> str:
         """SQLite's own check of the file: "ok" when sound."""
@@ -340,8 +374,11 @@ class ClassStore:
 
     def requeue_orphans(self) -> int:
         """Jobs left 'running' by a server that died go back to the queue (their
-        results were never written); how many."""
+        results were never written); how many. A scripted study left running, or
+        failed, is tried again too."""
         with self.transaction() as db:
+            db.execute("UPDATE scripted_studies SET status = 'queued', claim = NULL, "
+                       "started = NULL, error = NULL WHERE status IN ('running', 'failed')")
             return db.execute("UPDATE jobs SET status = 'queued', claim = NULL, progress = 0, "
                               "started = NULL WHERE status = 'running'").rowcount
 
@@ -349,6 +386,8 @@ class ClassStore:
         """The jobs that worker process `worker` was running when it died fail with `why`
         (not queued again: a set that kills its worker would kill the next one too)."""
         with self.transaction() as db:
+            db.execute("UPDATE scripted_studies SET status = 'failed', finished = ?, error = ? "
+                       "WHERE status = 'running' AND worker = ?", (time.time(), why, worker))
             return db.execute("UPDATE jobs SET status = 'failed', finished = ?, error = ? "
                               "WHERE status = 'running' AND worker = ?",
                               (time.time(), why, worker)).rowcount  # fmt: skip
@@ -403,6 +442,53 @@ class ClassStore:
         """How many queued jobs come before `job` (0: it is next)."""
         return self.db.execute("SELECT COUNT(*) FROM jobs WHERE status = 'queued' AND id < ?",
                                (job,)).fetchone()[0]  # fmt: skip
+
+    # -- the scripted teacher's study, once per protocol --------------------------------
+
+    def scripted(self, key: tuple[int, int, int]) -> Scripted | None:
+        """The scripted teacher's study of `key` (sessions, episodes, seed); None when
+        no one has asked for it yet."""
+        row = self.db.execute("SELECT status, error, study FROM scripted_studies WHERE "
+                              "sessions = ? AND episodes = ? AND seed = ?", key).fetchone()
+        if row is None:
+            return None
+        return Scripted(row[0], row[1], None if row[2] is None else json.loads(row[2]))
+
+    def want_scripted(self, key: tuple[int, int, int]) -> None:
+        """Queue the scripted teacher's study of `key` unless it is queued or known."""
+        with self.transaction() as db:
+            db.execute("INSERT INTO scripted_studies (sessions, episodes, seed, status) "
+                       "VALUES (?, ?, ?, 'queued') ON CONFLICT DO NOTHING", key)
+
+    def claim_scripted(self, key: tuple[int, int, int]) -> str | None:
+        """The claim under which this worker now computes the queued study of `key`;
+        None when it is not queued (done, failed, another worker's, or not asked for)."""
+        found = self.db.execute("SELECT status FROM scripted_studies WHERE sessions = ? AND "
+                                "episodes = ? AND seed = ?", key).fetchone()  # fmt: skip
+        if found is None or found[0] != "queued":  # no write: an idle pool writes nothing
+            return None
+        claim = new_secret()
+        with self.transaction() as db:
+            taken = db.execute("UPDATE scripted_studies SET status = 'running', claim = ?, "
+                               "worker = ?, started = ? WHERE sessions = ? AND episodes = ? "
+                               "AND seed = ? AND status = 'queued'",
+                               (claim, os.getpid(), time.time(), *key)).rowcount  # fmt: skip
+        return claim if taken else None
+
+    def finish_scripted(self, key: tuple[int, int, int], claim: str, study: dict) -> bool:
+        """Write the study of `key`, once (False: the claim is no longer the study's)."""
+        with self.transaction() as db:
+            return bool(db.execute("UPDATE scripted_studies SET status = 'done', study = ?, "
+                                   "finished = ? WHERE sessions = ? AND episodes = ? AND "
+                                   "seed = ? AND claim = ? AND status = 'running'",
+                                   (json.dumps(study), time.time(), *key, claim)).rowcount)
+
+    def fail_scripted(self, key: tuple[int, int, int], claim: str, error: str) -> None:
+        with self.transaction() as db:
+            db.execute("UPDATE scripted_studies SET status = 'failed', finished = ?, "
+                       "error = ? WHERE sessions = ? AND episodes = ? AND seed = ? AND "
+                       "claim = ? AND status = 'running'",
+                       (time.time(), error[:500], *key, claim))  # fmt: skip
 
     # -- the whole class's demonstrations, pooled --------------------------------------
 

@@ -21,6 +21,7 @@ import numpy as np
 from hfdlab.core import lifeline, stats
 from hfdlab.core.experiment import run_experiment
 from hfdlab.core.params import Experiment
+from hfdlab.core.study import Study, StudyRow, demonstration_study
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.maps import parse_map
 
@@ -29,6 +30,11 @@ from .session import _demonstrations_problem
 
 DEFAULT_PROTOCOL = (10, 100)  # sessions × episodes
 IDLE = 0.5  # seconds between looks at an empty queue
+# The scripted teacher's study beside the class's: `hfdlab study`'s sets (1..10
+# demonstrations, 20 independent sets of each), in the class's sessions and early
+# episodes, so that its partial correlations measure what the class's measure.
+SCRIPTED_COUNTS = range(1, 11)
+SCRIPTED_SETS = 20
 PROGRESS_EVERY = 1.0  # seconds between progress writes
 _PROTOCOL = re.compile(r"^\s*(\d+)\s*[x×]\s*(\d+)\s*$")
 
@@ -102,6 +108,64 @@ def train(store: ClassStore, job: int, submission: int, claim: str) -> bool:
     return store.finish(job, claim, float(results.coverage), summary(results))
 
 
+# -- the scripted teacher's study ----------------------------------------------------------
+
+
+def scripted_key(store: ClassStore) -> tuple[int, int, int]:
+    """(sessions, episodes, seed): what the scripted teacher's study of a class is kept
+    under (the class's map is fixed when the class is made)."""
+    exp = class_experiment(store)
+    return exp.sessions, exp.episodes, exp.seed
+
+
+def scripted_summary(study: Study, verdict) -> dict:
+    """What the store keeps of the scripted study: its rows (for the scatter) and its
+    verdict with intervals (so no screen runs its bootstrap)."""
+    iv = lambda i: [i.estimate, i.low, i.high]  # noqa: E731
+    return {"rows": [[r.demos, r.demo_set, r.session, r.coverage, r.early_steps]
+                     for r in study.rows],  # fmt: skip
+            "sets": len(study.by_set()), "per_count": study.sets,
+            "counts": [min(r.demos for r in study.rows), max(r.demos for r in study.rows)],
+            "sessions": study.sessions, "episodes": study.episodes,
+            "quality": iv(verdict.quality), "quantity": iv(verdict.quantity),
+            "difference": iv(verdict.difference), "outcome": verdict.outcome}  # fmt: skip
+
+
+def scripted_study(summary: dict) -> Study:
+    """The scripted study's rows as a core.study.Study again."""
+    rows = [StudyRow(int(n), int(m), int(s), float(c), float(e))
+            for n, m, s, c, e in summary["rows"]]  # fmt: skip
+    return Study(rows, summary["episodes"], summary["sessions"], summary["per_count"])
+
+
+def train_scripted(store: ClassStore, key: tuple[int, int, int], claim: str,
+                   threads: int = 1) -> bool:  # fmt: skip
+    """Compute the scripted teacher's study of `key` on the class's map and write it
+    (False: it was no longer this worker's). One thread: the pool's size bounds the
+    cores a class takes."""
+    sessions, episodes, seed = key
+    study = demonstration_study(class_lab(store), SCRIPTED_COUNTS, SCRIPTED_SETS, sessions,
+                                min(stats.EARLY_EPISODES, episodes), seed,
+                                threads=threads)  # fmt: skip
+    return store.finish_scripted(key, claim, scripted_summary(study, study.verdict()))
+
+
+def ensure_scripted(store: ClassStore, threads: int | None = None) -> bool:
+    """Compute the class's scripted study here and now unless the store has it (or a
+    worker is on it); whether it is in the store now."""
+    key = scripted_key(store)
+    store.want_scripted(key)
+    claim = store.claim_scripted(key)
+    if claim is not None:
+        try:
+            train_scripted(store, key, claim, threads or os.cpu_count() or 1)
+        except BaseException as exc:
+            store.fail_scripted(key, claim, f"{type(exc).__name__}: {exc}")
+            raise
+    found = store.scripted(key)
+    return found is not None and found.status == "done"
+
+
 # -- the worker processes ---------------------------------------------------------------
 
 
@@ -125,8 +189,19 @@ def worker_main(folder: str, server_pid: int, stop=None) -> None:
     is gone (or `stop`, an event, is set)."""
     follow_the_server(server_pid)
     store = ClassStore(Path(folder), create=False)
+    key = scripted_key(store)
     try:
         while server_alive(server_pid) and not (stop is not None and stop.is_set()):
+            # The scripted study first: it takes seconds, once per class, and the
+            # teacher's screen shows it beside the class's from the start.
+            claim = store.claim_scripted(key)
+            if claim is not None:
+                try:
+                    train_scripted(store, key, claim)
+                except Exception as exc:
+                    store.fail_scripted(key, claim, f"{type(exc).__name__}: {exc}")
+                    traceback.print_exc()
+                continue
             taken = store.claim()
             if taken is None:
                 time.sleep(IDLE)

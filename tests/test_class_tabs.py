@@ -13,7 +13,9 @@ from hfdlab.saves import class_training
 from hfdlab.saves.class_store import ClassStore
 from hfdlab.sim.lab import Lab
 from hfdlab.sim.maps import load_map, parse_map
+from hfdlab.tui import class_tab
 from hfdlab.tui.class_tab import ResultsScreen, ScatterScreen, StudentApp, TeacherApp
+from hfdlab.tui.screens.dialogs import RestoreScreen
 
 NAMES = ("Ana", "[bold]Bo[/bold]", "Chen", "Dara")
 BOUND = 600  # pauses of 0.1 s: a minute
@@ -100,13 +102,14 @@ async def _teacher(store):
         assert cells[0][-1] == "no set" and all(row[-1] == "done" for row in cells[1:])
         assert all(row[3].endswith("%") and row[7].startswith("×") for row in cells[1:])
         study = app.query_one("#class-study")
-        await _until(pilot, lambda: "comes with 4 trained sets (3 so far)" in _text(study),
-                     "the study's note")
+        await _until(pilot, lambda: "the class, over 3 students' sets: needs ≥ 4 trained "
+                     "sets; 3 trained" in _text(study), "the study's note")  # fmt: skip
         # A fourth set: the study (its bootstrap in a thread) comes while the table lives.
         store.submit(1, teacher_set(Lab.from_map(load_map()), 0, 7, 0))
         class_training.train(store, *store.claim())
-        await _until(pilot, lambda: "On the class's 4 sets" in _text(study)
-                     or "do not vary enough" in _text(study), "the class's study")
+        await _until(pilot, lambda: "the class, over 4 students' sets, 2 sessions each: "
+                     in _text(study), "the class's study")  # fmt: skip
+        assert "nan" not in _text(study).lower()
         await pilot.press("n")
         assert store.flag("revealed")
         await pilot.press("c")
@@ -171,3 +174,134 @@ async def _pooled(store):
         assert ranks(store.table()) == before
         assert len(store.students()) == len(NAMES)
         assert "4 students" in _text(app.query_one("#class-head"))
+
+
+# -- the study beside the scripted teacher's; small classes; an idle class --------------
+
+
+def test_the_teacher_sees_the_class_study_beside_the_scripted_teachers(store):
+    """The scripted teacher's study, computed once under the class's protocol and kept in
+    the store, beside the class's own: each side says what it is over, with its
+    interval; a class too small for an interval says why, never "nan"."""
+    assert class_training.ensure_scripted(store, threads=1)
+    kept = store.scripted(class_training.scripted_key(store))
+    assert kept.status == "done" and kept.study["sessions"] == 2
+    assert kept.study["episodes"] == 4  # the class's early episodes: 4 of its 4
+    lab = Lab.from_map(load_map())
+    # Five sets, two counts shared by sets of other coverage (so that coverage and count
+    # can be told apart): estimates, and maybe no interval yet for so few sets.
+    store.submit(1, teacher_set(lab, 0, 3, 5))
+    student, _ = store.join("Eli")
+    store.submit(student.id, teacher_set(lab, 0, 2, 4))
+    while (taken := store.claim()) is not None:
+        class_training.train(store, *taken)
+    asyncio.run(_beside(store))
+
+
+async def _beside(store):
+    app = TeacherApp(store)
+    async with app.run_test(size=(220, 40)) as pilot:
+        study = app.query_one("#class-study")
+        await _until(pilot, lambda: "the scripted teacher, over 200 scripted sets" in
+                     _text(study) and "the class, over 5" in _text(study), "both studies")
+        lines = _text(study).splitlines()
+        scripted = next(line for line in lines if "scripted teacher, over" in line)
+        klass = next(line for line in lines if "the class, over" in line)
+        assert "(1–10 demonstrations, 20 of each), 2 sessions each" in scripted
+        assert scripted.count("[") == 2  # quality and quantity, each with its interval
+        assert "5 students' sets, 2 sessions each: quality ρ " in klass
+        if "[" not in klass:  # no interval for the class: then it says why
+            assert "no interval yet:" in klass and "of these 5 sets" in klass
+        assert "nan" not in _text(study).lower()
+        await pilot.press("g")
+        await _until(pilot, lambda: isinstance(app.screen, ScatterScreen), "the scatter")
+        shown = app.screen.query_one("#class-scatter-study")
+        await _until(pilot, lambda: "the scripted teacher, over 200" in _text(shown),
+                     "both studies under the scatter")  # fmt: skip
+        assert len(class_tab.class_view.scripted_points(app.scripted)) == 200
+        assert len(class_tab.class_view.scatter_points(app.rows)) == 5
+
+
+def test_an_idle_class_is_not_read_and_a_new_set_still_shows(store, monkeypatch):
+    asyncio.run(_idle(store, monkeypatch))
+
+
+async def _idle(store, monkeypatch):
+    monkeypatch.setattr(class_tab, "POLL", 0.05)
+    app = TeacherApp(store)
+    read: list[str] = []
+    async with app.run_test(size=(220, 30)) as pilot:
+        table = app.query_one("#class-table")
+        await _until(pilot, lambda: table.row_count == len(NAMES), "the class table")
+        await app.workers.wait_for_complete()
+        store.db.set_trace_callback(read.append)
+        await pilot.pause(1.0)  # twenty looks at an idle class
+        store.db.set_trace_callback(None)
+        looks = [q for q in read if q.strip().upper() == "PRAGMA DATA_VERSION"]
+        assert len(looks) >= 5 and len(looks) == len(read), set(read) - set(looks)
+        # Another connection (a student's tab, a worker) writes: the table lives.
+        with ClassStore(store.folder, create=False) as other:
+            other.join("Late")
+        await _until(pilot, lambda: table.row_count == len(NAMES) + 1, "the new student")
+
+
+# -- a student's autosave ------------------------------------------------------------------
+
+
+def test_a_students_unsubmitted_driving_is_autosaved_and_offered_back_to_them(store, tmp_path):
+    """A closed page loses nothing: the student's tab autosaves in SAVE_DIR/.autosave,
+    under their number (not their name); their next tab offers it back, another
+    student's does not; once handed in, the autosave is gone."""
+    save_dir = tmp_path / "saves"
+    save_dir.mkdir()
+    folder = class_tab.autosave_folder(save_dir, store, 1)
+    assert folder.parent.parent == save_dir.resolve() / ".autosave"
+    assert folder.name == "student-1" and NAMES[0] not in str(folder)
+    first = asyncio.run(_drive(store, save_dir))
+    (kept,) = folder.glob("autosave-*.hfd")
+    assert first == 5
+    assert asyncio.run(_other_student(store, save_dir)) is False
+    assert kept.exists()
+    asyncio.run(_return_and_hand_in(store, save_dir, first))
+    assert not list(folder.glob("autosave-*.hfd")), "the handed-in work was left autosaved"
+
+
+def _app(store, student, save_dir):
+    return StudentApp(store, student, room=parse_map(store.get("map")), seed=0,
+                      save_dir=save_dir, browser=True)  # fmt: skip
+
+
+async def _drive(store, save_dir) -> int:
+    app = _app(store, 1, save_dir)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await _until(pilot, lambda: app.model.ready, "the lab ready")
+        await pilot.press("t")  # the scripted teacher stands in for driving
+        await _until(pilot, lambda: app.model.demonstrations, "the demonstrations")
+        await _until(pilot, lambda: app.autosaver.autosave.written > 0, "the autosave")
+        count = len(app.model.demonstrations)
+    assert app.end_autosave() is not None  # the page closed before u: kept
+    return count
+
+
+async def _other_student(store, save_dir) -> bool:
+    app = _app(store, 2, save_dir)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await _until(pilot, lambda: app.model.ready, "the lab ready")
+        await pilot.pause(1.0)
+        offered = isinstance(app.screen, RestoreScreen)
+    app.end_autosave()
+    return offered
+
+
+async def _return_and_hand_in(store, save_dir, count: int) -> None:
+    app = _app(store, 1, save_dir)
+    async with app.run_test(size=(120, 40)) as pilot:
+        await _until(pilot, lambda: isinstance(app.screen, RestoreScreen), "the offer")
+        await pilot.press("r")
+        await _until(pilot, lambda: len(app.model.demonstrations) == count, "restored")
+        before = len(store.history(1))
+        await pilot.press("u")
+        await _until(pilot, lambda: len(store.history(1)) == before + 1, "the hand-in")
+        assert store.table()[0].demos == count
+        await _until(pilot, lambda: not app.autosaver.busy, "the autosave settled")
+    assert app.end_autosave() is None

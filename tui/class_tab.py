@@ -11,7 +11,9 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import sys
+from pathlib import Path
 
 from rich.text import Text
 from textual import work
@@ -22,13 +24,35 @@ from textual.screen import ModalScreen
 from textual.widgets import DataTable, Footer, Header, Static
 
 from hfdlab.saves.class_store import ClassStore, ClassStoreError, SubmissionRefused
-from hfdlab.saves.class_training import results_line
+from hfdlab.saves.class_training import results_line, scripted_key
 
 from . import class_view
 from .app import HfdLabApp
+from .messages import PathChanged
 from .safe_text import printable
+from .tab import AUTOSAVE_FOLDER
 
-POLL = 1.0  # seconds between looks at the class store
+POLL = 1.0  # seconds between looks at whether the class store changed (no table read)
+
+
+def autosave_folder(save_dir: str | Path, store: ClassStore, student: int) -> Path:
+    """Where a student's tab autosaves: SAVE_DIR/.autosave/class-ID/student-N, by the
+    student's number (never their name), so that their next tab offers it to them
+    alone, and no plain served tab (which looks in SAVE_DIR/.autosave) offers it."""
+    klass = re.sub(r"[^A-Za-z0-9_-]", "", store.get("class_id") or "")[:40] or "class"
+    return Path(save_dir).resolve() / AUTOSAVE_FOLDER / f"class-{klass}" / f"student-{student}"
+
+
+class StoreWatch:
+    """Whether the class store changed since the last look (see ClassStore.version)."""
+
+    def __init__(self, store: ClassStore):
+        self.store, self.seen = store, None
+
+    def changed(self) -> bool:
+        now = self.store.version()
+        changed, self.seen = now != self.seen, now
+        return changed
 
 
 def own_results(store: ClassStore, student: int) -> list[str]:
@@ -81,10 +105,13 @@ class ResultsScreen(ModalScreen[None]):
             yield Static("y / Esc close", id="demos-foot")
 
     def on_mount(self) -> None:
+        self.watch = StoreWatch(self.store)
         self.refresh_results()
         self.set_interval(POLL, self.refresh_results)
 
     def refresh_results(self) -> None:
+        if not self.watch.changed():
+            return
         self.query_one("#class-results", Static).update(
             Text("\n".join(printable(line) for line in own_results(self.store, self.student))))
 
@@ -97,11 +124,17 @@ class StudentApp(HfdLabApp):
                 Binding("y", "class_results", "my results")]  # fmt: skip
 
     def __init__(self, store: ClassStore, student: int, **kwargs):
+        # Autosaved as a served lab is, per student: a closed page or a lost connection
+        # keeps what they have not handed in, and their next tab offers it back.
+        if kwargs.get("save_dir") is not None:
+            kwargs.setdefault("autosave", autosave_folder(kwargs["save_dir"], store, student))
         super().__init__(**kwargs)
         self.store, self.student = store, student
         self._last_status: tuple[int, str] | None = None
+        self._watch = StoreWatch(store)
 
     def on_mount(self) -> None:
+        self._watch.changed()
         self._last_status = self._training_state()
         self.set_interval(POLL, self._watch_training)
 
@@ -111,6 +144,8 @@ class StudentApp(HfdLabApp):
 
     def _watch_training(self) -> None:
         """A note when the student's latest set is trained (once per set)."""
+        if not self._watch.changed():
+            return
         now = self._training_state()
         if now != self._last_status and now is not None and now[1] == "done":
             row = next(r for r in self.store.table() if r.student == self.student)
@@ -124,9 +159,22 @@ class StudentApp(HfdLabApp):
         except (SubmissionRefused, ClassStoreError) as exc:
             self.tell(f"not handed in: {exc}", severity="warning")
             return
+        self._handed_in()
         kept = [d for d in demos if len(d)]
         self.tell(f"handed in {len(kept)} demonstrations ({sum(len(d) for d in kept):,} "
                   "actions): queued for training; y shows your results")
+
+    def _handed_in(self) -> None:
+        """What was handed in is kept by the class: its autosave goes, as a save with
+        ctrl+s removes it (a later change autosaves again), and so does an autosave
+        restored from an earlier tab."""
+        saver = self.autosaver
+        if saver is None:
+            return
+        saver.changed(PathChanged())
+        if saver.restored is not None:
+            saver.restored.discard()
+            saver.restored = None
 
     def tell(self, line: str, **kwargs) -> None:
         """A note of the class: a notification, and a line in the lab's log (which stays)."""
@@ -140,21 +188,21 @@ class StudentApp(HfdLabApp):
 
 class ScatterScreen(ModalScreen[None]):
     """The class's coverage against HfDAQL's early steps, one point per trained set,
-    with the class's study under it; kept up to date while open."""
+    beside the scripted teacher's sets, with both studies under it; kept up to date
+    while open, from what the teacher's app last read of the store."""
 
     BINDINGS = [Binding("escape,g,q", "dismiss", "close")]
 
-    def __init__(self, store: ClassStore):
+    def __init__(self):
         super().__init__()
-        self.store = store
         self._shown = None
 
     def compose(self) -> ComposeResult:
         from textual_plotext import PlotextPlot
 
         with Vertical(id="demos-body"):
-            yield Static("Coverage against early steps (one point per student's set)",
-                         id="demos-title")  # fmt: skip
+            yield Static("Coverage against early steps: ● a student's set, · a scripted "
+                         "teacher's set", id="demos-title")  # fmt: skip
             yield PlotextPlot(id="class-scatter")
             yield Static(id="class-scatter-study")
             yield Static("g / Esc close", id="demos-foot")
@@ -162,27 +210,29 @@ class ScatterScreen(ModalScreen[None]):
     def on_mount(self) -> None:
         self.query_one("#class-scatter").styles.height = 20
         self.redraw()
-        self.show_study()
-        self.set_interval(POLL * 2, self.redraw)
-        self.set_interval(POLL, self.show_study)
+        self.set_interval(POLL, self.redraw)
 
     def redraw(self) -> None:
-        rows = self.store.table()
-        points = class_view.scatter_points(rows)
-        if points == self._shown:
+        app = self.app
+        shown = (app.rows, app.scripted, app.study_text)
+        if self._shown is not None and all(a is b for a, b in zip(shown, self._shown, strict=True)):
             return
-        self._shown = points
+        self._shown = shown
+        self.query_one("#class-scatter-study", Static).update(Text(app.study_text))
+        points = class_view.scatter_points(app.rows)
+        scripted = class_view.scripted_points(app.scripted)
         widget = self.query_one("#class-scatter")
         plt = widget.plt
         plt.clear_data()
         plt.xlabel("coverage (%)")
         plt.ylabel("HfDAQL early steps")
+        if scripted:
+            plt.scatter([100 * p[0] for p in scripted], [p[1] for p in scripted], marker="·",
+                        label="the scripted teacher's sets")  # fmt: skip
         if points:
-            plt.scatter([100 * p[0] for p in points], [p[1] for p in points], marker="●")
+            plt.scatter([100 * p[0] for p in points], [p[1] for p in points], marker="●",
+                        label="the class's sets")  # fmt: skip
         widget.refresh()
-
-    def show_study(self) -> None:
-        self.query_one("#class-scatter-study", Static).update(Text(self.app.study_text))
 
 
 class HeatScreen(ModalScreen[None]):
@@ -275,12 +325,24 @@ class TeacherApp(App[None]):
         table = self.query_one(DataTable)
         table.add_columns(*class_view.HEADERS)
         self._study_key = None
+        self.rows: list = []
+        self.scripted = None  # the scripted teacher's study (ClassStore.scripted)
         self.study_text = "The class's study: computing …"
-        self.refresh_class()
-        self.set_interval(POLL, self.refresh_class)
+        self._scripted_key = scripted_key(self.store)
+        self._watch = StoreWatch(self.store)
+        self.poll_class()
+        self.set_interval(POLL, self.poll_class)
+
+    def poll_class(self) -> None:
+        """Read the class again only when the store changed: an idle class costs one
+        PRAGMA a second, and every set, progress or flag written shows at the next."""
+        if self._watch.changed():
+            self.refresh_class()
 
     def refresh_class(self) -> None:
-        rows = self.store.table()
+        rows = self.rows = self.store.table()
+        if self.scripted is None or self.scripted.status != "done":  # done: it stays so
+            self.scripted = self.store.scripted(self._scripted_key)
         ranks = class_view.ranks(rows)
         table = self.query_one(DataTable)
         cursor = table.cursor_row
@@ -301,16 +363,18 @@ class TeacherApp(App[None]):
                 f"{'CLOSED' if self.store.flag('closed') else 'open'} · names "
                 f"{'revealed' if self.store.flag('revealed') else 'hidden'} to students")
         self.query_one("#class-head", Static).update(Text(head))
-        key = tuple((r.student, r.submission) for r in rows if r.status == "done")
+        key = (tuple((r.student, r.submission) for r in rows if r.status == "done"),
+               tuple(r.submission is not None for r in rows if not r.pooled),
+               None if self.scripted is None else self.scripted.status)  # fmt: skip
         if key != self._study_key:  # the bootstrap runs again only when a set is trained
             self._study_key = key
-            self._study(rows, key)
+            self._study(rows, self.scripted, key)
 
     @work(thread=True, exclusive=True, group="study")
-    def _study(self, rows, key) -> None:
-        """The class's study, in a thread: its bootstrap takes seconds for a big class,
-        and the table stays live meanwhile."""
-        words = class_view.study_words(rows)
+    def _study(self, rows, scripted, key) -> None:
+        """The class's study beside the scripted teacher's, in a thread: the class's
+        bootstrap takes seconds for a big class, and the table stays live meanwhile."""
+        words = class_view.study_words(rows, scripted)
         self.call_from_thread(self._show_study, words, key)
 
     def _show_study(self, words: str, key) -> None:
@@ -344,7 +408,7 @@ class TeacherApp(App[None]):
 
     def action_scatter(self) -> None:
         if not isinstance(self.screen, ScatterScreen):
-            self.push_screen(ScatterScreen(self.store))
+            self.push_screen(ScatterScreen())
 
     def action_names(self) -> None:
         self._toggle("revealed")
@@ -387,6 +451,8 @@ def main(argv: list[str] | None = None) -> int:
         app = StudentApp(store, args.student, room=room, seed=int(store.get("seed")),
                          save_dir=args.save_dir, browser=True)  # fmt: skip
     app.run()
+    if isinstance(app, StudentApp):
+        app.end_autosave()  # what was not handed in stays for the student's next tab
     return app.return_code or 0
 
 

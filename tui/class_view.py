@@ -4,8 +4,11 @@
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, replace
 
-from hfdlab.saves.class_store import ClassStore, Row
+from hfdlab.core.stats import Interval
+from hfdlab.saves.class_store import ClassStore, Row, Scripted
+from hfdlab.saves.class_training import scripted_study
 
 HEADERS = ("student", "demos", "actions", "coverage", "HfDAQL early steps", "HAQL early",
            "Q early", "HAQL ÷ HfDAQL", "rank", "status")  # fmt: skip
@@ -79,18 +82,133 @@ def class_study(rows: list[Row]):
     return Study(study_rows, trained[0].summary["episodes"], lengths.pop(), 1)
 
 
-def study_words(rows: list[Row], resamples: int = 1_999) -> str:
-    """The class's answer to "quality or quantity?", or why there is none yet."""
-    study = class_study(rows)
+@dataclass(frozen=True)
+class StudyFigures:
+    """One side of the study: the class's sets or the scripted teacher's. The three
+    intervals are None when there is no figure at all, their bounds NaN when there is
+    an estimate without an interval; `note` then says why, in words."""
+
+    who: str  # "the class" or "the scripted teacher"
+    over: str  # what the figures are over, e.g. "12 students' sets, 10 sessions each"
+    sets: int
+    quality: Interval | None = None  # partial ρ of early steps with coverage | count
+    quantity: Interval | None = None  # partial ρ of early steps with count | coverage
+    difference: Interval | None = None  # |quality| − |quantity|
+    outcome: str | None = None  # core.study.Verdict's, when the intervals exist
+    note: str = ""
+
+    @property
+    def has_interval(self) -> bool:
+        return self.quality is not None and all(
+            math.isfinite(v) for i in (self.quality, self.quantity, self.difference)
+            for v in (i.low, i.high))  # fmt: skip
+
+
+def _figures(who: str, over: str, sets: int, verdict, study=None) -> StudyFigures:
+    """The figures of a core.study.Verdict (of `study`), with a note when some cannot be
+    had."""
+    if not all(math.isfinite(i.estimate) for i in (verdict.quality, verdict.quantity)):
+        return StudyFigures(who, over, sets, note="the sets do not vary enough in coverage "
+                            "and number of demonstrations to separate the two (a "
+                            "correlation is undefined)")  # fmt: skip
+    figures = StudyFigures(who, over, sets, verdict.quality, verdict.quantity,
+                           verdict.difference, verdict.outcome)  # fmt: skip
+    if figures.has_interval:
+        return figures
+    share = "some" if study is None else f"{max(study.undefined_share(), 0.01):.0%}"
+    why = (f"no interval yet: {share} of the bootstrap's draws of these {sets} sets rank "
+           "coverage and count alike (or one does not vary), and no partial correlation "
+           "exists there; more sets give one, sooner if sets of one size differ in coverage")
+    return replace(figures, outcome=None, note=why)
+
+
+def class_figures(rows: list[Row], resamples: int = 1_999) -> StudyFigures:
+    """The study on the class's own sets: its figures, or why there are none (yet)."""
     trained = sum(r.status == "done" and not r.pooled for r in rows)
+    handed = sum(r.submission is not None and not r.pooled for r in rows)
+    study = class_study(rows)
+    sessions = study.sessions if study is not None else 0
+    over = (f"{trained} student{'s' * (trained != 1)}' sets"
+            + (f", {sessions} sessions each" if sessions else ""))  # fmt: skip
     if study is None:
-        return (f"The class's study (quality against quantity) comes with {MIN_STUDY_SETS} "
-                f"trained sets ({trained} so far).")  # fmt: skip
-    verdict = study.verdict(resamples)
-    if not all(math.isfinite(v) for v in (verdict.quality.estimate, verdict.quantity.estimate)):
-        return (f"The class's {trained} sets do not vary enough in coverage and number to "
-                "separate the two (a correlation is undefined).")  # fmt: skip
-    return f"On the class's {trained} sets: {verdict.words}"
+        so_far = f"{trained} trained" + (f", {handed} handed in" if handed != trained else "")
+        why = (f"needs ≥ {MIN_STUDY_SETS} trained sets; {so_far}"
+               if trained < MIN_STUDY_SETS else "the sets were trained under different "
+               "protocols")  # fmt: skip
+        return StudyFigures("the class", over, trained, note=why)
+    return _figures("the class", over, trained, study.verdict(resamples), study)
+
+
+def scripted_figures(scripted: Scripted | None) -> StudyFigures:
+    """The scripted teacher's study as the store keeps it, or where it is."""
+    from hfdlab.core.study import Verdict
+
+    who, over = "the scripted teacher", "the scripted teacher's sets"
+    if scripted is None:
+        return StudyFigures(who, over, 0, note="not computed yet (the class's server "
+                            "computes it in its training pool)")  # fmt: skip
+    if scripted.status != "done":
+        return StudyFigures(who, over, 0, note={
+            "queued": "waiting for a worker of the class's training pool",
+            "running": "being computed in the class's training pool",
+        }.get(scripted.status, f"could not be computed: {scripted.error or 'see workers.log'}"))
+    s = scripted.study
+    low, high = s["counts"]
+    over = (f"{s['sets']} scripted sets ({low}–{high} demonstrations, {s['per_count']} of "
+            f"each), {s['sessions']} sessions each")  # fmt: skip
+    verdict = Verdict(*(Interval(*s[k]) for k in ("quality", "quantity", "difference")),
+                      s["outcome"])  # fmt: skip
+    return _figures(who, over, s["sets"], verdict, scripted_study(s))
+
+
+OUTCOMES = {"quality": "quality matters more", "quantity": "quantity matters more",
+            "undecided": "cannot tell which matters more"}  # fmt: skip
+
+
+def _rho(interval: Interval) -> str:
+    return interval.format("+.2f") if math.isfinite(interval.low) else f"{interval.estimate:+.2f}"
+
+
+def figure_cells(f: StudyFigures) -> list[str]:
+    """`f` under STUDY_HEADERS."""
+    if f.quality is None:
+        return [f.who, f.over, "", "", "", "", f.note]
+    return [f.who, f.over, _rho(f.quality), _rho(f.quantity), _rho(f.difference),
+            OUTCOMES[f.outcome] if f.outcome else "", f.note]  # fmt: skip
+
+
+STUDY_HEADERS = ("", "over", "quality ρ (coverage | count)", "quantity ρ (count | coverage)",
+                 "|quality| − |quantity|", "verdict", "note")  # fmt: skip
+STUDY_TITLE = ("Quality against quantity: partial Spearman ρ of HfDAQL's early steps with "
+               "the coverage given the count, and with the count given the coverage; 95 % "
+               "cluster-bootstrap intervals over the sets (as `hfdlab study`)")
+
+
+def figure_line(f: StudyFigures) -> str:
+    """One side of the study on one line, e.g. "the class, over 12 students' sets, 10
+    sessions each: quality ρ −0.52 [−0.80, −0.10] · quantity ρ +0.10 [−0.30, +0.40] ·
+    quality matters more"."""
+    head = f"{f.who}, over {f.over}"
+    if f.quality is None:
+        return f"{head}: {f.note}"
+    line = f"{head}: quality ρ {_rho(f.quality)} · quantity ρ {_rho(f.quantity)}"
+    if f.outcome:
+        line += f" · {OUTCOMES[f.outcome]}"
+    return line + (f" ({f.note})" if f.note else "")
+
+
+def study_words(rows: list[Row], scripted: Scripted | None = None,
+                resamples: int = 1_999) -> str:  # fmt: skip
+    """The study on the class's sets beside the scripted teacher's, as lines of words."""
+    sides = (class_figures(rows, resamples), scripted_figures(scripted))
+    return "\n".join([STUDY_TITLE + ":", *("  " + figure_line(f) for f in sides)])
+
+
+def scripted_points(scripted: Scripted | None) -> list[tuple[float, float]]:
+    """(coverage, mean early steps over its sessions) of each scripted set."""
+    if scripted is None or scripted.study is None:
+        return []
+    return [(s.coverage, s.early_steps) for s in scripted_study(scripted.study).by_set()]
 
 
 def scatter_points(rows: list[Row]) -> list[tuple[float, float, int]]:

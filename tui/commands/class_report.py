@@ -23,10 +23,13 @@ def add(commands) -> None:
     report = actions.add_parser("report", help="the class table and the class's study",
                                 description="Print the class table (each student's latest "
                                 "set and its training) and the study of quality against "
-                                "quantity on the class's sets.")  # fmt: skip
+                                "quantity on the class's sets, beside the scripted "
+                                "teacher's sets under the class's protocol (computed "
+                                "once, then kept in the store).")  # fmt: skip
     report.add_argument("dir", metavar="DIR")
-    report.add_argument("--csv", metavar="FILE", help="also write the table as CSV")
-    report.add_argument("--markdown", metavar="FILE", help="also write it as Markdown")
+    report.add_argument("--csv", metavar="FILE", help="also write the table as CSV, and "
+                        "the study as tidy CSV beside it (FILE's name + .study.csv)")
+    report.add_argument("--markdown", metavar="FILE", help="also write both as Markdown")
     report.set_defaults(run=run_report)
     export = actions.add_parser("export", help="every student's latest set as a Minari "
                                 "dataset", description="Write each student's latest set as "
@@ -64,21 +67,89 @@ def _write(given: str, text: str, flag: str) -> None:
         raise UsageError(f"{flag} {given}: cannot write ({exc.strerror})") from None
 
 
+def study_csv_path(given: str) -> Path:
+    """Where --csv FILE puts the study: beside FILE, as FILE's stem + ".study.csv"."""
+    return Path(given).with_suffix(".study.csv")
+
+
+def _scripted(store):
+    """The class's scripted study, computed here (and kept in the store) when no server
+    has yet; the store's record, or None when it cannot be had (the note says why)."""
+    from hfdlab.saves.class_store import ClassStoreError
+    from hfdlab.saves.class_training import ensure_scripted, scripted_key
+
+    key = scripted_key(store)
+    found = store.scripted(key)
+    if found is None or found.status == "queued":
+        try:
+            with console.status("the scripted teacher's study, once for this class (the "
+                                "class keeps it)..."):  # fmt: skip
+                ensure_scripted(store)
+        except ClassStoreError as exc:
+            console.print(Text(f"the scripted teacher's study cannot be kept: {exc}"),
+                          soft_wrap=True)  # fmt: skip
+        found = store.scripted(key)
+    return found
+
+
+def study_rows(figures) -> list[list[str]]:
+    """The study in tidy rows under STUDY_CSV: one per side and measure."""
+    out = []
+    for f in figures:
+        for measure in ("quality", "quantity", "difference"):
+            iv = getattr(f, measure)
+            bounds = iv is not None and f.has_interval
+            out.append([f.who, f.over, str(f.sets), measure,
+                        "" if iv is None else f"{iv.estimate:.4f}",
+                        f"{iv.low:.4f}" if bounds else "", f"{iv.high:.4f}" if bounds else "",
+                        f.outcome or "", f.note])  # fmt: skip
+    return out
+
+
+STUDY_CSV = ("figure", "over", "sets", "measure", "estimate", "low", "high", "verdict", "note")
+
+
+def _markdown(headers, rows) -> list[str]:
+    from ..safe_text import printable
+
+    cell = lambda c: printable(c).replace("|", "\\|")  # noqa: E731
+    lines = ["| " + " | ".join(cell(h) for h in headers) + " |", "|" + "---|" * len(headers)]
+    return lines + ["| " + " | ".join(cell(c) for c in row) + " |" for row in rows]
+
+
+def _csv(headers, rows) -> str:
+    out = io.StringIO()
+    writer = csv.writer(out)
+    writer.writerow(headers)
+    writer.writerows(rows)
+    return out.getvalue()
+
+
 def run_report(args: argparse.Namespace) -> int:
     from rich.table import Table
 
-    from ..class_view import HEADERS, study_words
+    from ..class_view import (
+        HEADERS,
+        STUDY_HEADERS,
+        STUDY_TITLE,
+        class_figures,
+        figure_cells,
+        scripted_figures,
+    )
     from ..safe_text import printable
 
-    # Where the report goes is checked before the study's bootstrap runs.
-    for flag, given in (("--csv", args.csv), ("--markdown", args.markdown)):
+    # Where the report goes is checked before the studies run.
+    wanted = [("--csv", args.csv), ("--markdown", args.markdown)]
+    if args.csv is not None:
+        wanted.append(("--csv", str(study_csv_path(args.csv))))
+    for flag, given in wanted:
         if given is not None and Path(given).is_dir():
             raise UsageError(f"{flag} {given}: is a folder")
     store = _store(args.dir)
     try:
         s = store.settings()
         rows = table_rows(store)
-        words = study_words(store.table())
+        figures = (class_figures(store.table()), scripted_figures(_scripted(store)))
     finally:
         store.close()
     table = Table(title=f"the class in {printable(args.dir)}: {s['sessions']} sessions × "
@@ -88,18 +159,20 @@ def run_report(args: argparse.Namespace) -> int:
     for row in rows:
         table.add_row(*(Text(printable(c)) for c in row))
     console.print(table)
-    console.print(Text(words), soft_wrap=True)
+    study = Table(title=STUDY_TITLE, title_justify="left")
+    for header in STUDY_HEADERS:
+        study.add_column(header, overflow="fold")
+    cells = [figure_cells(f) for f in figures]
+    for row in cells:
+        study.add_row(*(Text(printable(c)) for c in row))
+    console.print(study)
     if args.csv is not None:
-        out = io.StringIO()
-        writer = csv.writer(out)
-        writer.writerow(HEADERS)
-        writer.writerows(rows)
-        _write(args.csv, out.getvalue(), "--csv")
+        _write(args.csv, _csv(HEADERS, rows), "--csv")
+        _write(str(study_csv_path(args.csv)), _csv(STUDY_CSV, study_rows(figures)), "--csv")
     if args.markdown is not None:
-        cell = lambda c: printable(c).replace("|", "\\|")  # noqa: E731
-        lines = ["| " + " | ".join(HEADERS) + " |", "|" + "---|" * len(HEADERS)]
-        lines += ["| " + " | ".join(cell(c) for c in row) + " |" for row in rows]
-        _write(args.markdown, "\n".join(lines) + "\n\n" + words + "\n", "--markdown")
+        lines = [*_markdown(HEADERS, rows), "", STUDY_TITLE + ":", "",
+                 *_markdown(STUDY_HEADERS, cells)]  # fmt: skip
+        _write(args.markdown, "\n".join(lines) + "\n", "--markdown")
     return 0
 
 
