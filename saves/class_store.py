@@ -204,7 +204,6 @@ class ClassStore:
     def __init__(self, folder: str | Path, *, create: bool = True):
         self.folder = Path(folder)
         self.path = self.folder / FILE
-        self._writes = 0  # this connection's commits (SQLite's data_version skips them)
         if not create and not self.path.is_file():
             raise ClassStoreError(f"{self.folder}: no class here (no {FILE})")
         try:
@@ -240,7 +239,6 @@ class ClassStore:
             try:
                 yield self.db
                 self.db.execute("COMMIT")
-                self._writes += 1
             except BaseException:
                 if self.db.in_transaction:  # SQLite may have rolled back already
                     self.db.execute("ROLLBACK")
@@ -262,9 +260,10 @@ class ClassStore:
 
     def version(self) -> tuple[int, int]:
         """A value that changes whenever the store may have: a commit of another
-        connection, in any process (SQLite's ``PRAGMA data_version``), or of this one.
-        Reading it costs no table read, so an idle class costs nothing to watch."""
-        return self.db.execute("PRAGMA data_version").fetchone()[0], self._writes
+        connection, in any process (SQLite's ``PRAGMA data_version``), or a row this
+        one changed (which data_version leaves out). Reading it costs no table read, so
+        an idle class costs nothing to watch."""
+        return self.db.execute("PRAGMA data_version").fetchone()[0], self.db.total_changes
 
     def integrity(self) -> str:
         """SQLite's own check of the file: "ok" when sound."""

@@ -49,7 +49,48 @@ def test_the_report_prints_and_writes_the_class_table(trained, tmp_path, capsys)
     markdown = (tmp_path / "c.md").read_text(encoding="utf-8")
     assert "B\\|o [b]x[/b]" in markdown  # a name's bar does not split the row
     table = [line for line in markdown.splitlines() if line.startswith("|")]
-    assert len(table) == 2 + len(NAMES) and table[2].startswith("| Ana |")
+    assert len(table) == 2 + len(NAMES) + 2 + 2 and table[2].startswith("| Ana |")
+    # The study: the class's (too few sets yet, and it says so) beside the scripted
+    # teacher's, each saying what it is over, in the text, the CSV and the Markdown.
+    assert "needs ≥ 4 trained sets; 3 trained" in " ".join(out.split())
+    assert "200 scripted sets" in " ".join(out.split()) and "nan" not in out.lower()
+    assert "| the class | 3 students' sets | " in markdown
+    scripted_md = next(line for line in table if line.startswith("| the scripted teacher |"))
+    assert "200 scripted sets (1–10 demonstrations, 20 of each), 2 sessions each" in scripted_md
+    with open(tmp_path / "c.study.csv", newline="", encoding="utf-8") as f:
+        study = list(csv.DictReader(f))
+    assert [(r["figure"], r["measure"]) for r in study] == [
+        (who, m) for who in ("the class", "the scripted teacher")
+        for m in ("quality", "quantity", "difference")]  # fmt: skip
+    klass, scripted = study[:3], study[3:]
+    assert all(r["estimate"] == "" and "needs ≥ 4" in r["note"] for r in klass)
+    assert all(r["sets"] == "200" and float(r["low"]) <= float(r["estimate"]) <= float(r["high"])
+               for r in scripted)  # fmt: skip
+    # Kept in the store: the next report does not compute it again.
+    with ClassStore(trained, create=False) as store:
+        assert store.scripted(class_training.scripted_key(store)).status == "done"
+
+
+def test_a_small_class_says_why_it_has_no_interval_never_nan(tmp_path, capsys):
+    """Five sets: estimates of the class's partial correlations, no interval, and why."""
+    lab = Lab.from_map(load_map())
+    with ClassStore(tmp_path / "small") as store:
+        store.put(class_id="s", map=load_map().to_toml(), seed="0", sessions="2", episodes="4")
+        for n, (count, index) in enumerate(((2, 0), (3, 0), (4, 0), (3, 5), (2, 4))):
+            student, _ = store.join(f"student {n}")
+            store.submit(student.id, teacher_set(lab, 0, count, index))
+        while (taken := store.claim()) is not None:
+            class_training.train(store, *taken)
+    assert main(["class", "report", str(tmp_path / "small"), "--csv",
+                 str(tmp_path / "s.csv")]) == 0  # fmt: skip
+    out = " ".join(capsys.readouterr().out.split())
+    assert "nan" not in out.lower()
+    with open(tmp_path / "s.study.csv", newline="", encoding="utf-8") as f:
+        klass = [r for r in csv.DictReader(f) if r["figure"] == "the class"]
+    assert all(r["estimate"] and r["sets"] == "5" for r in klass)
+    assert all(r["low"] == r["high"] == "" for r in klass)
+    assert "no interval yet:" in klass[0]["note"] and "of these 5 sets" in klass[0]["note"]
+    assert "no interval yet:" in out
 
 
 def test_the_export_writes_every_set_with_the_students_number_not_name(trained, tmp_path):

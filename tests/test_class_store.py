@@ -5,12 +5,14 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import shutil
 import signal
 import sqlite3
 import subprocess
 import sys
 import textwrap
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -234,3 +236,72 @@ def test_a_full_disk_refuses_the_write_and_keeps_what_was_stored(tmp_path, lab):
         assert store.demonstrations(store.history(ana.id)[0][0])[0].actions.size > 0
         store.submit(ana.id, big)  # room again: it takes writes
         assert len(store.history(ana.id)) == kept + 1
+
+
+# -- the scripted teacher's study, kept; a store of the first schema; the store's version ----
+
+SCHEMA_1 = Path(__file__).parent / "data" / "class-schema1.sqlite"
+
+
+def test_a_store_made_before_the_scripted_study_opens_migrated_with_its_class(tmp_path, lab):
+    """tests/data/class-schema1.sqlite was made by the class store of schema 1 (hfdlab
+    before the scripted study's table): three students, Bo's set trained, Chen's queued.
+    It opens at the latest schema, keeps all of it, and its queue trains on."""
+    shutil.copyfile(SCHEMA_1, tmp_path / class_store.FILE)
+    before = sqlite3.connect(tmp_path / class_store.FILE)
+    assert before.execute("PRAGMA user_version").fetchone()[0] == 1
+    before.close()
+    with ClassStore(tmp_path, create=False) as store:
+        assert store.db.execute("PRAGMA user_version").fetchone()[0] == class_store.VERSION
+        assert store.integrity() == "ok"
+        rows = store.table()
+        assert [(r.name, r.demos, r.status) for r in rows] == [
+            ("Ana", 0, "no set"), ("Bo", 2, "done"), ("Chen", 3, "queued")]
+        assert rows[1].summary["early"]["hfdaql"][0] > 0
+        key = class_training.scripted_key(store)
+        assert key == (2, 4, 0) and store.scripted(key) is None
+        class_training.train(store, *store.claim())
+        assert [r.status for r in store.table()] == ["no set", "done", "done"]
+        assert class_training.ensure_scripted(store, threads=1)
+    with ClassStore(tmp_path, create=False) as store:  # and opened again, as it was left
+        assert store.scripted(key).status == "done"
+
+
+def test_the_scripted_study_is_computed_once_and_kept_across_restarts(tmp_path, lab):
+    with _class(tmp_path, protocol=(2, 3)) as store:
+        key = class_training.scripted_key(store)
+        store.want_scripted(key)
+        claim = store.claim_scripted(key)
+        assert claim is not None and store.claim_scripted(key) is None  # one worker only
+        # The server died while a worker computed it: the restart queues it again, and
+        # the old worker, had it lived on, writes nothing.
+        store.requeue_orphans()
+        assert store.scripted(key).status == "queued"
+        assert class_training.ensure_scripted(store, threads=1)
+        assert not store.finish_scripted(key, claim, {"stale": True})
+        kept = store.scripted(key)
+        assert kept.study["sets"] == 200 and kept.study["sessions"] == 2
+        assert kept.study["episodes"] == 3 and len(kept.study["rows"]) == 200 * 2
+        assert all(np.isfinite(kept.study[m]).all() for m in ("quality", "quantity"))
+        finished = store.db.execute("SELECT finished FROM scripted_studies").fetchone()
+        store.requeue_orphans()  # a restart: nothing to do again
+        store.want_scripted(key)
+        assert store.claim_scripted(key) is None
+        assert store.db.execute("SELECT finished FROM scripted_studies").fetchone() == finished
+    # The same protocol and seed in another class: the same study, bit for bit.
+    with _class(tmp_path / "again", protocol=(2, 3)) as other:
+        class_training.ensure_scripted(other, threads=2)
+        assert other.scripted(key).study == kept.study
+
+
+def test_the_store_version_changes_with_every_write_and_only_then(tmp_path, lab):
+    with _class(tmp_path) as store, ClassStore(tmp_path) as other:
+        seen = store.version()
+        store.table(), store.counts(), store.claim()  # reads, and a claim of nothing
+        other.table(), other.claim(), other.claim_scripted((2, 3, 0))
+        assert store.version() == seen
+        other.join("Ana")  # another connection's write
+        assert store.version() != seen
+        seen = store.version()
+        store.set_flag("revealed", True)  # this connection's own
+        assert store.version() != seen

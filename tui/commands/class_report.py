@@ -134,6 +134,7 @@ def run_report(args: argparse.Namespace) -> int:
         STUDY_TITLE,
         class_figures,
         figure_cells,
+        figure_line,
         scripted_figures,
     )
     from ..safe_text import printable
@@ -159,13 +160,12 @@ def run_report(args: argparse.Namespace) -> int:
     for row in rows:
         table.add_row(*(Text(printable(c)) for c in row))
     console.print(table)
-    study = Table(title=STUDY_TITLE, title_justify="left")
-    for header in STUDY_HEADERS:
-        study.add_column(header, overflow="fold")
+    # The study in words (two sides of a few figures and a note read better as lines
+    # than as a table folded into a terminal's width); the files get the table.
+    console.print(Text(STUDY_TITLE + ":"), soft_wrap=True)
+    for f in figures:
+        console.print(Text("  " + printable(figure_line(f))), soft_wrap=True)
     cells = [figure_cells(f) for f in figures]
-    for row in cells:
-        study.add_row(*(Text(printable(c)) for c in row))
-    console.print(study)
     if args.csv is not None:
         _write(args.csv, _csv(HEADERS, rows), "--csv")
         _write(str(study_csv_path(args.csv)), _csv(STUDY_CSV, study_rows(figures)), "--csv")
