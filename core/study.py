@@ -158,10 +158,11 @@ class Study:
                 float(partial_spearman(y, demos, coverage)))  # fmt: skip
 
     def undefined_share(self, resamples: int = RESAMPLES) -> float:
-        """The share of `resamples` draws of the sets (with replacement, as the cluster
-        bootstrap of `verdict` draws them; seeded) in which a partial correlation is
+        """The share of `resamples` seeded draws of the sets (with replacement, as the
+        cluster bootstrap of `verdict` draws them) in which a partial correlation is
         undefined: coverage and count rank alike there, or one of them, or the early
-        steps, does not vary. One such draw leaves `verdict` without an interval."""
+        steps, does not vary. One such draw of the bootstrap's own leaves `verdict`
+        without an interval, so this says how far a study is from one."""
         y, coverage, demos = self._columns()
         clusters = self.clusters()
         members = np.stack([np.flatnonzero(clusters == c) for c in range(clusters.max() + 1)])

@@ -30,6 +30,8 @@ BOUND = 240.0  # seconds any one wait may take (six labs start at once on a load
 STUDENTS = ("Ana", "Bo", "Chen", "Dara", "[red]Eve[/red]")
 PROTOCOL = "2x10"
 LINE = re.compile(r"^(students|teacher): +(http://\S+/)")
+SCRIPTED = re.compile(r"the\s+scripted\s+teacher,\s+over\s+200\s+scripted\s+sets")
+CLASS_STUDY = re.compile(rf"the\s+class,\s+over\s+{len(STUDENTS)}\s+students'\s+sets")
 
 
 class ClassServed:
@@ -189,6 +191,46 @@ def test_a_students_tab_is_their_own_whatever_the_url_asks(served):
             time.sleep(0.1)
 
 
+def test_a_student_who_closes_the_page_gets_their_driving_back_in_the_next(served):
+    """The tab autosaves what the student has not handed in; the page closed, the next
+    tab of the same browser (their key) offers it back; handed in, it is gone."""
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as playwright:
+        browser = playwright.chromium.launch(executable_path=str(CHROMIUM), headless=True,
+                                             args=CHROMIUM_FLAGS)  # fmt: skip
+        try:
+            context = browser.new_context(viewport={"width": 1280, "height": 800})
+            page = context.new_page()
+            page.goto(served.students)
+            page.fill("#name", "Closer")
+            page.click("#join")
+            terminal = PageTerminal(page)
+            terminal.wait_for(lambda t: "lab ready" in t, BOUND, "the lab")
+            with ClassStore(served.folder, create=False) as store:
+                (me,) = [s.id for s in store.students() if s.name == "Closer"]
+            folder = served.folder / ".autosave"
+            page.keyboard.press("t")
+            terminal.wait_for(lambda t: "autosaving this session to" in t, BOUND, "the autosave")
+            page.close()
+            _wait_gone(served)
+            (kept,) = folder.rglob("autosave-*.hfd")
+            assert kept.parent.name == f"student-{me}" and "Closer" not in str(kept)
+            page = context.new_page()  # the same browser: the same student's key
+            page.goto(served.students)
+            terminal = PageTerminal(page)
+            terminal.wait_for(lambda t: "Restore it?" in t, BOUND, "the offer")
+            page.keyboard.press("r")
+            terminal.wait_for(lambda t: "restored the autosave" in t, BOUND, "restored")
+            page.keyboard.press("u")
+            terminal.wait_for(lambda t: "handed in 5 demonstrations" in t, BOUND, "handed in")
+            page.close()
+            _wait_gone(served)
+        finally:
+            browser.close()
+    assert not list(folder.rglob("autosave-*.hfd")), "the handed-in driving stayed autosaved"
+
+
 def _terminal_rows(text: str) -> dict[str, str]:
     """The teacher table's lines by student name (the first cell)."""
     rows = {}
@@ -225,7 +267,8 @@ def test_a_class_in_the_browser_from_joining_to_the_report_and_a_restart(tmp_pat
                 for _, page, _ in students:
                     page.keyboard.press("t")  # the scripted teacher drives for them
                 for name, page, terminal in students:
-                    terminal.wait_for(lambda t: re.search(r"teacher set \d+: 5 demonstr", t),
+                    # (The status panel: the log's last line may be the autosave's.)
+                    terminal.wait_for(lambda t: re.search(r"demos +5 recorded, 5 by teacher", t),
                                       BOUND, f"{name}'s teacher demonstrations")  # fmt: skip
                     page.keyboard.press("u")
                     terminal.wait_for(lambda t: "handed in 5 demonstrations" in t, BOUND,
@@ -233,6 +276,10 @@ def test_a_class_in_the_browser_from_joining_to_the_report_and_a_restart(tmp_pat
                 shown = teacher.wait_for(
                     lambda t: t.count(" done") >= len(STUDENTS)
                     and len(_terminal_rows(t)) == len(STUDENTS), BOUND, "the trained class")
+                # The class's study beside the scripted teacher's, which the pool
+                # computed under the class's protocol.
+                teacher.wait_for(lambda t: SCRIPTED.search(t) and CLASS_STUDY.search(t),
+                                 BOUND, "both studies on the teacher's screen")  # fmt: skip
                 # A student sees their own results, and their rank.
                 name, page, terminal = students[0]
                 page.keyboard.press("y")
@@ -243,9 +290,14 @@ def test_a_class_in_the_browser_from_joining_to_the_report_and_a_restart(tmp_pat
             finally:
                 browser.close()
         assert server.tabs() == [] or _wait_gone(server)
+        # Every student handed in what they drove: no autosave is left of it.
+        assert not list((folder / ".autosave").rglob("autosave-*.hfd"))
     finally:
         assert server.stop() == 0
     teacher_rows = _terminal_rows(shown)
+    with ClassStore(folder, create=False) as store:
+        scripted = store.db.execute("SELECT status, finished FROM scripted_studies").fetchall()
+    assert len(scripted) == 1 and scripted[0][0] == "done"
     # The teacher's table and the report agree, cell for cell (coverage, early steps).
     report = subprocess.run([sys.executable, "-m", "hfdlab.tui.cli", "class", "report",
                              str(folder), "--csv", str(tmp_path / "class.csv")],
@@ -280,6 +332,13 @@ def test_a_class_in_the_browser_from_joining_to_the_report_and_a_restart(tmp_pat
     with ClassStore(folder, create=False) as store:
         assert store.integrity() == "ok"
         assert store.counts()["done"] == len(STUDENTS)  # nothing trained twice
+        # The scripted study, kept: the restart did not compute it again.
+        assert store.db.execute("SELECT status, finished FROM scripted_studies").fetchall() \
+            == scripted
+    with open(tmp_path / "class.study.csv", newline="", encoding="utf-8") as f:
+        study = {(r["figure"], r["measure"]): r for r in csv.DictReader(f)}
+    assert study[("the scripted teacher", "quality")]["sets"] == "200"
+    assert study[("the class", "quality")]["sets"] == str(len(STUDENTS))
 
 
 def _teacher_page(browser, url: str) -> PageTerminal:

@@ -116,7 +116,7 @@ def _figures(who: str, over: str, sets: int, verdict, study=None) -> StudyFigure
     if figures.has_interval:
         return figures
     share = "some" if study is None else f"{max(study.undefined_share(), 0.01):.0%}"
-    why = (f"no interval yet: {share} of the bootstrap's draws of these {sets} sets rank "
+    why = (f"no interval yet: about {share} of the bootstrap's draws of these {sets} sets rank "
            "coverage and count alike (or one does not vary), and no partial correlation "
            "exists there; more sets give one, sooner if sets of one size differ in coverage")
     return replace(figures, outcome=None, note=why)

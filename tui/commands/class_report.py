@@ -28,7 +28,7 @@ def add(commands) -> None:
                                 "once, then kept in the store).")  # fmt: skip
     report.add_argument("dir", metavar="DIR")
     report.add_argument("--csv", metavar="FILE", help="also write the table as CSV, and "
-                        "the study as tidy CSV beside it (FILE's name + .study.csv)")
+                        "the study as tidy CSV beside it (for c.csv: c.study.csv)")
     report.add_argument("--markdown", metavar="FILE", help="also write both as Markdown")
     report.set_defaults(run=run_report)
     export = actions.add_parser("export", help="every student's latest set as a Minari "
@@ -68,7 +68,8 @@ def _write(given: str, text: str, flag: str) -> None:
 
 
 def study_csv_path(given: str) -> Path:
-    """Where --csv FILE puts the study: beside FILE, as FILE's stem + ".study.csv"."""
+    """Where --csv FILE puts the study: beside FILE, its suffix ".study.csv" (c.csv:
+    c.study.csv)."""
     return Path(given).with_suffix(".study.csv")
 
 

@@ -103,6 +103,11 @@ def run(args: argparse.Namespace) -> int:
         name = Lab.from_map(kept).map.name  # the whole lab, as a tab builds it
         code, token = store.issue_secrets()
         requeued = store.requeue_orphans()
+        # The scripted teacher's study under the class's protocol, once: the pool
+        # computes it first, and the store keeps it for every later start.
+        from hfdlab.saves.class_training import scripted_key
+
+        store.want_scripted(scripted_key(store))
         students = len(store.students())
     finally:
         store.close()
