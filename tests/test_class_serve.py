@@ -29,6 +29,7 @@ STARTUP = 180.0
 BOUND = 240.0  # seconds any one wait may take (six labs start at once on a loaded machine)
 STUDENTS = ("Ana", "Bo", "Chen", "Dara", "[red]Eve[/red]")
 PROTOCOL = "2x10"
+SLOW_PROTOCOL = "20x1000"  # 7.5 s a set on a core (load 7 on two)
 LINE = re.compile(r"^(students|teacher): +(http://\S+/)")
 SCRIPTED = re.compile(r"the\s+scripted\s+teacher,\s+over\s+200\s+scripted\s+sets")
 CLASS_STUDY = re.compile(rf"the\s+class,\s+over\s+{len(STUDENTS)}\s+students'\s+sets")
@@ -364,8 +365,9 @@ def test_a_server_killed_mid_training_resumes_the_queue_and_trains_nothing_twice
 
     folder = tmp_path / "class"
     folder.mkdir()
-    # Long enough per set that the kill lands mid-training.
-    server = ClassServed(folder, "--class-protocol", "2x50", "--class-workers", "1")
+    # Long enough per set that the kill lands mid-training: seconds, with the kernels
+    # already loaded (the pool's scripted study loads them before the first set).
+    server = ClassServed(folder, "--class-protocol", SLOW_PROTOCOL, "--class-workers", "1")
     lab = Lab.from_map(load_map())
     with ClassStore(folder, create=False) as store:
         for n, name in enumerate(("Ana", "Bo")):
@@ -405,7 +407,7 @@ def test_a_worker_that_dies_fails_its_set_alone_and_another_takes_the_queue(tmp_
 
     folder = tmp_path / "class"
     folder.mkdir()
-    server = ClassServed(folder, "--class-protocol", "2x50", "--class-workers", "1")
+    server = ClassServed(folder, "--class-protocol", SLOW_PROTOCOL, "--class-workers", "1")
     lab = Lab.from_map(load_map())
     try:
         with ClassStore(folder, create=False) as store:

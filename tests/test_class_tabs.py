@@ -254,9 +254,8 @@ def test_a_students_unsubmitted_driving_is_autosaved_and_offered_back_to_them(st
     student's does not; once handed in, the autosave is gone."""
     save_dir = tmp_path / "saves"
     save_dir.mkdir()
-    folder = class_tab.autosave_folder(save_dir, store, 1)
-    assert folder.parent.parent == save_dir.resolve() / ".autosave"
-    assert folder.name == "student-1" and NAMES[0] not in str(folder)
+    # The class's id and the student's number name the folder, never the name.
+    folder = save_dir.resolve() / ".autosave" / "class-t" / "student-1"
     first = asyncio.run(_drive(store, save_dir))
     (kept,) = folder.glob("autosave-*.hfd")
     assert first == 5
