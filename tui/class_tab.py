@@ -30,7 +30,6 @@ from . import class_view
 from .app import HfdLabApp
 from .messages import PathChanged
 from .safe_text import printable
-from .tab import AUTOSAVE_FOLDER
 
 POLL = 1.0  # seconds between looks at whether the class store changed (no table read)
 
@@ -40,7 +39,9 @@ def autosave_folder(save_dir: str | Path, store: ClassStore, student: int) -> Pa
     student's number (never their name), so that their next tab offers it to them
     alone, and no plain served tab (which looks in SAVE_DIR/.autosave) offers it."""
     klass = re.sub(r"[^A-Za-z0-9_-]", "", store.get("class_id") or "")[:40] or "class"
-    return Path(save_dir).resolve() / AUTOSAVE_FOLDER / f"class-{klass}" / f"student-{student}"
+    # ".autosave": the served tabs' autosave folder in the save folder (see tui/tab.py).
+    served = Path(save_dir).resolve() / ".autosave"
+    return served / f"class-{klass}" / f"student-{student}"
 
 
 class StoreWatch:
