@@ -25,6 +25,7 @@ from textual.widgets import DataTable, Footer, Header, Static
 
 from hfdlab.saves.class_store import ClassStore, ClassStoreError, SubmissionRefused
 from hfdlab.saves.class_training import results_line, scripted_key
+from hfdlab.saves.folder import SaveFolder
 
 from . import class_view, keys
 from .app import HfdLabApp
@@ -39,9 +40,7 @@ def autosave_folder(save_dir: str | Path, store: ClassStore, student: int) -> Pa
     student's number (never their name), so that their next tab offers it to them
     alone, and no plain served tab (which looks in SAVE_DIR/.autosave) offers it."""
     klass = re.sub(r"[^A-Za-z0-9_-]", "", store.get("class_id") or "")[:40] or "class"
-    # ".autosave": the served tabs' autosave folder in the save folder (see tui/tab.py).
-    served = Path(save_dir).resolve() / ".autosave"
-    return served / f"class-{klass}" / f"student-{student}"
+    return SaveFolder.of(save_dir).autosaves / f"class-{klass}" / f"student-{student}"
 
 
 class StoreWatch:
