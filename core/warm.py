@@ -5,6 +5,12 @@ the Gymnasium environments call, into the cache of these sources
 (:mod:`hfdlab.sim.kernel_cache`), and says so while it does: a cold compile takes tens of
 seconds, which a newcomer should not take for a hang. On a warm cache it returns at
 once, having checked a marker that the last complete warm-up left.
+
+It also compiles the package's own bytecode (``.pyc``) where it is missing or stale:
+pip does so for every installed library, but not for an editable install, and where
+the environment disables writing bytecode (``PYTHONDONTWRITEBYTECODE``) every start
+would compile hfdlab's modules afresh (about a tenth of a second of `hfdlab train`).
+Python checks each ``.pyc`` against its source, so a stale one is never run.
 """
 
 from __future__ import annotations
@@ -18,6 +24,7 @@ from hfdlab.sim import kernel_cache
 # a cold compile takes about 46 s of one core (`time python -m hfdlab.core.warm`)
 USUAL = "under a minute"
 MARKER = ".warm"
+ROOMS = ("hfdlab.sim", "hfdlab.core", "hfdlab.saves", "hfdlab.tui")
 
 
 def marker() -> Path:
@@ -50,7 +57,19 @@ def compile_everything() -> None:
         env.close()
 
 
+def compile_bytecode() -> None:
+    """Write the ``.pyc`` of every module of the installed package that lacks a
+    current one (quietly: an unwritable folder is left as it is)."""
+    import compileall
+    from importlib.util import find_spec
+
+    for room in ROOMS:  # found, not imported: the rooms above core stay unread here
+        for folder in find_spec(room).submodule_search_locations:
+            compileall.compile_dir(folder, quiet=2)
+
+
 def main() -> int:
+    compile_bytecode()
     if is_warm():
         return 0
     print(f"compiling the fast engine, once: usually {USUAL} …", file=sys.stderr,

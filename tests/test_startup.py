@@ -4,6 +4,7 @@ is drawn), which would cost every run its import time; `train`'s summary imports
 scipy.stats (half a second or more)."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -77,3 +78,30 @@ def test_the_modules_that_must_stay_light_import_no_heavy_library(module):
     assert out.returncode == 0, out.stderr
     heavy = set(json.loads(out.stdout)) & HEAVY - LIGHT[module]
     assert not heavy, f"importing {module} imports {sorted(heavy)}"
+
+
+COMPILED = """
+import importlib._bootstrap_external as external, json, sys
+from_source = []
+to_code = external.SourceLoader.source_to_code
+def counted(self, data, path, *, _optimize=-1):
+    if "hfdlab" in getattr(self, "name", ""):
+        from_source.append(self.name)
+    return to_code(self, data, path, _optimize=_optimize)
+external.SourceLoader.source_to_code = counted
+import hfdlab.tui.cli, hfdlab.tui.train_view, hfdlab.core.stats, hfdlab.core.reproduce
+print(json.dumps(from_source))
+"""
+
+
+def test_after_the_warm_up_no_module_of_hfdlab_is_compiled_at_start(tmp_path):
+    # Where bytecode is not written (PYTHONDONTWRITEBYTECODE, as in many containers) an
+    # editable install has none, and every start compiled hfdlab's modules afresh.
+    env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1", "PYTHONPYCACHEPREFIX": str(tmp_path)}
+    warm = subprocess.run([sys.executable, "-m", "hfdlab.core.warm"], env=env,
+                          capture_output=True, text=True, timeout=600)  # fmt: skip
+    assert warm.returncode == 0, warm.stderr
+    out = subprocess.run([sys.executable, "-c", COMPILED], env=env, capture_output=True,
+                         text=True, timeout=120)  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout) == [], "compiled at start, with no .pyc after the warm-up"
