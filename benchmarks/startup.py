@@ -2,6 +2,10 @@
 this tree against another commit, measured in one run, turn about.
 
     .venv/bin/python benchmarks/startup.py [--before REF] [--runs 7] [--command train]
+        [--reproduce "reproduce --demo-sets 2 ..."] [--no-cold]
+
+This tree is first brought where ``make run`` leaves it (``python -m hfdlab.core.warm``:
+the compiled engine and hfdlab's own bytecode).
 
 REF (default ``main``) is exported with ``git archive`` into a temporary folder and
 imported from there in place of the installed tree; both run in this venv, through
@@ -18,7 +22,13 @@ interpreter; numpy and rich; numba's first call of a cached function (it loads n
 typing registries, and through them scipy.linalg); scipy.stats, for the tests. And the
 protocol's sessions in a warm process (their wall on this machine's cores, nothing
 imported). Their sum is what the protocol costs here when nothing overlaps; this tree
-imports scipy.stats while the sessions run.
+imports its statistics while the sessions run. Each stage is printed for both trees,
+with its share of that tree's median wall.
+
+Then, unless ``--no-cold``: each tree's first `train` and first lab on a cold numba
+cache (an empty ``NUMBA_CACHE_DIR``: everything compiles; the lab is what the app's
+lab worker does before the lab is ready), and `reproduce` (``--reproduce``, a short
+one by default) on the warm cache, side by side.
 """
 
 from __future__ import annotations
@@ -53,14 +63,22 @@ def export(ref: str, folder: Path) -> Path:
     return folder / "path"
 
 
-def timed(argv: list[str], path: Path | None) -> tuple[float, float]:
-    """Wall and CPU (user + system) seconds of one run."""
+def environment(path: Path | None, cache: str | None = None) -> dict[str, str]:
     env = dict(os.environ)
     if path is not None:
         env["PYTHONPATH"] = str(path)
+    if cache is not None:
+        env["NUMBA_CACHE_DIR"] = cache
+    return env
+
+
+def timed(argv: list[str], path: Path | None, cache: str | None = None,
+          code: str = MAIN) -> tuple[float, float]:  # fmt: skip
+    """Wall and CPU (user + system) seconds of one run."""
+    env = environment(path, cache)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-c", MAIN, *argv], env=env, check=True,
+    subprocess.run([sys.executable, "-c", code, *argv], env=env, check=True,
                    stdout=subprocess.DEVNULL)  # fmt: skip
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -89,8 +107,21 @@ FLOOR = {
     "the interpreter": "pass",
     "numpy and rich": "import numpy, rich.console",
     "numba's first cached call": "from hfdlab.sim.lab import Lab; Lab.load()",
-    "scipy.stats": "from scipy import stats",
+    "the statistics (core.stats)": "import hfdlab.core.stats",
 }
+# What the app's lab worker does before the lab is ready (tui/app.py, _prepare_lab).
+LAB = """
+from hfdlab.sim import engine
+from hfdlab.sim.lab import Lab
+from hfdlab.sim.physics import PhysicsEngine
+from hfdlab.sim.rng import seed_state
+lab = Lab.load()
+x, y, k = engine.random_start(lab.world, seed_state(0))
+engine.step(lab.world, x, y, k, 0)
+engine.state_index(lab.world, x, y, k)
+PhysicsEngine(lab)
+"""
+REPRODUCE = "reproduce --demo-sets 2 --choice-sets 0 --study-sets 0 --quiet"
 SESSIONS = """
 import time
 from hfdlab.core.experiment import run_experiment
@@ -104,25 +135,49 @@ print(time.perf_counter() - start)
 """
 
 
-def floor(runs: int) -> dict[str, float]:
-    """Median wall seconds of each step of :data:`FLOOR`, net of the steps before it, and
-    of the protocol's sessions in a warm process."""
-    walls, steps, before = {}, [], 0.0
-    for name, step in FLOOR.items():
-        steps.append(step)
-        code = "; ".join(steps)
-        ts = []
-        for _ in range(runs):
-            start = time.perf_counter()
-            subprocess.run([sys.executable, "-c", code], check=True)
-            ts.append(time.perf_counter() - start)
-        walls[name] = statistics.median(ts) - before
-        before += walls[name]
-    walls["the sessions, warm"] = statistics.median(
-        float(subprocess.run([sys.executable, "-c", SESSIONS], capture_output=True, text=True,
-                             check=True).stdout)
-        for _ in range(max(1, runs // 2)))  # fmt: skip
+def floor(runs: int, paths: dict[str, Path | None]) -> dict[str, dict[str, float]]:
+    """For each tree: median wall seconds of each step of :data:`FLOOR`, net of the steps
+    before it, and of the protocol's sessions in a warm process (trees in turns)."""
+    ts: dict[str, dict[str, list[float]]] = {tree: {} for tree in paths}
+    for _ in range(runs):
+        for tree, path in paths.items():
+            steps = []
+            for name, step in FLOOR.items():
+                steps.append(step)
+                start = time.perf_counter()
+                subprocess.run([sys.executable, "-c", "; ".join(steps)], check=True,
+                               env=environment(path))  # fmt: skip
+                ts[tree].setdefault(name, []).append(time.perf_counter() - start)
+    walls: dict[str, dict[str, float]] = {}
+    for tree, path in paths.items():
+        walls[tree], before = {}, 0.0
+        for name in FLOOR:
+            walls[tree][name] = statistics.median(ts[tree][name]) - before
+            before += walls[tree][name]
+        walls[tree]["the sessions, warm"] = statistics.median(
+            float(subprocess.run([sys.executable, "-c", SESSIONS], capture_output=True,
+                                 text=True, check=True, env=environment(path)).stdout)
+            for _ in range(max(1, runs // 2)))  # fmt: skip
     return walls
+
+
+def knows(path: Path | None, command: str, flag: str) -> bool:
+    """Whether the tree's `hfdlab COMMAND` has `flag` (its --help says so)."""
+    out = subprocess.run([sys.executable, "-c", MAIN, command, "--help"], capture_output=True,
+                         text=True, env=environment(path))  # fmt: skip
+    return flag in out.stdout
+
+
+def cold(paths: dict[str, Path | None], argv: list[str], tmp: Path) -> dict[str, tuple]:
+    """Each tree's first `argv` and then its first lab on an empty numba cache (wall s)."""
+    out = {}
+    for tree, path in paths.items():
+        cache = tmp / f"cold-{tree}"
+        cache.mkdir()
+        first = timed(argv, path, str(cache))[0]
+        lab = timed([], path, str(cache), LAB)[0]
+        out[tree] = (first, lab)
+    return out
 
 
 def main() -> None:
@@ -131,10 +186,16 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=7)
     parser.add_argument("--command", default="train --quiet --no-plots",
                         help="the hfdlab command line to time")
+    parser.add_argument("--reproduce", default=REPRODUCE,
+                        help=f"the reproduce command line to time (default: {REPRODUCE}; "
+                        "--second-seed-sets 0 is added for a tree that has that flag)")
+    parser.add_argument("--no-cold", action="store_true",
+                        help="skip the first runs on a cold numba cache (a minute or more)")
     args = parser.parse_args()
     argv = args.command.split()
     print(f"hfdlab {args.command}: this tree against {args.before}; load average "
           + " ".join(f"{x:.1f}" for x in os.getloadavg()))
+    subprocess.run([sys.executable, "-m", "hfdlab.core.warm"], check=True)  # as make run
     with tempfile.TemporaryDirectory(prefix="hfdlab-startup-") as tmp:
         before = export(args.before, Path(tmp))
         for path in (before, None):  # fill each tree's numba cache
@@ -143,6 +204,15 @@ def main() -> None:
         for _ in range(args.runs):
             times["before"].append(timed(argv, before))
             times["after"].append(timed(argv, None))
+        paths = {args.before: before, "this tree": None}
+        parts = floor(args.runs, paths)
+        first = {} if args.no_cold else cold(paths, argv, Path(tmp))
+        reproduce_runs: dict[str, tuple[str, float]] = {}
+        for tree, path in paths.items():
+            line = args.reproduce.split()
+            if knows(path, "reproduce", "--second-seed-sets"):
+                line += ["--second-seed-sets", "0"]
+            reproduce_runs[tree] = (" ".join(line), timed(line, path)[0])
     for name, ts in times.items():
         label = args.before if name == "before" else "this tree"
         walls, cpus = [w for w, _ in ts], [c for _, c in ts]
@@ -157,14 +227,30 @@ def main() -> None:
     print("  heaviest top-level imports of this tree (cumulative):")
     for seconds, module in top:
         print(f"    {seconds * 1e3:7.0f} ms  {module}")
-    parts = floor(args.runs)
-    print("  what the protocol pays (median wall, each step net of those before it):")
-    for name, seconds in parts.items():
-        print(f"    {seconds:6.2f} s  {name}")
-    least = sum(parts.values())
-    after = statistics.median(w for w, _ in times["after"])
-    print(f"    {least:6.2f} s  in all, one after another; this tree takes "
-          f"{after / least:.2f}× that")
+    medians = {args.before: statistics.median(w for w, _ in times["before"]),
+               "this tree": statistics.median(w for w, _ in times["after"])}
+    print("  what the protocol pays (median wall, each step net of those before it; "
+          "share: of that tree's median train wall):")
+    print(f"    {'':28s}  {args.before:>16s}  {'this tree':>16s}")
+    for name in parts["this tree"]:
+        cells = "  ".join(f"{parts[t][name]:6.2f} s {parts[t][name] / medians[t]:5.0%}  "
+                          for t in paths)  # fmt: skip
+        print(f"    {name:28s}  {cells}")
+    sums = {t: sum(parts[t].values()) for t in paths}
+    print(f"    {'in all, one after another':28s}  "
+          + "  ".join(f"{sums[t]:6.2f} s {sums[t] / medians[t]:5.0%}  " for t in paths))
+    print("    (in all under 100 %: the tree spends the rest outside these stages; over: "
+          "it overlaps them)")
+    if first:
+        print("  on a cold numba cache (wall, once each):")
+        for k, what in ((0, f"first {args.command}"), (1, "first lab, after it")):
+            cells = "  ".join(f"{first[t][k]:6.1f} s" for t in paths)
+            print(f"    {what:36s} {args.before}, this tree: {cells}")
+    print("  reproduce, warm cache (wall, once each):")
+    for tree, (line, seconds) in reproduce_runs.items():
+        print(f"    {tree:12s} {seconds:6.1f} s  hfdlab {line}")
+    ratio = reproduce_runs["this tree"][1] / reproduce_runs[args.before][1]
+    print(f"    ratio        {ratio:6.2f} (this tree / {args.before})")
     print("load average " + " ".join(f"{x:.1f}" for x in os.getloadavg()))
 
 

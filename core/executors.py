@@ -10,12 +10,16 @@ The local pool keeps one single-process executor per core (the standard library'
 its own executor, which is replaced, so it costs only the cell it was running. On
 Dask, the scheduler reschedules the cells of a lost worker itself.
 
-The pool's processes are spawned (a fresh interpreter each: no lock of the parent's
-threads is inherited) and each holds a :mod:`.lifeline` to the sweep, first thing
-once its interpreter has started: a sweep that is killed, at whatever moment, takes
-its workers with it instead of leaving them waiting for work forever. multiprocessing's resource
-tracker, which the sweep also starts, ends by itself once the sweep and its workers
-are gone (it reads a pipe that only they hold open).
+The pool's processes are forked from a fork server (:mod:`.pool_server`: a fresh
+interpreter, started by the pool as soon as it is made, so no lock of the sweep's
+threads is inherited), which has loaded the compiled engine once: a worker starts
+warm, in milliseconds, instead of paying numba's import and the engine's loading
+itself (where there is no fork server, on Windows, each worker is spawned and does).
+The server holds a :mod:`.lifeline` to the sweep and each worker one to the server
+(its parent), first thing: a sweep that is killed, at whatever moment, takes the
+server and the workers with it instead of leaving them waiting for work forever.
+multiprocessing's resource tracker, which the sweep also starts, ends by itself once
+the sweep and its workers are gone (it reads a pipe that only they hold open).
 
 On Dask, hfdlab only connects to a scheduler that runs already: it starts no process.
 """
@@ -34,6 +38,7 @@ from queue import Empty
 from hfdlab.sim.maps import Map
 
 from . import lifeline
+from .pool_server import PARENT
 from .sweep import Cell, CellResult, OnSession, SweepError, run_cell, warm_up
 
 # A cell whose worker dies this many times is not tried again: it kills them.
@@ -72,8 +77,10 @@ def _worker_start(sweep: lifeline.Parent, stream) -> None:
     before this worker got here), leaves ctrl-c to the sweep, which stops the workers
     itself, and sends each session it finishes to `stream`."""
     import signal
+    import sys
 
-    lifeline.hold(sweep)
+    server = sys.modules.get("hfdlab.core.pool_server")  # imported: forked from the server
+    lifeline.hold((server and server.server()) or sweep)
     global _STREAM
     _STREAM = stream
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -93,7 +100,7 @@ class LocalPool:
 
     def __init__(self, workers: int | None = None):
         self.workers = max(1, workers or os.cpu_count() or 1)
-        self._context = multiprocessing.get_context("spawn")
+        self._context = _start_server()
         self._stream = self._context.Queue()  # finished sessions, from the workers
         self._slots: list[ProcessPoolExecutor | None] = [None] * self.workers
 
@@ -215,6 +222,25 @@ class LocalPool:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def _start_server() -> multiprocessing.context.BaseContext:
+    """The context the pool's workers start in: forked from the fork server, started
+    now (it warms up while the sweep still plans), or spawned where there is none."""
+    if "forkserver" not in multiprocessing.get_all_start_methods():
+        return multiprocessing.get_context("spawn")
+    import multiprocessing.forkserver as forkserver
+
+    context = multiprocessing.get_context("forkserver")
+    # The main module too, so that a forked worker does not import it again.
+    context.set_forkserver_preload(["__main__", "hfdlab.core.pool_server"])
+    sweep = lifeline.parent()
+    os.environ[PARENT] = f"{sweep.pid},{int(sweep.lasting_thread)}"
+    try:
+        forkserver.ensure_running()  # a no-op once this process has one
+    finally:
+        del os.environ[PARENT]  # for the server alone, not for what this process starts
+    return context
 
 
 def _stop(executors: list[ProcessPoolExecutor | None]) -> None:

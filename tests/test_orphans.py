@@ -142,7 +142,7 @@ def _name(process: psutil.Process) -> str:
         return "?"
 
 
-WORKER = "spawn_main"  # words of a pool worker's command line
+WORKER = "multiprocessing.forkserver"  # words of a pool worker's command line (its server's)
 TRACKER = "resource_tracker"  # and of multiprocessing's resource tracker's
 TAB = "hfdlab.tui.tab"  # and of a tab of hfdlab serve
 
