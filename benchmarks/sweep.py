@@ -3,14 +3,17 @@ per-cell overhead of each path, measured in one run.
 
     .venv/bin/python benchmarks/sweep.py [--points 20] [--tiny 300] [--skip-dask]
     .venv/bin/python benchmarks/sweep.py --against OTHER/.venv/bin/python [--pairs 2]
+    .venv/bin/python benchmarks/sweep.py --before REF [--pairs 2]
 
-0. With `--against` (only this): the local pool of this checkout beside the pool of
-   another checkout (its own venv's python: the commit before a change), in turns,
+0. With `--against` or `--before` (only this): the local pool of this checkout beside the
+   pool of another checkout (its own venv's python: the commit before a change; or the
+   commit REF exported and run with this venv, as benchmarks/startup.py does), in turns,
    on one sweep of `--points` protocols × 3 algorithms at `--sessions` × `--episodes`:
    from the pool's start to its close, *busy*, the CPU time the workers got over
    wall × cores, and the *fixed cost*, the time from the start to the first cell's
    work plus from the last cell's result to the close, by the wall clock and by the
-   workers' CPU time before their first cell (on a loaded machine, the CPU figures
+   CPU time of every process the pool started before the first cell, per worker (a
+   fork server's included; on a loaded machine, the CPU figures
    and their ratios say more; the load average is printed beside them).
 
 1. Throughput: a grid over α of `--points` values, so that every point is a whole
@@ -33,12 +36,15 @@ machine's load average is printed beside the figures: the machine may be shared.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import psutil
 
@@ -86,21 +92,35 @@ def pool_life(sweep: Sweep, tiny: Sweep) -> dict:
     start = time.perf_counter()
     pool = LocalPool()
     pool.warm_up(sweep.map)
-    procs = [psutil.Process(p) for p in pool.pids()]
-    warm_cpu = sum(sum(p.cpu_times()[:2]) for p in procs)
+    workers = len(pool.pids())
+    # Every process the pool started (a fork server too, whose CPU its workers save).
+    procs = psutil.Process().children(recursive=True)
+    warm_cpu = _cpu(procs)
     first = last = None
     for result in pool.run(sweep.cells(), sweep.map):
         last = time.perf_counter()
         begun = last - result.seconds  # at the latest: the result travelled after
         first = begun if first is None else min(first, begun)
-    cpu = sum(sum(p.cpu_times()[:2]) for p in procs)  # the workers' whole lives
+    cpu = _cpu(procs)  # the workers' whole lives
     pool.close()
     end = time.perf_counter()
     with LocalPool() as pool:
         handing = _overhead(measure(pool, tiny))
     return {"handing": handing, "wall": end - start, "busy": cpu / ((end - start) * cores),
             "fixed": (first - start) + (end - last), "start": first - start, "end": end - last,
-            "fixed_cpu": warm_cpu / len(procs), "load": os.getloadavg()[0]}  # fmt: skip
+            "fixed_cpu": warm_cpu / workers, "load": os.getloadavg()[0]}  # fmt: skip
+
+
+def _cpu(procs: list[psutil.Process]) -> float:
+    total = 0.0
+    for p in procs:
+        with contextlib.suppress(psutil.NoSuchProcess):
+            total += sum(p.cpu_times()[:2])
+    return total
+
+
+WARM = ("from hfdlab.core.sweep import warm_up; from hfdlab.sim.maps import load_map; "
+        "warm_up(load_map(None))")
 
 
 def compare(args: argparse.Namespace) -> None:
@@ -108,10 +128,19 @@ def compare(args: argparse.Namespace) -> None:
     me = [sys.executable, __file__, "--child", str(args.points), str(args.sessions),
           str(args.episodes)]  # fmt: skip
     runs: dict[str, list[dict]] = {"before": [], "now": []}
-    for _ in range(args.pairs):
-        for name, python in (("before", args.against), ("now", sys.executable)):
-            out = subprocess.run([python, *me[1:]], capture_output=True, text=True, check=True)
-            runs[name].append(json.loads(out.stdout.splitlines()[-1]))
+    with tempfile.TemporaryDirectory(prefix="hfdlab-sweep-") as tmp:
+        env = dict(os.environ)
+        python = args.against
+        if args.before is not None:  # this venv, the commit's rooms first on the path
+            from startup import export
+
+            env["PYTHONPATH"], python = str(export(args.before, Path(tmp))), sys.executable
+            subprocess.run([python, "-c", WARM], env=env, check=True)  # its numba cache
+        for _ in range(args.pairs):
+            for name, exe, e in (("before", python, env), ("now", sys.executable, os.environ)):
+                out = subprocess.run([exe, *me[1:]], capture_output=True, text=True,
+                                     check=True, env=e)  # fmt: skip
+                runs[name].append(json.loads(out.stdout.splitlines()[-1]))
 
     def med(name: str, key: str) -> float:
         return statistics.median(r[key] for r in runs[name])
@@ -147,6 +176,8 @@ def main() -> None:
     parser.add_argument("--skip-dask", action="store_true")
     parser.add_argument("--against", metavar="PYTHON", help="part 0 only: beside this python's "
                         "checkout (its venv's bin/python)")  # fmt: skip
+    parser.add_argument("--before", metavar="REF", help="part 0 only: beside this commit "
+                        "(exported, run with this venv), instead of --against")
     parser.add_argument("--pairs", type=int, default=2)
     parser.add_argument("--sessions", type=int, default=10)
     parser.add_argument("--episodes", type=int, default=500)
@@ -157,7 +188,7 @@ def main() -> None:
         exp = Experiment(sessions=sessions, episodes=episodes)
         print(json.dumps(pool_life(alpha_sweep(points, exp), tiny_sweep(args.tiny))))
         return
-    if args.against:
+    if args.against or args.before:
         print(f"{os.cpu_count()} cores; {load()}")
         compare(args)
         return
