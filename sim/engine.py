@@ -75,6 +75,12 @@ TURN_SECONDS = (2.0 * math.pi / HEADINGS) / robot.TURN_SPEED
 REACH = max(math.hypot(x, y) + t for x, y, _, t in robot.trigger_sonars()) + 1e-3
 
 
+# A sonar's swept band or the body's path whose bounding box clears a rectangle by
+# more than this cannot meet it: the exact test (sweep_interval, disk_contact) is
+# skipped. Far above their rounding (1e-15 m here), so skipping changes no result.
+APART = 1e-6
+
+
 def near_margin(cell: float) -> float:
     """How far from a cell an obstacle can matter to a motion that starts in it: a
     forward moves at most a cell diagonal, a back-off at most BACKOFF_MAX, and the
@@ -170,6 +176,30 @@ def triggered(world, x, y, k):
 
 
 @njit(cache=True, nogil=True, inline="always")
+def _band_apart(ax, ay, dx, dy, length, hx, hy, tlo, thi, x0, x1, y0, y1):
+    """True when the band {a + t·h + u·d : tlo ≤ t ≤ thi, 0 ≤ u ≤ length} (a sonar
+    carried along a motion) clears the rectangle by more than APART."""
+    ux = length * dx
+    uy = length * dy
+    lo_x = ax + min(tlo * hx, thi * hx) + min(0.0, ux)
+    hi_x = ax + max(tlo * hx, thi * hx) + max(0.0, ux)
+    lo_y = ay + min(tlo * hy, thi * hy) + min(0.0, uy)
+    hi_y = ay + max(tlo * hy, thi * hy) + max(0.0, uy)
+    return lo_x > x1 + APART or hi_x < x0 - APART or lo_y > y1 + APART or hi_y < y0 - APART
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _path_apart(x, y, hx, hy, t, x0, x1, y0, y1):
+    """True when the body, driven t along h from (x, y), stays more than APART clear
+    of the rectangle (so disk_contact would find it farther than t)."""
+    ex = x + t * hx
+    ey = y + t * hy
+    r = robot.BODY_RADIUS
+    return (min(x, ex) - r > x1 + APART or max(x, ex) + r < x0 - APART
+            or min(y, ey) - r > y1 + APART or max(y, ey) + r < y0 - APART)  # fmt: skip
+
+
+@njit(cache=True, nogil=True, inline="always")
 def _forward_stop(world, x, y, k, t_end):
     """How far a forward from (x, y) goes before it must stop (≤ t_end), and whether
     it stopped at a threshold (True) or got all the way to t_end (False)."""
@@ -201,12 +231,19 @@ def _forward_stop(world, x, y, k, t_end):
         if x0 > bx1 or x1 < bx0 or y0 > by1 or y1 < by0:
             continue
         for s in range(sens.shape[0]):
+            ax = x + sens[s, 0]
+            ay = y + sens[s, 1]
+            if _band_apart(ax, ay, sens[s, 2], sens[s, 3], sens[s, 4], hx, hy, 0.0, t_stop,
+                           x0, x1, y0, y1):  # fmt: skip
+                continue
             t_in, t_out = sweep_interval(
-                x + sens[s, 0], y + sens[s, 1], sens[s, 2], sens[s, 3], sens[s, 4],
+                ax, ay, sens[s, 2], sens[s, 3], sens[s, 4],
                 hx, hy, x0, x1, y0, y1, 0.0, t_stop,
             )  # fmt: skip
             if t_in <= t_out:
                 t_stop = t_in
+        if _path_apart(x, y, hx, hy, t_stop + CONTACT_GAP, x0, x1, y0, y1):
+            continue
         t_body = disk_contact(x, y, hx, hy, robot.BODY_RADIUS, x0, x1, y0, y1) - CONTACT_GAP
         if t_body < t_stop:
             t_stop = max(t_body, 0.0)
@@ -231,6 +268,9 @@ def _backoff_distance(world, x, y, k):
         if near_gap[n] > s_cap + robot.BODY_RADIUS:
             break
         r = near_items[n]
+        if _path_apart(x, y, bx, by, s_cap + CONTACT_GAP,
+                       rects[r, 0], rects[r, 1], rects[r, 2], rects[r, 3]):  # fmt: skip
+            continue
         contact = disk_contact(
             x, y, bx, by, robot.BODY_RADIUS,
             rects[r, 0], rects[r, 1], rects[r, 2], rects[r, 3],
@@ -260,8 +300,13 @@ def _backoff_distance(world, x, y, k):
             if x0 > ax1 or x1 < ax0 or y0 > ay1 or y1 < ay0:
                 continue
             for s in range(sens.shape[0]):
+                ax = x + sens[s, 0]
+                ay = y + sens[s, 1]
+                if _band_apart(ax, ay, sens[s, 2], sens[s, 3], sens[s, 4], bx, by, s_goal,
+                               s_cap + 1.0, x0, x1, y0, y1):  # fmt: skip
+                    continue
                 t_in, t_out = sweep_interval(
-                    x + sens[s, 0], y + sens[s, 1], sens[s, 2], sens[s, 3], sens[s, 4],
+                    ax, ay, sens[s, 2], sens[s, 3], sens[s, 4],
                     bx, by, x0, x1, y0, y1, s_goal, s_cap + 1.0,
                 )  # fmt: skip
                 if t_in <= t_out and t_in <= s_goal:
