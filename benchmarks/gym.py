@@ -13,7 +13,9 @@
 
 Actions are uniformly random, drawn before the clock starts; each figure is the best
 of three runs, by the wall clock and by the process's CPU time (on a machine shared
-with other work, the second says more; the load average is printed too).
+with other work, the second says more; the load average is printed too). The vector
+env and CartPole take turns, `--turns` runs each (best of them), so that other load
+on the machine falls on both alike.
 
     .venv/bin/python benchmarks/gym.py [--steps N] [--robots N] [--vector-steps N]
 """
@@ -68,8 +70,8 @@ def single_rate(env, n: int) -> tuple[float, float]:
     return rates(n, best_of(3, work))
 
 
-def vector_rate(env_id: str, robots: int, steps: int,
-                mode: str = "vector_entry_point") -> tuple[float, float]:  # fmt: skip
+def vector_work(env_id: str, robots: int, steps: int, mode: str = "vector_entry_point"):
+    """`steps` steps of uniformly random actions (drawn beforehand) of a vector env."""
     env = gym.make_vec(env_id, num_envs=robots, vectorization_mode=mode)
     actions = np.random.default_rng(0).integers(0, env.single_action_space.n, (steps, robots))
     env.reset(seed=0)
@@ -80,7 +82,23 @@ def vector_rate(env_id: str, robots: int, steps: int,
             step(a)
 
     work()
-    return rates(steps * robots, best_of(3, work))
+    return work
+
+
+def vector_rate(env_id: str, robots: int, steps: int,
+                mode: str = "vector_entry_point") -> tuple[float, float]:  # fmt: skip
+    return rates(steps * robots, best_of(3, vector_work(env_id, robots, steps, mode)))
+
+
+def head_to_head(works: dict, n: int, turns: int) -> dict[str, tuple[float, float]]:
+    """The best of `turns` runs of each work, the works taking turns (so that a burst of
+    other load on the machine falls on both alike): rates by wall and by CPU."""
+    best = {name: (float("inf"), float("inf")) for name in works}
+    for _ in range(turns):
+        for name, work in works.items():
+            wall, cpu = best_of(1, work)
+            best[name] = (min(best[name][0], wall), min(best[name][1], cpu))
+    return {name: rates(n, times) for name, times in best.items()}
 
 
 def main() -> None:
@@ -88,17 +106,22 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=300_000, help="single-env steps per run")
     parser.add_argument("--robots", type=int, default=1024)
     parser.add_argument("--vector-steps", type=int, default=1_000, help="vector steps per run")
+    parser.add_argument("--turns", type=int, default=9,
+                        help="runs of the vector env and CartPole, in turns (best of them)")
     args = parser.parse_args()
     load = os.getloadavg()[0]
     own = engine_rate(args.robots * args.vector_steps)
     wrapped = single_rate(gym.make(lab_gym.ENV_ID), args.steps)
     bare = single_rate(gym.make(lab_gym.ENV_ID).unwrapped, args.steps)
     sonar = single_rate(gym.make(lab_gym.SONAR_ENV_ID), args.steps // 3)
-    vector = vector_rate(lab_gym.ENV_ID, args.robots, args.vector_steps)
     vector_sonar = vector_rate(lab_gym.SONAR_ENV_ID, args.robots, args.vector_steps // 3)
     own_vector = gym.envs.registry["CartPole-v1"].vector_entry_point is not None
-    cartpole = vector_rate("CartPole-v1", args.robots, args.vector_steps,
-                           "vector_entry_point" if own_vector else "sync")  # fmt: skip
+    paired = head_to_head({
+        "lab": vector_work(lab_gym.ENV_ID, args.robots, args.vector_steps),
+        "cartpole": vector_work("CartPole-v1", args.robots, args.vector_steps,
+                                "vector_entry_point" if own_vector else "sync"),
+    }, args.robots * args.vector_steps, args.turns)  # fmt: skip
+    vector, cartpole = paired["lab"], paired["cartpole"]
 
     def line(name: str, rate: tuple[float, float], target: float | None = None) -> None:
         (wall, cpu), (own_wall, own_cpu) = rate, own

@@ -46,6 +46,7 @@ from . import kernels
 from .feilab import MAX_EPISODE_STEPS, make_lab, sonar_space
 
 MAX_ENVS = 1 << 22
+_POSE_SCALE = np.array([1.0, 1.0, BIN])  # a pose row (x, y, bin) to (x, y, radians)
 
 
 class FEILabVectorEnv(VectorEnv):
@@ -128,10 +129,12 @@ class FEILabVectorEnv(VectorEnv):
                     raise ValueError(f"seed {s} must be ≥ 0")
             self._rngs = np.array([seed_state(s)[0] for s in seeds], dtype=np.uint64)
         self._pending[:] = False
+        # New arrays: the last step handed its own out (see step).
+        n = self.num_envs
+        self._obs, self._backed, self._seconds = (np.empty(n, dtype=np.int64),
+                                                  np.zeros(n, dtype=np.bool_), np.zeros(n))
         kernels.reset_many(self._floats, self._ints, self._rngs, self._sonar, self._poses,
                            self._steps, self._obs, self._readings)  # fmt: skip
-        self._backed[:] = False
-        self._seconds[:] = 0.0
         return self._observation(self._obs, self._poses, self._readings), self._infos()
 
     def step(self, actions):
@@ -144,22 +147,31 @@ class FEILabVectorEnv(VectorEnv):
             if actions.dtype.kind not in "iub" and not (actions == actions.round()).all():
                 raise ValueError("actions must be whole numbers 0 FORWARD, 1 TURN_CW, 2 TURN_CCW")
             actions = actions.astype(np.int64)
+        # The kernel fills every robot's entry of these: new arrays each step, handed out
+        # as they are (not copied again), and never written once handed out.
+        n = self.num_envs
+        obs, rewards, seconds = np.empty(n, dtype=np.int64), np.empty(n), np.empty(n)
+        terminated, truncated, backed = (np.empty(n, dtype=np.bool_) for _ in range(3))
         bad = kernels.step_many(
             self._floats, self._ints, self._rngs, actions, self.max_episode_steps,
-            self._same_step, self._sonar, self._poses, self._steps, self._pending, self._obs,
-            self._rewards, self._terminated, self._truncated, self._backed, self._seconds,
+            self._same_step, self._sonar, self._poses, self._steps, self._pending, obs,
+            rewards, terminated, truncated, backed, seconds,
             self._readings, self._final, self._final_obs, self._final_readings,
         )  # fmt: skip
         if bad >= 0:
             raise ValueError(f"action {int(actions[bad])} of robot {bad} is not one of "
                              "0 FORWARD, 1 TURN_CW, 2 TURN_CCW")  # fmt: skip
+        self._obs, self._rewards, self._terminated, self._truncated = (obs, rewards, terminated,
+                                                                       truncated)  # fmt: skip
+        self._backed, self._seconds = backed, seconds
         infos = self._infos()
         if self._same_step:
-            ended = self._terminated | self._truncated
+            ended = terminated | truncated
             if ended.any():
                 infos.update(self._final_infos(ended))
-        obs = self._observation(self._obs, self._poses, self._readings)
-        return obs, self._rewards.copy(), self._terminated.copy(), self._truncated.copy(), infos
+        if self._sonar:
+            obs = self._observation(obs, self._poses, self._readings)
+        return obs, rewards, terminated, truncated, infos
 
     # -- inside -----------------------------------------------------------------------
 
@@ -173,12 +185,13 @@ class FEILabVectorEnv(VectorEnv):
         return out
 
     def _infos(self) -> dict[str, np.ndarray]:
-        pose = self._poses.copy()
-        pose[:, 2] *= BIN
+        """The infos of the robots' current step: `_backed` and `_seconds` are new arrays
+        of this step (or reset), handed out as they are."""
+        pose = self._poses * _POSE_SCALE  # x·1 is x: only the heading bin becomes radians
         every = self._all
         return {"pose": pose, "_pose": every.copy(),
-                "backed_off": self._backed.copy(), "_backed_off": every.copy(),
-                "robot_seconds": self._seconds.copy(), "_robot_seconds": every.copy()}
+                "backed_off": self._backed, "_backed_off": every.copy(),
+                "robot_seconds": self._seconds, "_robot_seconds": every.copy()}
 
     def _final_infos(self, ended: np.ndarray) -> dict[str, Any]:
         """SyncVectorEnv's final_obs / final_info for the robots whose episode ended."""
