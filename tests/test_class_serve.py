@@ -214,7 +214,10 @@ def test_a_student_who_closes_the_page_gets_their_driving_back_in_the_next(serve
                 (me,) = [s.id for s in store.students() if s.name == "Closer"]
             folder = served.folder / ".autosave"
             page.keyboard.press("t")
-            terminal.wait_for(lambda t: "autosaving this session to" in t, BOUND, "the autosave")
+            # The file itself: the log line that names it wraps past the two lines the
+            # log shows when the folder's path is long.
+            terminal.wait_for(lambda t: "5 recorded" in t, BOUND, "the teacher's 5")
+            _wait_for(lambda: list(folder.rglob("autosave-*.hfd")), "the autosave")
             page.close()
             _wait_gone(served)
             (kept,) = folder.rglob("autosave-*.hfd")
@@ -350,6 +353,13 @@ def _teacher_page(browser, url: str) -> PageTerminal:
     page.goto(url + "?fontsize=10")
     terminal.wait_for(lambda t: "students ·" in t, BOUND, "the teacher's table")
     return terminal
+
+
+def _wait_for(moment, what: str) -> None:
+    end = time.monotonic() + BOUND
+    while not moment():
+        assert time.monotonic() < end, f"{what}: not within {BOUND:.0f} s"
+        time.sleep(0.1)
 
 
 def _wait_gone(server: ClassServed) -> bool:
