@@ -161,6 +161,22 @@ class InProcess:
         started.set()
         self.loop.run_forever()
 
+    def open_a_tab_until_it_closes(self) -> None:
+        """Open a tab's websocket as a page does, read until the server closes it, and
+        wait until the server has reaped the tab."""
+        import aiohttp
+
+        async def scenario():
+            async with aiohttp.ClientSession() as session, session.ws_connect(
+                f"ws://127.0.0.1:{self.port}/ws", origin=f"http://127.0.0.1:{self.port}"
+            ) as websocket:
+                while (await websocket.receive(timeout=BOUND)).type not in (
+                        aiohttp.WSMsgType.CLOSE, aiohttp.WSMsgType.CLOSED):  # fmt: skip
+                    pass
+
+        asyncio.run(asyncio.wait_for(scenario(), 2 * BOUND))
+        _wait(lambda: not self.server.tabs, "the failed tab to be reaped")
+
     def stop(self) -> None:
         asyncio.run_coroutine_threadsafe(self.runner.cleanup(), self.loop).result(BOUND)
         self.loop.call_soon_threadsafe(self.loop.stop)
@@ -366,21 +382,11 @@ class FailingTab(Tab):
 def test_a_failing_tab_is_one_line_on_the_console(tmp_path, capfd, greets):
     """textual-serve copies a tab's whole standard error onto the console; here it is
     one line, with the error's last line, and the page's websocket closes."""
-    import aiohttp
 
     served = InProcess(FailingTab(greets, save_dir=tmp_path))
 
-    async def scenario():
-        async with aiohttp.ClientSession() as session, session.ws_connect(
-            f"ws://127.0.0.1:{served.port}/ws", origin=f"http://127.0.0.1:{served.port}"
-        ) as websocket:
-            while (await websocket.receive(timeout=BOUND)).type not in (
-                    aiohttp.WSMsgType.CLOSE, aiohttp.WSMsgType.CLOSED):  # fmt: skip
-                pass
-
     try:
-        asyncio.run(asyncio.wait_for(scenario(), 2 * BOUND))
-        _wait(lambda: not served.server.tabs, "the failed tab to be reaped")
+        served.open_a_tab_until_it_closes()
     finally:
         served.stop()
     server, printed = served.server, served.printed

@@ -185,7 +185,6 @@ def test_a_killed_server_leaves_no_tab_and_no_pool(tmp_path, moment):
 def test_a_forked_tab_whose_app_fails_is_one_line_with_its_status_and_error(tmp_path):
     """The map changed after the server checked it (here: deleted): the tab, forked from
     the pool, fails as a fresh one does, and the console says so in one line."""
-    import aiohttp
 
     room = tmp_path / "room.toml"
     room.write_text('name = "doomed"\nwidth = 5.0\nheight = 4.0\ncell = 0.25\n'
@@ -193,17 +192,8 @@ def test_a_forked_tab_whose_app_fails_is_one_line_with_its_status_and_error(tmp_
     served = InProcess(Tab(save_dir=tmp_path, map_path=room))
     room.unlink()
 
-    async def scenario():
-        async with aiohttp.ClientSession() as session, session.ws_connect(
-            f"ws://127.0.0.1:{served.port}/ws", origin=f"http://127.0.0.1:{served.port}"
-        ) as websocket:
-            while (await websocket.receive(timeout=BOUND)).type not in (
-                    aiohttp.WSMsgType.CLOSE, aiohttp.WSMsgType.CLOSED):  # fmt: skip
-                pass
-
     try:
-        asyncio.run(asyncio.wait_for(scenario(), 2 * BOUND))
-        _wait(lambda: not served.server.tabs, "the failed tab to be reaped")
+        served.open_a_tab_until_it_closes()
         forked = served.server.tab_pool.forked
     finally:
         served.stop()
