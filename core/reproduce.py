@@ -46,30 +46,6 @@ PAPER_TIMES = {"q": "3.5 h", "haql": "33 min", "hfdaql": "< 5 min"}
 PAPER_RATIOS = {("q", "haql"): PAPER_SECONDS["q"] / PAPER_SECONDS["haql"],
                 ("haql", "hfdaql"): PAPER_SECONDS["haql"] / PAPER_SECONDS["hfdaql"]}
 VERDICTS = ("reproduced", "partly", "not reproduced", "by construction")
-# Where the default set (the first at 64 %, what `hfdlab train`, the app and the lesson
-# use) ranks among the reproduction's 20 by HAQL ÷ HfDAQL, early and late (1: the most
-# favourable to HfDAQL), with the default map, parameters and seed, as `hfdlab reproduce`
-# measured it (its report prints the rank it finds: re-measure when a default changes).
-# `hfdlab train` quotes it for that set only.
-DEFAULT_SET_RANK = (2, 1)
-
-
-def default_set_rank(lab: Lab, exp: Experiment, sets: list[DemoSet]) -> tuple[int, int] | None:
-    """DEFAULT_SET_RANK when `sets` is the default set of the built-in lab with the
-    default parameters, seed and selection (the case it was measured for), else None."""
-    from hfdlab.sim.maps import load_map
-
-    default = Experiment()
-    if (len(sets) != 1 or sets[0].origin != "teacher" or sets[0].index is None
-            or lab.map != load_map(None)
-            or (exp.seed, exp.demos, exp.params, exp.target_coverage, exp.coverage_tolerance)
-            != (default.seed, default.demos, default.params, default.target_coverage,
-                default.coverage_tolerance)):  # fmt: skip
-        return None
-    from .demo_sets import teacher_sets
-
-    first = teacher_sets(lab, default, 1)[0]
-    return DEFAULT_SET_RANK if sets[0].index == first.index else None
 
 
 @dataclass(frozen=True)

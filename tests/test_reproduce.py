@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 
+from hfdlab.core.demo_sets import default_set_rank
 from hfdlab.core.params import Experiment
 from hfdlab.core.reproduce import (
     READINGS,
     VERDICTS,
-    default_set_rank,
     reproduce,
     start_cells,
 )  # fmt: skip

@@ -160,7 +160,8 @@ def greedy_table(results: Results, resample: str = "sets") -> Table | None:
 
 def set_rank_note(lab: Lab, results: Results) -> str:
     """For the default set: where it ranks among the sets `hfdlab reproduce` draws."""
-    from hfdlab.core.reproduce import PAPER_SETS, default_set_rank
+    from hfdlab.core.demo_sets import default_set_rank
+    from hfdlab.core.params import PAPER_SETS
 
     rank = default_set_rank(lab, results.experiment, results.sets)
     if rank is None:
