@@ -431,15 +431,7 @@ def open_within(root: str | Path, relative: str | Path, limit: int) -> BinaryIO:
     parent = open_dir_within(root, Path(*parts[:-1])) if len(parts) > 1 else \
         open_dir_within(root)
     try:
-        try:
-            fd = os.open(parts[-1], os.O_RDONLY | os.O_NONBLOCK | os.O_NOFOLLOW
-                         | getattr(os, "O_CLOEXEC", 0), dir_fd=parent)
-        except OSError as error:
-            info = _lstat(parent, parts[-1])
-            if info is not None and stat.S_ISLNK(info.st_mode):
-                raise OutsideTheFolder(f"{Path(relative)} is a symbolic link; links in it "
-                                       "are not followed") from error
-            raise
+        fd = _open_last(parent, parts[-1], relative, os.O_RDONLY)
     finally:
         os.close(parent)
     try:
@@ -465,6 +457,20 @@ def read_within(root: str | Path, relative: str | Path, limit: int) -> bytes:
         raise NotARegularFile(f"{Path(relative)} is larger than the {size_text(limit)} "
                               "such a file may be")
     return data
+
+
+def _open_last(parent: int, name: str, relative: str | Path, flags: int) -> int:
+    """Open `name` in the folder `parent` with `flags`, never through a link (one is
+    :class:`OutsideTheFolder`) and never blocking (a FIFO opens at once)."""
+    try:
+        return os.open(name, flags | os.O_NOFOLLOW | os.O_NONBLOCK
+                       | getattr(os, "O_CLOEXEC", 0), 0o666, dir_fd=parent)
+    except OSError as error:
+        info = _lstat(parent, name)
+        if info is not None and stat.S_ISLNK(info.st_mode):
+            raise OutsideTheFolder(f"{Path(relative)} is a symbolic link; links in it "
+                                   "are not followed") from error
+        raise
 
 
 def _lstat(dir_fd: int, name: str) -> os.stat_result | None:
@@ -669,15 +675,7 @@ def lock_within(root: str | Path, relative: str | Path) -> int:
     parts = _parts(relative)
     parent = _parent_within(root, parts, False)
     try:
-        try:
-            fd = os.open(parts[-1], os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK
-                         | getattr(os, "O_CLOEXEC", 0), 0o666, dir_fd=parent)
-        except OSError as error:
-            info = _lstat(parent, parts[-1])
-            if info is not None and stat.S_ISLNK(info.st_mode):
-                raise OutsideTheFolder(f"{Path(relative)} is a symbolic link; links in it "
-                                       "are not followed") from error
-            raise
+        fd = _open_last(parent, parts[-1], relative, os.O_RDWR | os.O_CREAT)
     finally:
         os.close(parent)
     try:

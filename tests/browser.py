@@ -36,11 +36,13 @@ STEPS = re.compile(r"steps +(\d+)")
 class Served:
     """A running ``hfdlab serve``; its output lines are collected as they come."""
 
+    URL = URL  # the line that says where it serves (its first group: the URL)
+
     def __init__(self, *args: str, cwd: Path):
         self.process = subprocess.Popen(
             [sys.executable, "-m", "hfdlab.tui.cli", "serve", *args],
             cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-            env={**os.environ, "COLUMNS": "200"},
+            env={**os.environ, "COLUMNS": "250"},
         )  # fmt: skip
         self.lines: list[str] = []
         self._reader = threading.Thread(target=self._read, daemon=True)
@@ -55,7 +57,7 @@ class Served:
         end = time.monotonic() + STARTUP
         while time.monotonic() < end:
             for line in self.lines:
-                if found := URL.search(line):
+                if found := self.URL.search(line):
                     return found.group(1)
             if self.process.poll() is not None:
                 self._reader.join(5)
@@ -69,24 +71,29 @@ class Served:
     def port(self) -> int:
         return urlsplit(self.url).port
 
-    def tabs(self) -> list:
-        """The tab processes under the server (psutil), whatever their depth."""
+    def children(self, needle: str) -> list:
+        """The processes under the server (psutil), whatever their depth, whose command
+        line holds `needle`."""
         import psutil
 
         try:
             children = psutil.Process(self.process.pid).children(recursive=True)
         except psutil.NoSuchProcess:
             return []
-        tabs = []
+        found = []
         for child in children:
             try:
-                if "hfdlab.tui.tab" in " ".join(child.cmdline()):
-                    tabs.append(child)
+                if needle in " ".join(child.cmdline()):
+                    found.append(child)
             except (psutil.NoSuchProcess, psutil.ZombieProcess):
                 continue
-        return tabs
+        return found
 
-    def stop(self, timeout: float = 30.0) -> int:
+    def tabs(self) -> list:
+        """The tab processes under the server."""
+        return self.children("hfdlab.tui.tab")
+
+    def stop(self, timeout: float = 60.0) -> int:
         """Ctrl+C, as a lecturer stops it; the exit status."""
         if self.process.poll() is None:
             self.process.send_signal(signal.SIGINT)

@@ -8,12 +8,9 @@ from __future__ import annotations
 import asyncio
 import csv
 import http.client
-import os
 import re
-import signal
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 from urllib.parse import urlsplit
@@ -23,7 +20,7 @@ import pytest
 
 from hfdlab.saves.class_store import ClassStore
 
-from .browser import CHROMIUM, CHROMIUM_FLAGS, PageTerminal
+from .browser import CHROMIUM, CHROMIUM_FLAGS, PageTerminal, Served
 
 pytestmark = [pytest.mark.browser, pytest.mark.process]
 
@@ -32,70 +29,31 @@ BOUND = 240.0  # seconds any one wait may take (six labs start at once on a load
 STUDENTS = ("Ana", "Bo", "Chen", "Dara", "[red]Eve[/red]")
 PROTOCOL = "2x10"
 SLOW_PROTOCOL = "20x1000"  # 7.5 s a set on a core (load 7 on two)
-LINE = re.compile(r"^(students|teacher): +(http://\S+/)")
+TEACHER = re.compile(r"^teacher: +(http://\S+/)")
 SCRIPTED = re.compile(r"the\s+scripted\s+teacher,\s+over\s+200\s+scripted\s+sets")
 CLASS_STUDY = re.compile(rf"the\s+class,\s+over\s+{len(STUDENTS)}\s+students'\s+sets")
 
 
-class ClassServed:
+class ClassServed(Served):
     """A running ``hfdlab serve --class``; its two URLs, read from what it prints."""
+
+    URL = re.compile(r"^students: +(http://\S+/)")
 
     def __init__(self, folder: Path, *args: str):
         self.folder = folder
-        self.process = subprocess.Popen(
-            [sys.executable, "-m", "hfdlab.tui.cli", "serve", "--class", str(folder),
-             "--port", "0", "--save-dir", str(folder), *args],
-            cwd=folder, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-            env={**os.environ, "COLUMNS": "250"},
-        )  # fmt: skip
-        self.lines: list[str] = []
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-        self.urls: dict[str, str] = {}
+        super().__init__("--class", str(folder), "--port", "0", "--save-dir", str(folder),
+                         *args, cwd=folder)  # fmt: skip
+        self.students = self.url
         end = time.monotonic() + STARTUP
-        while len(self.urls) < 2:
-            assert time.monotonic() < end, f"no URLs in {STARTUP:.0f} s: {self.lines}"
+        while not (teacher := [m.group(1) for m in map(TEACHER.match, list(self.lines)) if m]):
+            assert time.monotonic() < end, f"no teacher's URL in {STARTUP:.0f} s: {self.lines}"
             assert self.process.poll() is None, f"the server exited: {self.lines}"
-            for line in list(self.lines):
-                if found := LINE.match(line):
-                    self.urls[found.group(1)] = found.group(2)
             time.sleep(0.05)
-        self.students, self.teacher = self.urls["students"], self.urls["teacher"]
-        self.port = urlsplit(self.students).port
+        self.teacher = teacher[0]
         self.base = f"http://127.0.0.1:{self.port}"
 
-    def _read(self) -> None:
-        for line in self.process.stdout:
-            self.lines.append(line.rstrip("\n"))
-
-    def children(self, needle: str) -> list[psutil.Process]:
-        try:
-            children = psutil.Process(self.process.pid).children(recursive=True)
-        except psutil.NoSuchProcess:
-            return []
-        found = []
-        for child in children:
-            try:
-                if needle in " ".join(child.cmdline()):
-                    found.append(child)
-            except (psutil.NoSuchProcess, psutil.ZombieProcess):
-                continue
-        return found
-
-    def tabs(self) -> list[psutil.Process]:
+    def tabs(self) -> list:
         return self.children("hfdlab.tui.class_tab")
-
-    def stop(self, timeout: float = 60.0) -> int:
-        if self.process.poll() is None:
-            self.process.send_signal(signal.SIGINT)
-        try:
-            code = self.process.wait(timeout)
-        except subprocess.TimeoutExpired:
-            self.process.kill()
-            self.process.wait(5)
-            raise AssertionError(f"the class server did not stop in {timeout:.0f} s") from None
-        self._reader.join(5)
-        return code
 
 
 def _request(port: int, path: str, method: str = "GET", headers: dict | None = None,

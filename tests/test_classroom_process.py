@@ -88,6 +88,13 @@ def test_a_hang_up_keeps_the_demonstrations_and_the_next_start_restores_them(
     assert same_demonstrations(load_session(kept).demonstrations, teacher)
     assert not list(folder.glob("*.partial*")), "a half-written autosave was left"
 
+    assert same_demonstrations(restored_at_next_start(lab, folder), teacher)
+
+
+def restored_at_next_start(lab, folder) -> list:
+    """The demonstrations the next start of the lab has once it offered the autosave
+    in `folder` and `r` restored it."""
+
     async def next_start():
         app = HfdLabApp(lab=lab, autosave=folder)
         async with app.run_test(size=(120, 40)) as pilot:
@@ -101,5 +108,5 @@ def test_a_hang_up_keeps_the_demonstrations_and_the_next_start_restores_them(
             return [r.demonstration for r in app.model.demonstrations], app
 
     demos, app = asyncio.run(next_start())
-    assert same_demonstrations(demos, teacher)
     app.end_autosave()
+    return demos

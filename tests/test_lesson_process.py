@@ -4,7 +4,6 @@ demonstrations and the next start offers them. Every wait is bounded."""
 
 from __future__ import annotations
 
-import asyncio
 import os
 import signal
 
@@ -13,12 +12,9 @@ import pytest
 from hfdlab.core.demo_sets import default_set
 from hfdlab.core.params import Params
 from hfdlab.saves.session import load_session
-from hfdlab.tui.app import HfdLabApp
-from hfdlab.tui.screens.dialogs import RestoreScreen
 
 from .terminal import Terminal
-from .test_app import settle
-from .test_classroom_process import HFDLAB, QUIT_WAIT, lab_ready
+from .test_classroom_process import HFDLAB, QUIT_WAIT, lab_ready, restored_at_next_start
 from .test_replay import same_demonstrations
 
 pytestmark = pytest.mark.process
@@ -42,21 +38,7 @@ def test_a_hang_up_in_lesson_mode_keeps_the_demonstrations_for_the_next_start(tm
     teacher = default_set(lab, Params(), 0).demonstrations  # the lesson's seed is 0
     assert same_demonstrations(load_session(kept[0]).demonstrations, teacher)
 
-    async def next_start():
-        app = HfdLabApp(lab=lab, autosave=folder)
-        async with app.run_test(size=(120, 40)) as pilot:
-            for _ in range(3000):
-                await pilot.pause(0.01)
-                if isinstance(app.screen, RestoreScreen):
-                    break
-            assert isinstance(app.screen, RestoreScreen), "no offer to restore"
-            await pilot.press("r")
-            await settle(pilot)
-            return [r.demonstration for r in app.model.demonstrations], app
-
-    demos, app = asyncio.run(next_start())
-    assert same_demonstrations(demos, teacher)
-    app.end_autosave()
+    assert same_demonstrations(restored_at_next_start(lab, folder), teacher)
 
 
 def test_a_served_tab_closed_with_unsaved_work_keeps_it_in_its_save_folder(tmp_path, lab):
