@@ -3,12 +3,12 @@ which every worker of the pool is forked, warm (:class:`~hfdlab.core.executors.L
 
 multiprocessing's ``forkserver`` start method imports this module in the server, at its
 start, before it forks any worker (``set_forkserver_preload``): here the server ties
-itself to the sweep with a :mod:`.lifeline` (the sweep's pid and whether its starting
-thread lasts come in :data:`PARENT`, which LocalPool sets only while it starts the
-server) and loads the compiled engine on the built-in lab. A worker forked from it
-then starts in milliseconds instead of paying numba's import and the engine's loading
-(≈ 1.5 s of CPU each), and holds a lifeline to the server (:func:`server`): the sweep's
-death ends the server, and the server's its workers.
+itself to the sweep with :func:`.lifeline.arm`, which starts no thread (the sweep's pid
+and whether its starting thread lasts come in :data:`PARENT`, which LocalPool sets only
+while it starts the server), and loads the compiled engine on the built-in lab. A
+worker forked from it then starts in milliseconds instead of paying numba's import and
+the engine's loading (≈ 1.5 s of CPU each), and holds a lifeline to the server
+(:func:`server`): the sweep's death ends the server, and the server's its workers.
 
 Imported anywhere else (PARENT unset), it does nothing.
 """
@@ -39,7 +39,11 @@ def _serve() -> None:
         return
     # Ctrl-C reaches the whole process group: the sweep stops its pool itself.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    lifeline.hold(lifeline.Parent(int(pid), lasting == "1"))
+    # No watching thread here: a process that forks must stay single-threaded. The
+    # kernel ends it with the sweep (where it can), and multiprocessing's fork server
+    # ends by itself once the sweep's end closes the pipe it listens on.
+    if not lifeline.arm(lifeline.Parent(int(pid), lasting == "1")):
+        os._exit(1)  # the sweep is gone already
     _SERVER = os.getpid()
     try:
         from hfdlab.sim.maps import load_map
