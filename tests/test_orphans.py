@@ -94,18 +94,26 @@ class Family:
         end = time.monotonic() + BOUND
         while not moment():
             self.look()
-            if self.process.poll() is not None:
+            if self.ended():
                 time.sleep(0.2)  # its last words
                 raise AssertionError(f"the parent ended before {what}: {self.lines[-20:]}")
             assert time.monotonic() < end, f"{what}: not within {BOUND:.0f} s"
             time.sleep(LOOK)
 
+    def ended(self) -> bool:
+        """Whether the parent has ended, without reaping it: while it is a zombie its pid,
+        which is its session's id, cannot be given to another process (pid_max is 32768
+        here, and tests running beside this one start session leaders all the time)."""
+        info = os.waitid(os.P_PID, self.process.pid, os.WEXITED | os.WNOHANG | os.WNOWAIT)
+        return info is not None
+
     def kill(self) -> None:
-        """SIGKILL the parent (once), then record what it had started in its last instant."""
-        if self.process.poll() is None:
+        """SIGKILL the parent (once), then record what it had started in its last instant;
+        it is reaped only once :meth:`survivors` has looked."""
+        if not self.ended():
             self.look()
             self.process.kill()
-        self.process.wait(10)
+        os.waitid(os.P_PID, self.process.pid, os.WEXITED | os.WNOWAIT)
         self.look()
 
     def survivors(self) -> list[str]:
@@ -121,6 +129,9 @@ class Family:
         for process in left:
             process.kill()  # the machine is shared: nothing is left behind
         return words
+
+    def reap(self) -> None:
+        self.process.wait(10)
 
 
 def _alive(process: psutil.Process) -> bool:
@@ -154,6 +165,7 @@ def _kill_and_hold(family: Family) -> None:
         family.kill()
     finally:
         left = family.survivors()
+        family.reap()
     assert not left, f"alive {GONE:.0f} s after their parent's SIGKILL: {left}"
 
 
@@ -206,10 +218,10 @@ def test_the_issues_sweep_killed_ten_times_at_random_leaves_nothing(tmp_path):
         start = time.monotonic()
         # On idle cores with a warm cache the whole sweep can end within its delay:
         # then there is nothing to kill, and still nothing of it may be left.
-        while time.monotonic() - start < delay / 1000 and sweep.process.poll() is None:
+        while time.monotonic() - start < delay / 1000 and not sweep.ended():
             sweep.look()
             time.sleep(LOOK)
-        killed += sweep.process.poll() is None
+        killed += not sweep.ended()
         _kill_and_hold(sweep)
     assert killed, "every run had ended before its delay: nothing was killed"
 
